@@ -1,0 +1,8 @@
+//! # sea-client
+//!
+//! **Responsibility:** what higher-level controllers link to talk to sead (claim, setpoints,
+//! telemetry, control requests over iceoryx2) and the `sea` command-line tool built on it
+//! (status, top, set, sweep, step, record, design, sim).
+//!
+//! **Allowed dependencies:** `sea-protocol`, `sea-model`, `sea-config`, `sea-plot`,
+//! `iceoryx2`, `mcap`.

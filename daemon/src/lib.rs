@@ -1,0 +1,10 @@
+//! # sead
+//!
+//! **Responsibility:** the composition root of the daemon: configuration → validated RT
+//! configuration, RT bring-up, the RT loop (`rt/`), and the non-RT threads (IPC control,
+//! recorder, systemd notification).
+//!
+//! **Allowed dependencies:** `sea-protocol`, `sea-control`, `sea-bus`, `sea-config`,
+//! `sea-sim` (for `--sim`), `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`.
+//!
+//! The daemon itself is delivered by issue 5; until then this crate holds no code.

@@ -1,0 +1,16 @@
+//! # sea-protocol
+//!
+//! **Responsibility:** the bytes that cross process and bus boundaries in sead, and nothing
+//! else: the CAN wire format (a documented CANopen CiA 301 subset with CiA 402 drive states
+//! and data-described PDO maps) and the shared-memory contract between the daemon and its
+//! clients (`#[repr(C)]`, `Copy`, versioned messages).
+//!
+//! **Allowed dependencies:** none (`#![no_std]`, no `alloc`: an allocation here does not
+//! compile). The iceoryx2 `ZeroCopySend` derive is available behind the `iceoryx2` feature.
+//!
+//! Every decoder is strict and total: any input yields either a value or a typed `Copy`
+//! error, never a panic. `protocol/README.md` documents every frame byte by byte.
+#![no_std]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+pub mod frame;

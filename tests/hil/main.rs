@@ -1,0 +1,1 @@
+//! The hardware-in-the-loop suite: every scenario runs over SocketCAN vcan.
