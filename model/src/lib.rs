@@ -8,3 +8,5 @@
 //!
 //! **Allowed dependencies:** `nalgebra`. Never `sea-control` (the controller must not be
 //! checked against its own copy of the plant).
+
+pub mod params;
