@@ -1,8 +1,97 @@
 //! # sea-bus
 //!
 //! **Responsibility:** moving [`sea_protocol::frame::Frame`]s on and off a CAN bus, and
-//! reporting the bus's state. One trait, `CanBus`, with a SocketCAN implementation for
-//! real and virtual interfaces and an in-memory loopback hub for in-process use; one
-//! conformance suite runs against both.
+//! reporting the bus's state. One trait, [`CanBus`], with a SocketCAN implementation for
+//! real and virtual interfaces ([`SocketCanBus`]) and an in-memory loopback hub for
+//! in-process use ([`LoopbackHub`] / [`LoopbackPort`]); one conformance suite
+//! (`bus/tests/conformance.rs`) runs against both.
 //!
-//! **Allowed dependencies:** `sea-protocol`, `socketcan` (without default features).
+//! **Allowed dependencies:** `sea-protocol`, `socketcan` (without default features), `nix`
+//! (features `poll` and `signal`, for `ppoll(2)` with a nanosecond timeout).
+//!
+//! ## Real-time contract
+//!
+//! [`CanBus::send`], [`CanBus::try_recv`], [`CanBus::recv_until`] and [`CanBus::status`]
+//! run on the daemon's RT thread: they never allocate, never panic and never block past
+//! the deadline they are given. [`CanBus::set_filters`] is a setup call and may allocate.
+//! The SocketCAN implementation makes only the CAN socket and clock syscalls (`write`,
+//! `read`, `ppoll`); the loopback hub takes a mutex (it exists for `--sim` and tests, where
+//! both ends live in one process).
+//!
+//! ## Semantics shared by every implementation
+//!
+//! - A frame sent on one endpoint is received, in order, by every *other* endpoint of the
+//!   same bus whose filters accept it; the sender never receives its own frame.
+//! - A [`BusMode::Classic`] endpoint neither sends nor receives CAN FD frames; a
+//!   [`BusMode::Fd`] endpoint carries both.
+//! - Frames that cannot be represented as a [`Frame`] (remote frames, invalid lengths) are
+//!   skipped and counted in [`BusStatus::skipped_frames`], never returned.
+//! - Error conditions reported by the controller are folded into [`BusStatus`].
+
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod error;
+mod filter;
+mod loopback;
+mod socketcan_bus;
+mod status;
+
+use std::time::Instant;
+
+pub use error::BusError;
+pub use filter::{ACCEPT_ALL, IdFilter};
+pub use loopback::{DEFAULT_RX_CAPACITY, FaultInjector, LoopbackHub, LoopbackPort};
+pub use sea_protocol::frame::Frame;
+pub use socketcan_bus::SocketCanBus;
+pub use status::{BusState, BusStatus};
+
+/// Which frames an endpoint carries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BusMode {
+    /// Classic CAN 2.0 only: sending a CAN FD frame fails with
+    /// [`BusError::FrameNotSupported`] and CAN FD frames on the bus are not received.
+    Classic,
+    /// CAN FD: both classic and CAN FD frames are sent and received.
+    Fd,
+}
+
+/// One endpoint on a CAN bus.
+///
+/// Implementations: [`SocketCanBus`] (Linux SocketCAN) and [`LoopbackPort`] (in-memory).
+/// See the crate docs for the semantics every implementation shares and for which methods
+/// are real-time safe.
+pub trait CanBus {
+    /// Queues `frame` for transmission without waiting.
+    ///
+    /// Errors: [`BusError::TxQueueFull`] when the transmit queue has no room (retry later,
+    /// this never waits), [`BusError::BusOff`] while the controller is bus-off,
+    /// [`BusError::InterfaceDown`], [`BusError::FrameNotSupported`] for a CAN FD frame on a
+    /// [`BusMode::Classic`] endpoint or interface, [`BusError::Io`] for anything else.
+    /// Sending while error-passive succeeds: the controller still transmits; the state is
+    /// visible in [`CanBus::status`].
+    fn send(&mut self, frame: &Frame) -> Result<(), BusError>;
+
+    /// Returns the next received frame if one is already waiting, else
+    /// [`BusError::WouldBlock`]. Never waits.
+    fn try_recv(&mut self) -> Result<Frame, BusError>;
+
+    /// Waits (sleeping, not spinning) until a frame is received or `deadline` passes.
+    ///
+    /// Returns the first frame that arrives before the deadline, or
+    /// [`BusError::WouldBlock`] once the deadline has passed with none. A deadline already
+    /// in the past behaves like [`CanBus::try_recv`]. `Instant` is `CLOCK_MONOTONIC`.
+    fn recv_until(&mut self, deadline: Instant) -> Result<Frame, BusError>;
+
+    /// The bus state and error counters as of the last send or receive.
+    fn status(&self) -> BusStatus;
+
+    /// Replaces the receive filters: afterwards only frames accepted by at least one filter
+    /// are received (an empty list receives nothing; [`ACCEPT_ALL`] receives everything,
+    /// the state of a fresh endpoint). Frames already queued are not re-filtered.
+    ///
+    /// A setup call: it may allocate. Not for the RT loop.
+    fn set_filters(&mut self, filters: &[IdFilter]) -> Result<(), BusError>;
+
+    /// Whether this endpoint carries CAN FD frames.
+    fn mode(&self) -> BusMode;
+}
