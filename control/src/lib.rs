@@ -10,5 +10,100 @@
 //! **Allowed dependencies:** none (`#![no_std]`, no `alloc`). It never depends on
 //! `sea-model` or `sea-sim`: the controller is never checked against its own copy of the
 //! plant.
+//!
+//! ## One cycle, as the daemon runs it
+//!
+//! ```
+//! use sea_control::*;
+//! # fn main() -> Result<(), ConfigError> {
+//! let period = 1e-3;
+//! let mut estimator = ForceEstimator::new(
+//!     Calibration::new(2048.0, 1e-6)?,          // counts → m
+//!     Spring::linear(300_000.0)?,               // N/m
+//!     Some(LowPass::from_cutoff(500.0, period)?),
+//! );
+//! let mut law = ForceLaw::Pd(PdLaw::new(PdConfig {
+//!     gains: PdGains { kp: 10.0, kd: 0.01 },
+//!     kp_bounds: Interval::new("kp_bounds", 0.0, 50.0)?,
+//!     kd_bounds: Interval::new("kd_bounds", 0.0, 0.1)?,
+//!     derivative_time_constant: 5e-4,
+//!     derivative_source: DerivativeSource::Error,
+//!     feedforward: true,
+//!     command_limits: Interval::symmetric("command_limits", 2_000.0)?,
+//! })?);
+//! let mut supervisor = Supervisor::new(SupervisorConfig {
+//!     period,
+//!     sensor_missing_cycles: 3,
+//!     heartbeat_timeout: 0.1,
+//!     setpoint_timeout: 0.05,
+//!     stale_reaction: Reaction::ZeroForceThenDisable,
+//!     limit_reaction: Reaction::ZeroForceThenDisable,
+//!     safe_stop_time: 0.2,
+//!     limits: Limits {
+//!         max_force: 1_500.0,
+//!         deflection: Interval::symmetric("deflection", 0.006)?,
+//!         motor_position: Interval::new("motor_position", -0.1, 0.1)?,
+//!     },
+//! })?;
+//! let setpoint = Setpoint::Force(100.0);
+//!
+//! // Each cycle:
+//! let estimate = estimator.step(2100.0);
+//! let out = supervisor.step(&CycleInput {
+//!     sensor: Some(SensorReading {
+//!         force: estimate.force,
+//!         deflection: estimate.deflection,
+//!         motor_position: 0.0,
+//!     }),
+//!     heartbeat_age: 0.01,
+//!     setpoint_age: 0.001,
+//!     drive_fault: false,
+//!     emcy: None,
+//! });
+//! if out.reset_law {
+//!     law.reset();
+//! }
+//! let command = match out.directive {
+//!     Directive::Track => {
+//!         let f_d = setpoint.desired_force(0.0, 0.0);
+//!         law.step(&LawInput::new(f_d, estimate.force, period)).command
+//!     }
+//!     Directive::ZeroForce => law.step(&LawInput::new(0.0, estimate.force, period)).command,
+//!     Directive::Disable => 0.0,
+//! };
+//! assert_eq!(command, 0.0); // still Off: nothing is commanded
+//! # Ok(())
+//! # }
+//! ```
 #![no_std]
-#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
+#![deny(missing_docs)]
+
+mod error;
+mod estimate;
+mod interval;
+mod law;
+mod math;
+mod schedule;
+mod setpoint;
+mod supervisor;
+
+pub use error::ConfigError;
+pub use estimate::{
+    Calibration, CurvePoint, FilteredDerivative, ForceEstimate, ForceEstimator, LowPass,
+    MAX_CURVE_POINTS, Spring, SpringCurve, SpringState,
+};
+pub use interval::Interval;
+pub use law::{
+    AntiWindup, CommandKind, DerivativeSource, Dither, ForceLaw, GainError, Gains, LawInput,
+    LawKind, LawOutput, PConfig, PGains, PLaw, PdConfig, PdGains, PdLaw, PiConfig, PiGains, PiLaw,
+};
+pub use schedule::GainSchedule;
+pub use setpoint::{ImpedanceSetpoint, Setpoint, SetpointBounds};
+pub use supervisor::{
+    CycleInput, Directive, FaultKind, FaultRecord, FaultSet, Limits, Reaction, SensorReading,
+    State, Supervisor, SupervisorConfig, SupervisorOutput, TransitionError,
+};
