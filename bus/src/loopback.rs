@@ -21,6 +21,9 @@ pub const DEFAULT_RX_CAPACITY: usize = 1024;
 /// Sending and receiving allocate nothing. Ports may live on different threads; a blocking
 /// receive sleeps on a condition variable. The hub's state sits behind one mutex, so this is
 /// for simulation and tests, not for a production RT path.
+///
+/// Clones are handles on the same bus. Ports are meant to be made at setup: a dropped
+/// port's slot (and its queue) stays allocated until the hub is gone.
 #[derive(Clone, Debug)]
 pub struct LoopbackHub {
     shared: Arc<Shared>,

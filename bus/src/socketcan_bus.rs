@@ -25,6 +25,12 @@ use crate::{BusError, BusMode, BusStatus, CanBus, status::BusState};
 /// defaults otherwise: other sockets on the same host see our frames (`CAN_RAW_LOOPBACK`),
 /// we do not see our own (`CAN_RAW_RECV_OWN_MSGS` off), every identifier is accepted until
 /// [`CanBus::set_filters`] is called.
+///
+/// Bus state comes from error frames, which are read on the receive path: keep receiving
+/// (every cycle) for [`CanBus::status`] to stay current and for [`BusError::BusOff`] on
+/// `send` to clear once the controller reports its restart. The kernel reports an interface
+/// going down to a receiver once (`ENETDOWN` → [`BusError::InterfaceDown`]), later receives
+/// just find nothing; `send` reports it every time.
 #[derive(Debug)]
 pub struct SocketCanBus {
     socket: RawSocket,
@@ -172,6 +178,14 @@ impl RawSocket {
     }
 }
 
+/// The socket's descriptor, for waiting on several buses at once (one `ppoll(2)` over every
+/// bus of the daemon) before calling [`CanBus::try_recv`] on the readable ones.
+impl AsFd for SocketCanBus {
+    fn as_fd(&self) -> std::os::fd::BorrowedFd<'_> {
+        self.socket.as_fd()
+    }
+}
+
 impl CanBus for SocketCanBus {
     fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
         if self.status.state == BusState::BusOff {
@@ -196,8 +210,12 @@ impl CanBus for SocketCanBus {
         result.map_err(|e| match BusError::from_io(&e) {
             // A full socket send buffer is a full transmit queue, not "no frame yet".
             BusError::WouldBlock => BusError::TxQueueFull,
-            // raw_sendmsg: an FD frame on an interface whose MTU is not CANFD_MTU.
-            BusError::Io(errno) if frame.is_fd() && errno == Errno::EINVAL as i32 => {
+            // An FD frame on an interface without the CAN FD MTU: raw_sendmsg refuses the
+            // size (EINVAL) or can_send the length (EMSGSIZE).
+            BusError::Io(errno)
+                if frame.is_fd()
+                    && (errno == Errno::EINVAL as i32 || errno == Errno::EMSGSIZE as i32) =>
+            {
                 BusError::FrameNotSupported
             }
             other => other,

@@ -1,0 +1,160 @@
+//! SocketCAN behaviour beyond the conformance suite: what the kernel can deliver that the
+//! loopback hub never does (remote frames, error frames), and interface faults. All need
+//! vcan (`tests/run` runs them in a QEMU guest). Interfaces: `SEA_VCAN_CLASSIC` (default
+//! `vcan0`), and `SEA_VCAN_SPARE` (default `vcan2`), which one test takes down and up again.
+
+use std::time::{Duration, Instant};
+
+use sea_bus::{BusError, BusMode, BusState, CanBus, SocketCanBus};
+use sea_protocol::frame::{CanId, Frame};
+use socketcan::frame::{CanErrorFrame, CanRemoteFrame};
+use socketcan::{CanSocket, EmbeddedFrame, Socket, StandardId};
+
+fn iface(var: &str, default: &str) -> String {
+    std::env::var(var).unwrap_or_else(|_| default.to_owned())
+}
+
+fn classic_iface() -> String {
+    iface("SEA_VCAN_CLASSIC", "vcan0")
+}
+
+fn expect_frame(bus: &mut SocketCanBus) -> Frame {
+    match bus.recv_until(Instant::now() + Duration::from_secs(5)) {
+        Ok(frame) => frame,
+        Err(e) => panic!("expected a frame, got {e:?}"),
+    }
+}
+
+fn marker(n: u8) -> Frame {
+    Frame::classic(CanId::standard(0x700).unwrap(), &[n]).unwrap()
+}
+
+/// A raw socket of the socketcan crate, to put on the bus what `SocketCanBus` cannot send.
+fn raw_socket(name: &str) -> CanSocket {
+    CanSocket::open(name).unwrap_or_else(|e| panic!("open {name}: {e}"))
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_remote_frames_are_skipped_and_counted() {
+    let name = classic_iface();
+    let raw = raw_socket(&name);
+    let mut bus = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let rtr = CanRemoteFrame::new_remote(StandardId::new(0x181).unwrap(), 8).unwrap();
+    raw.write_frame(&rtr).unwrap();
+    raw.write_frame(&marker_raw(1)).unwrap();
+    assert_eq!(expect_frame(&mut bus), marker(1), "the RTR is not returned");
+    assert_eq!(bus.status().skipped_frames, 1);
+}
+
+fn marker_raw(n: u8) -> socketcan::CanDataFrame {
+    socketcan::CanDataFrame::new(StandardId::new(0x700).unwrap(), &[n]).unwrap()
+}
+
+/// vcan never produces error frames itself, but one written to the interface is
+/// delivered to sockets whose error mask selects it, exactly as a controller's would be.
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_error_frames_fold_into_bus_state() {
+    let name = classic_iface();
+    let raw = raw_socket(&name);
+    let mut bus = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let mut peer = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+
+    // CAN_ERR_CRTL | CAN_ERR_CNT, TX passive, counters 130/5.
+    let passive = CanErrorFrame::new_error(0x004 | 0x200, &[0, 0x20, 0, 0, 0, 0, 130, 5]).unwrap();
+    raw.write_frame(&passive).unwrap();
+    raw.write_frame(&marker_raw(1)).unwrap();
+    assert_eq!(
+        expect_frame(&mut bus),
+        marker(1),
+        "error frames are not returned as data"
+    );
+    let s = bus.status();
+    assert_eq!(s.state, BusState::ErrorPassive);
+    assert_eq!((s.tx_error_counter, s.rx_error_counter), (130, 5));
+    bus.send(&marker(2)).unwrap();
+    assert_eq!(expect_frame(&mut peer), marker(1));
+    assert_eq!(
+        expect_frame(&mut peer),
+        marker(2),
+        "error-passive still sends"
+    );
+
+    // CAN_ERR_BUSOFF.
+    let bus_off = CanErrorFrame::new_error(0x040, &[0; 8]).unwrap();
+    raw.write_frame(&bus_off).unwrap();
+    raw.write_frame(&marker_raw(3)).unwrap();
+    assert_eq!(expect_frame(&mut bus), marker(3));
+    assert_eq!(bus.status().state, BusState::BusOff);
+    assert_eq!(bus.send(&marker(4)), Err(BusError::BusOff));
+
+    // CAN_ERR_RESTARTED.
+    let restarted = CanErrorFrame::new_error(0x100, &[0; 8]).unwrap();
+    raw.write_frame(&restarted).unwrap();
+    raw.write_frame(&marker_raw(5)).unwrap();
+    assert_eq!(expect_frame(&mut bus), marker(5));
+    let s = bus.status();
+    assert_eq!(s.state, BusState::ErrorActive);
+    assert_eq!((s.error_frames, s.bus_off_events, s.restarts), (3, 1, 1));
+    bus.send(&marker(6)).unwrap();
+    // peer saw markers 3 and 5 from raw and 6 from bus (and decoded the error frames too).
+    for n in [3, 5, 6] {
+        assert_eq!(expect_frame(&mut peer), marker(n));
+    }
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_fd_frame_on_classic_mtu_interface_is_not_supported() {
+    let name = classic_iface();
+    // vcan defaults to the CAN FD MTU on current kernels: the classic interface must have
+    // been set to 16 explicitly (`ip link set vcan0 mtu 16`), or this test proves nothing.
+    let mtu = std::fs::read_to_string(format!("/sys/class/net/{name}/mtu")).unwrap();
+    assert_eq!(mtu.trim(), "16", "{name} must have the classic MTU (16)");
+    let mut a = SocketCanBus::open(&name, BusMode::Fd).unwrap();
+    let mut b = SocketCanBus::open(&name, BusMode::Fd).unwrap();
+    let fd = Frame::fd(CanId::standard(0x281).unwrap(), &[1; 12], false).unwrap();
+    assert_eq!(a.send(&fd), Err(BusError::FrameNotSupported));
+    let fd8 = Frame::fd(CanId::standard(0x281).unwrap(), &[1; 8], false).unwrap();
+    assert_eq!(
+        a.send(&fd8),
+        Err(BusError::FrameNotSupported),
+        "even within 8 bytes"
+    );
+    a.send(&marker(1)).unwrap();
+    assert_eq!(expect_frame(&mut b), marker(1));
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_missing_interface_is_interface_down() {
+    assert_eq!(
+        SocketCanBus::open("seanone0", BusMode::Classic).unwrap_err(),
+        BusError::InterfaceDown
+    );
+}
+
+fn ip_link(name: &str, state: &str) {
+    let status = std::process::Command::new("ip")
+        .args(["link", "set", "dev", name, state])
+        .status()
+        .unwrap_or_else(|e| panic!("run ip: {e}"));
+    assert!(status.success(), "ip link set dev {name} {state}: {status}");
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_interface_down_is_reported_and_recovers() {
+    let name = iface("SEA_VCAN_SPARE", "vcan2");
+    let mut a = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let mut b = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    ip_link(&name, "down");
+    let sent = a.send(&marker(1));
+    let received = b.recv_until(Instant::now() + Duration::from_secs(5));
+    ip_link(&name, "up");
+    assert_eq!(sent, Err(BusError::InterfaceDown));
+    assert_eq!(received, Err(BusError::InterfaceDown));
+    a.send(&marker(2)).unwrap();
+    assert_eq!(expect_frame(&mut b), marker(2));
+}
