@@ -74,6 +74,15 @@ impl CanId {
         })
     }
 
+    /// An 11-bit identifier from a value the caller knows fits (bits above 11 are dropped),
+    /// for COB-IDs built from validated parts.
+    pub(crate) const fn standard_masked(raw: u16) -> Self {
+        Self {
+            raw: (raw as u32) & STANDARD_ID_MAX,
+            extended: false,
+        }
+    }
+
     /// The identifier's numeric value.
     pub const fn raw(self) -> u32 {
         self.raw
@@ -86,7 +95,7 @@ impl CanId {
 }
 
 /// Classic CAN or CAN FD, with FD's bit-rate-switch flag.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum FrameKind {
     /// Classic CAN 2.0 data frame, up to 8 bytes.
     Classic,
@@ -147,14 +156,22 @@ impl Frame {
         Ok(frame)
     }
 
-    fn with_payload(id: CanId, kind: FrameKind, payload: &[u8]) -> Self {
+    /// Builds a frame without checking the length against the kind. Total: a payload longer
+    /// than 64 bytes is cut to 64. Crate callers pass lengths they have already validated.
+    pub(crate) fn with_payload(id: CanId, kind: FrameKind, payload: &[u8]) -> Self {
+        let len = if payload.len() < FD_MAX_LEN {
+            payload.len()
+        } else {
+            FD_MAX_LEN
+        };
         let mut data = [0u8; FD_MAX_LEN];
-        data[..payload.len()].copy_from_slice(payload);
+        let (head, _) = data.split_at_mut(len);
+        let (src, _) = payload.split_at(len);
+        head.copy_from_slice(src);
         Self {
             id,
             kind,
-            // Callers have checked payload.len() <= 64.
-            len: payload.len() as u8,
+            len: len as u8,
             data,
         }
     }
@@ -232,7 +249,11 @@ mod tests {
     fn fd_frames_take_only_fd_lengths() {
         for len in 0..=FD_MAX_LEN {
             let valid = FD_LENGTHS.contains(&(len as u8));
-            assert_eq!(Frame::fd(id(1), &[0xAA; 64][..len], true).is_ok(), valid, "{len}");
+            assert_eq!(
+                Frame::fd(id(1), &[0xAA; 64][..len], true).is_ok(),
+                valid,
+                "{len}"
+            );
         }
         assert_eq!(
             Frame::fd(id(1), &[0; 65], false),

@@ -11,6 +11,21 @@
 //! Every decoder is strict and total: any input yields either a value or a typed `Copy`
 //! error, never a panic. `protocol/README.md` documents every frame byte by byte.
 #![no_std]
-#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
+pub mod cia402;
+pub mod cob;
+pub mod emcy;
 pub mod frame;
+pub mod heartbeat;
+pub mod message;
+pub mod nmt;
+pub mod pdo;
+pub mod pdo_map;
+pub mod sdo;
+pub mod sync;
+
+pub use message::{DecodeError, Message, decode, encode};
