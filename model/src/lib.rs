@@ -10,3 +10,6 @@
 //! checked against its own copy of the plant).
 
 pub mod params;
+pub mod expm;
+pub mod plant;
+pub mod sim;
