@@ -13,3 +13,5 @@ pub mod params;
 pub mod expm;
 pub mod plant;
 pub mod sim;
+pub mod analysis;
+pub mod tf;
