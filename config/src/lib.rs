@@ -6,4 +6,196 @@
 //! what would be valid. The daemon, the emulator and the design tool all read this format,
 //! so it lives in its own crate.
 //!
-//! **Allowed dependencies:** `serde`, `toml`.
+//! **Allowed dependencies:** `toml`.
+//!
+//! Two stages, like ripgrep's `lowargs` → `hiargs`:
+//! 1. *low* (`reader`, `raw`): the TOML document with a span for every key and value
+//!    (`toml::de::DeTable`), read into raw structs whose values are type-checked but not
+//!    validated; unknown keys are reported with a did-you-mean suggestion; where every field
+//!    was written goes into a source map (field path → line/column);
+//! 2. *high* (`validate`): ranges, required fields, the one-of rules (spring form, the kind's
+//!    parameter section, gains or design targets) and the cross-references (bus names →
+//!    [`BusIndex`], unique names and node ids, law ↔ kind) checked into [`RobotConfig`].
+//!
+//! Every error of a file is collected ([`ConfigErrors`]), each as
+//! `file:line:column: field.path: what is wrong, what would be valid`. The validated config
+//! keeps the source map, so checks made later elsewhere (the daemon's bus-load budget, the
+//! model's stability check on gains) report against the same file and line with
+//! [`RobotConfig::error_at`].
+//!
+//! ```
+//! let config = sea_config::RobotConfig::parse(
+//!     r#"
+//! [instance]
+//! name = "demo"
+//! [rt]
+//! rate_hz = 1000.0
+//! [[bus]]
+//! name = "leg"
+//! interface = "can0"
+//! [[actuator]]
+//! name = "knee"
+//! bus = "leg"
+//! node_id = 1
+//! kind = "velocity_source"
+//! spring = { stiffness = 50000.0 }
+//! velocity_source = { motor_gain = 1.0, force_limit = 500.0, velocity_limit = 0.2 }
+//! limits = { force = 500.0, deflection = 0.012 }
+//! control = { law = "p", kp = 0.0025 }
+//! "#,
+//!     "robot.toml",
+//! )
+//! .unwrap();
+//! assert_eq!(config.actuators()[0].node_id, 1);
+//! // A later check (here: a made-up one) reports against the same file and line.
+//! let error = config.error_at("actuator[0].control.kp", "too large for the bus budget");
+//! assert_eq!(
+//!     error.to_string(),
+//!     "robot.toml:17:29: actuator[0].control.kp: too large for the bus budget"
+//! );
+//! ```
+
+mod error;
+mod raw;
+mod reader;
+mod source;
+mod suggest;
+mod types;
+mod validate;
+
+use std::path::Path;
+
+pub use error::{ConfigError, ConfigErrors, Location};
+pub use types::*;
+
+use source::SourceMap;
+
+/// A validated robot description: immutable, SI units, cross-references resolved.
+///
+/// Built only by [`RobotConfig::parse`] or [`RobotConfig::from_file`]; read through its
+/// accessors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotConfig {
+    instance: Instance,
+    rt: RtConfig,
+    buses: Vec<Bus>,
+    actuators: Vec<Actuator>,
+    source: SourceMap,
+}
+
+impl RobotConfig {
+    fn new(
+        instance: Instance,
+        rt: RtConfig,
+        buses: Vec<Bus>,
+        actuators: Vec<Actuator>,
+        source: SourceMap,
+    ) -> Self {
+        Self {
+            instance,
+            rt,
+            buses,
+            actuators,
+            source,
+        }
+    }
+
+    /// Reads and validates the robot file at `path`; errors name the file as `path` shows.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigErrors> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let source = std::fs::read_to_string(path).map_err(|e| {
+            ConfigErrors::from(ConfigError::new(
+                &file,
+                None,
+                "",
+                format!("cannot read the robot file: {e}"),
+            ))
+        })?;
+        Self::parse(&source, &file)
+    }
+
+    /// Parses and validates `source`; `file` is the name errors will show.
+    ///
+    /// Returns every problem found: all syntax errors if the TOML is malformed, otherwise
+    /// all unknown keys, type errors, missing fields, range and consistency violations.
+    pub fn parse(source: &str, file: &str) -> Result<Self, ConfigErrors> {
+        let (document, syntax_errors) = toml::de::DeTable::parse_recoverable(source);
+        let mut reader = reader::Reader::new(source, file);
+        if !syntax_errors.is_empty() {
+            for e in &syntax_errors {
+                reader.syntax_error(e.span().map(|s| s.start), e.message());
+            }
+            let (_, errors) = reader.into_parts();
+            return Err(ConfigErrors::from_errors(errors)
+                .unwrap_or_else(|| ConfigError::new(file, None, "", "TOML syntax error").into()));
+        }
+        let mut root = reader.root(document.get_ref());
+        let raw = raw::read_robot(&mut reader, &mut root);
+        reader.finish(root);
+        let (map, mut errors) = reader.into_parts();
+        match validate::validate(raw, map) {
+            Ok(config) if errors.is_empty() => Ok(config),
+            Ok(_) => Err(ConfigErrors::from_errors(errors)
+                .unwrap_or_else(|| ConfigError::new(file, None, "", "invalid robot file").into())),
+            Err(more) => {
+                errors.extend(more);
+                Err(ConfigErrors::from_errors(errors).unwrap_or_else(|| {
+                    ConfigError::new(file, None, "", "invalid robot file").into()
+                }))
+            }
+        }
+    }
+
+    /// The file name given when the config was read.
+    pub fn file(&self) -> &str {
+        self.source.file()
+    }
+
+    /// The instance section.
+    pub fn instance(&self) -> &Instance {
+        &self.instance
+    }
+
+    /// The real-time section.
+    pub fn rt(&self) -> &RtConfig {
+        &self.rt
+    }
+
+    /// The buses, in file order; [`BusIndex`] indexes this slice.
+    pub fn buses(&self) -> &[Bus] {
+        &self.buses
+    }
+
+    /// The bus an index refers to.
+    pub fn bus(&self, index: BusIndex) -> Option<&Bus> {
+        self.buses.get(index.0)
+    }
+
+    /// The actuators, in file order (index `i` is `actuator[i]` in field paths).
+    pub fn actuators(&self) -> &[Actuator] {
+        &self.actuators
+    }
+
+    /// The actuator called `name`, with its index.
+    pub fn actuator(&self, name: &str) -> Option<(usize, &Actuator)> {
+        self.actuators
+            .iter()
+            .enumerate()
+            .find(|(_, a)| a.name == name)
+    }
+
+    /// Where the field `path` (e.g. `actuator[0].control.kp`, `bus[1]`,
+    /// `actuator[0].spring.curve[2]`) was written, if it was; fields that took their
+    /// default have no location.
+    pub fn locate(&self, path: &str) -> Option<Location> {
+        self.source.locate(path)
+    }
+
+    /// An error about the field `path` in this config's file, located at the field or, if
+    /// it took its default, at its nearest enclosing table; for validators outside this
+    /// crate. `message` says what is wrong and what would be valid.
+    pub fn error_at(&self, path: &str, message: impl Into<String>) -> ConfigError {
+        self.source.error(path, message)
+    }
+}

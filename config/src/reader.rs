@@ -1,0 +1,344 @@
+//! Typed access to the spanned TOML document: the low stage's only contact with `toml`.
+//!
+//! A [`Section`] is one TOML table being read. Every getter names a key the schema knows
+//! (so [`Reader::finish`] can report the keys nobody asked for, with a suggestion), records
+//! where the value was written in the [`SourceMap`], and reports a value of the wrong type
+//! instead of returning it. Getters return `None` for absent or ill-typed values; the high
+//! stage tells the two apart with [`SourceMap::locate`].
+
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+use crate::error::ConfigError;
+use crate::source::{LineIndex, SourceMap};
+use crate::suggest::closest;
+
+/// One TOML table and the keys the schema has asked of it so far.
+pub(crate) struct Section<'a> {
+    table: &'a DeTable<'a>,
+    path: String,
+    known: Vec<&'static str>,
+}
+
+impl Section<'_> {
+    /// The field path of this table, e.g. `actuator[0].em`.
+    pub(crate) fn path(&self) -> &str {
+        &self.path
+    }
+}
+
+/// Reads one document, collecting locations and errors.
+pub(crate) struct Reader<'a> {
+    lines: LineIndex<'a>,
+    map: SourceMap,
+    errors: Vec<ConfigError>,
+}
+
+/// Joins a table path and a key: `("", "rt")` → `rt`, `("rt", "rate_hz")` → `rt.rate_hz`.
+pub(crate) fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_owned()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn type_name(value: &DeValue<'_>) -> &'static str {
+    match value {
+        DeValue::String(_) => "a string",
+        DeValue::Integer(_) => "an integer",
+        DeValue::Float(_) => "a float",
+        DeValue::Boolean(_) => "a boolean",
+        DeValue::Datetime(_) => "a date-time",
+        DeValue::Array(_) => "an array",
+        DeValue::Table(_) => "a table",
+    }
+}
+
+/// A TOML number as `f64`: integers are welcome where a real number is expected.
+fn as_number(value: &DeValue<'_>) -> Option<f64> {
+    match value {
+        DeValue::Float(f) => f.as_str().parse().ok(),
+        DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix())
+            .ok()
+            .map(|i| i as f64),
+        _ => None,
+    }
+}
+
+impl<'a> Reader<'a> {
+    pub(crate) fn new(source: &'a str, file: &str) -> Self {
+        Self {
+            lines: LineIndex::new(source),
+            map: SourceMap::new(file),
+            errors: Vec::new(),
+        }
+    }
+
+    /// The root table of the document as a section with an empty path.
+    pub(crate) fn root(&mut self, table: &'a DeTable<'a>) -> Section<'a> {
+        Section {
+            table,
+            path: String::new(),
+            known: Vec::new(),
+        }
+    }
+
+    /// Reports a TOML syntax error at byte `offset`.
+    pub(crate) fn syntax_error(&mut self, offset: Option<usize>, message: &str) {
+        let location = offset.map(|o| self.lines.locate(o));
+        self.errors.push(ConfigError::new(
+            self.map.file(),
+            location,
+            "",
+            format!("TOML syntax: {message}"),
+        ));
+    }
+
+    /// The locations and errors collected so far.
+    pub(crate) fn into_parts(self) -> (SourceMap, Vec<ConfigError>) {
+        (self.map, self.errors)
+    }
+
+    fn record(&mut self, path: &str, value: &Spanned<DeValue<'_>>) {
+        let location = self.lines.locate(value.span().start);
+        self.map.insert(path.to_owned(), location);
+    }
+
+    fn wrong_type(&mut self, path: &str, expected: &str, value: &DeValue<'_>) {
+        let message = format!("must be {expected}, got {}", type_name(value));
+        self.errors.push(self.map.error(path, message));
+    }
+
+    /// The value of `key`, marking the key as known and recording where it was written.
+    fn get(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+    ) -> Option<(String, &'a Spanned<DeValue<'a>>)> {
+        section.known.push(key);
+        let table: &'a DeTable<'a> = section.table;
+        let value = table.get(key)?;
+        let path = join(&section.path, key);
+        self.record(&path, value);
+        Some((path, value))
+    }
+
+    /// A real number (a TOML float or integer); infinities and NaN are rejected.
+    pub(crate) fn number(&mut self, section: &mut Section<'a>, key: &'static str) -> Option<f64> {
+        let (path, value) = self.get(section, key)?;
+        self.number_value(&path, value)
+    }
+
+    fn number_value(&mut self, path: &str, value: &Spanned<DeValue<'_>>) -> Option<f64> {
+        match as_number(value.get_ref()) {
+            Some(x) if x.is_finite() => Some(x),
+            Some(x) => {
+                let message = format!("must be a finite number, got {x}");
+                self.errors.push(self.map.error(path, message));
+                None
+            }
+            None => {
+                self.wrong_type(path, "a number", value.get_ref());
+                None
+            }
+        }
+    }
+
+    /// A TOML integer.
+    pub(crate) fn integer(&mut self, section: &mut Section<'a>, key: &'static str) -> Option<i64> {
+        let (path, value) = self.get(section, key)?;
+        match value.get_ref() {
+            DeValue::Integer(i) => match i64::from_str_radix(i.as_str(), i.radix()) {
+                Ok(i) => Some(i),
+                Err(_) => {
+                    let message = format!("must fit in a 64-bit integer, got {i}");
+                    self.errors.push(self.map.error(&path, message));
+                    None
+                }
+            },
+            other => {
+                self.wrong_type(&path, "an integer", other);
+                None
+            }
+        }
+    }
+
+    /// A TOML string.
+    pub(crate) fn string(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+    ) -> Option<String> {
+        let (path, value) = self.get(section, key)?;
+        match value.get_ref() {
+            DeValue::String(s) => Some(s.to_string()),
+            other => {
+                self.wrong_type(&path, "a string", other);
+                None
+            }
+        }
+    }
+
+    /// A TOML boolean.
+    pub(crate) fn boolean(&mut self, section: &mut Section<'a>, key: &'static str) -> Option<bool> {
+        let (path, value) = self.get(section, key)?;
+        match value.get_ref() {
+            DeValue::Boolean(b) => Some(*b),
+            other => {
+                self.wrong_type(&path, "true or false", other);
+                None
+            }
+        }
+    }
+
+    /// An array of numbers; each element's location is recorded as `key[i]`.
+    pub(crate) fn numbers(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+    ) -> Option<Vec<f64>> {
+        let (path, value) = self.get(section, key)?;
+        let DeValue::Array(array) = value.get_ref() else {
+            self.wrong_type(&path, "an array of numbers", value.get_ref());
+            return None;
+        };
+        let mut numbers = Vec::with_capacity(array.len());
+        for (i, element) in array.iter().enumerate() {
+            let element_path = format!("{path}[{i}]");
+            self.record(&element_path, element);
+            numbers.push(self.number_value(&element_path, element));
+        }
+        numbers.into_iter().collect()
+    }
+
+    /// A two-element array of numbers, e.g. `[-0.1, 0.1]`.
+    pub(crate) fn pair(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+        what: &str,
+    ) -> Option<[f64; 2]> {
+        let (path, value) = self.get(section, key)?;
+        self.pair_value(&path, value, what)
+    }
+
+    fn pair_value(
+        &mut self,
+        path: &str,
+        value: &Spanned<DeValue<'_>>,
+        what: &str,
+    ) -> Option<[f64; 2]> {
+        let expected = format!("a pair of numbers {what}");
+        let DeValue::Array(array) = value.get_ref() else {
+            self.wrong_type(path, &expected, value.get_ref());
+            return None;
+        };
+        if array.len() != 2 {
+            let message = format!("must be {expected}, got an array of {}", array.len());
+            self.errors.push(self.map.error(path, message));
+            return None;
+        }
+        let first = self.number_value(path, &array[0]);
+        let second = self.number_value(path, &array[1]);
+        Some([first?, second?])
+    }
+
+    /// An array of pairs of numbers, e.g. a spring curve; element `i` is located as `key[i]`.
+    pub(crate) fn pairs(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+        what: &str,
+    ) -> Option<Vec<[f64; 2]>> {
+        let (path, value) = self.get(section, key)?;
+        let DeValue::Array(array) = value.get_ref() else {
+            let expected = format!("an array of pairs {what}");
+            self.wrong_type(&path, &expected, value.get_ref());
+            return None;
+        };
+        let mut pairs = Vec::with_capacity(array.len());
+        for (i, element) in array.iter().enumerate() {
+            let element_path = format!("{path}[{i}]");
+            self.record(&element_path, element);
+            pairs.push(self.pair_value(&element_path, element, what));
+        }
+        pairs.into_iter().collect()
+    }
+
+    /// A sub-table, written as `[parent.key]` or inline as `key = { … }`.
+    pub(crate) fn section(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+    ) -> Option<Section<'a>> {
+        let (path, value) = self.get(section, key)?;
+        match value.get_ref() {
+            DeValue::Table(table) => Some(Section {
+                table,
+                path,
+                known: Vec::new(),
+            }),
+            other => {
+                self.wrong_type(&path, &format!("a table ([{path}])"), other);
+                None
+            }
+        }
+    }
+
+    /// An array of tables (`[[key]]`); element `i` has the path `key[i]`.
+    pub(crate) fn sections(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+    ) -> Vec<Section<'a>> {
+        let Some((path, value)) = self.get(section, key) else {
+            return Vec::new();
+        };
+        let DeValue::Array(array) = value.get_ref() else {
+            self.wrong_type(
+                &path,
+                &format!("an array of tables ([[{path}]])"),
+                value.get_ref(),
+            );
+            return Vec::new();
+        };
+        let mut sections = Vec::with_capacity(array.len());
+        for (i, element) in array.iter().enumerate() {
+            let element_path = format!("{path}[{i}]");
+            self.record(&element_path, element);
+            match element.get_ref() {
+                DeValue::Table(table) => sections.push(Section {
+                    table,
+                    path: element_path,
+                    known: Vec::new(),
+                }),
+                other => self.wrong_type(&element_path, &format!("a table ([[{path}]])"), other),
+            }
+        }
+        sections
+    }
+
+    /// Reports every key of `section` the schema did not ask for, with a suggestion when a
+    /// known key is close, or else the list of valid keys.
+    pub(crate) fn finish(&mut self, section: Section<'a>) {
+        for (key, _) in section.table.iter() {
+            let name: &str = key.get_ref();
+            if section.known.contains(&name) {
+                continue;
+            }
+            let path = join(&section.path, name);
+            let message = match closest(name, &section.known) {
+                Some(suggestion) => format!("unknown key, did you mean `{suggestion}`?"),
+                None => format!("unknown key; valid keys here: {}", section.known.join(", ")),
+            };
+            let location = self.lines.locate(key.span().start);
+            self.errors.push(ConfigError::new(
+                self.map.file(),
+                Some(location),
+                path,
+                message,
+            ));
+        }
+    }
+}
