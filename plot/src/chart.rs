@@ -82,6 +82,24 @@ impl Area {
     fn bottom(&self) -> f64 {
         self.top + self.height
     }
+    /// Whether a pixel lies inside the area (its edges included, to half a pixel).
+    fn contains(&self, (x, y): (f64, f64)) -> bool {
+        (self.left - 0.5..=self.right() + 0.5).contains(&x)
+            && (self.top - 0.5..=self.bottom() + 0.5).contains(&y)
+    }
+
+    /// Maps data points to pixels; a point off either scale becomes a gap.
+    fn pixels(&self, x_axis: &Axis, y_axis: &Axis, points: &[(f64, f64)]) -> Vec<Pixel> {
+        points
+            .iter()
+            .map(|&(x, y)| {
+                let fx = x_axis.scale.fraction(x)?;
+                let fy = y_axis.scale.fraction(y)?;
+                Some(self.pixel(fx, fy))
+            })
+            .collect()
+    }
+
     /// Maps axis fractions to pixels, bounded so far-off points stay finite and harmless.
     fn pixel(&self, fx: f64, fy: f64) -> (f64, f64) {
         let fx = fx.clamp(-4.0, 5.0);
@@ -163,22 +181,29 @@ impl Figure<'_> {
             let x_labels = i + 1 == self.panels.len();
             draw_grid(&mut doc, area, &axes.x, y_axis, x_labels);
             draw_marker_lines(&mut doc, area, &axes.x, &axes.markers);
+            let traces: Vec<(&LegendEntry<'_>, Vec<Pixel>)> = panel
+                .traces
+                .iter()
+                .zip(&legend)
+                .map(|(trace, entry)| (entry, area.pixels(&axes.x, y_axis, &trace.points)))
+                .collect();
+            // Lines are clipped to the plot area; markers are drawn whole when their centre is
+            // inside it (a point on the frame stays visible) and on top of the lines.
             doc.begin_clip(area.left, area.top, area.width, area.height);
-            for (trace, entry) in panel.traces.iter().zip(&legend) {
-                let pixels: Vec<Pixel> = trace
-                    .points
-                    .iter()
-                    .map(|&(x, y)| {
-                        let fx = axes.x.scale.fraction(x)?;
-                        let fy = y_axis.scale.fraction(y)?;
-                        Some(area.pixel(fx, fy))
-                    })
-                    .collect();
-                draw_trace(&mut doc, entry, &pixels);
+            for (entry, pixels) in traces.iter().filter(|(e, _)| e.style != Style::Markers) {
+                draw_line(&mut doc, entry, pixels);
             }
             doc.end_group();
             let frame = "fill=\"none\" stroke=\"#444444\" stroke-width=\"1\"";
             doc.rect(area.left, area.top, area.width, area.height, frame);
+            for (entry, pixels) in traces.iter().filter(|(e, _)| e.style == Style::Markers) {
+                let inside = pixels
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .filter(|&p| area.contains(p));
+                draw_markers(&mut doc, entry, inside);
+            }
             // The y label, centred on the panel, reading upwards.
             let middle = area.top + area.height / 2.0;
             doc.text(
@@ -612,38 +637,38 @@ fn marker_shape(index: usize, x: f64, y: f64) -> String {
     }
 }
 
-fn draw_trace(doc: &mut Document, entry: &LegendEntry<'_>, pixels: &[Pixel]) {
-    match entry.style {
-        Style::Line | Style::DashedLine => {
-            let mut d = String::new();
-            let mut pen_down = false;
-            for pixel in pixels {
-                match pixel {
-                    Some((x, y)) => {
-                        d.push(if pen_down { 'L' } else { 'M' });
-                        d.push_str(&num(*x));
-                        d.push(' ');
-                        d.push_str(&num(*y));
-                        pen_down = true;
-                    }
-                    // A skipped point breaks the line.
-                    None => pen_down = false,
-                }
+/// Draws a line through the pixels, broken where a point was skipped.
+fn draw_line(doc: &mut Document, entry: &LegendEntry<'_>, pixels: &[Pixel]) {
+    let mut d = String::new();
+    let mut pen_down = false;
+    for pixel in pixels {
+        match pixel {
+            Some((x, y)) => {
+                d.push(if pen_down { 'L' } else { 'M' });
+                d.push_str(&num(*x));
+                d.push(' ');
+                d.push_str(&num(*y));
+                pen_down = true;
             }
-            if !d.is_empty() {
-                doc.path(&d, &stroke_attrs(entry.style, entry.colour));
-            }
+            None => pen_down = false,
         }
-        Style::Markers => {
-            let d: String = pixels
-                .iter()
-                .flatten()
-                .map(|&(x, y)| marker_shape(entry.shape, x, y))
-                .collect();
-            if !d.is_empty() {
-                doc.path(&d, &marker_attrs(entry.colour));
-            }
-        }
+    }
+    if !d.is_empty() {
+        doc.path(&d, &stroke_attrs(entry.style, entry.colour));
+    }
+}
+
+/// Draws the entry's marker shape at each pixel.
+fn draw_markers(
+    doc: &mut Document,
+    entry: &LegendEntry<'_>,
+    pixels: impl Iterator<Item = (f64, f64)>,
+) {
+    let d: String = pixels
+        .map(|(x, y)| marker_shape(entry.shape, x, y))
+        .collect();
+    if !d.is_empty() {
+        doc.path(&d, &marker_attrs(entry.colour));
     }
 }
 

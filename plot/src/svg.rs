@@ -156,6 +156,7 @@ impl Document {
     /// The finished document.
     pub(crate) fn finish(self, title: &str) -> String {
         let mut out = String::with_capacity(self.body.len() + 400);
+        out.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
         let _ = writeln!(
             out,
             "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"{}\" fill=\"#222222\">",
