@@ -7,9 +7,11 @@
 //!   [`crate::GainSchedule`]); 1 for a linear spring;
 //! - the command is clamped to the configured command limits (which always contain 0) and
 //!   [`LawOutput::saturated`] says when the clamp acted;
-//! - any non-finite input, a period ≤ 0, a gain scale ≤ 0, or arithmetic that would leave
-//!   the finite numbers gives command 0 with [`LawOutput::invalid_input`] set and leaves the
-//!   law's state untouched: no input makes a law panic or return a non-finite command.
+//! - any non-finite input, a period ≤ 0 or a gain scale ≤ 0 gives command 0 with
+//!   [`LawOutput::invalid_input`] set and leaves the law's state untouched; finite inputs so
+//!   absurd that the arithmetic overflows to NaN are treated the same way (a PD derivative
+//!   then restarts from that sample). No input makes a law panic or return a non-finite
+//!   command.
 //!
 //! Discretisation (what `sea-model` must reproduce to predict the closed loop): the
 //! command computed from the sample at `t_k` is meant to be held over one period (ZOH);

@@ -111,17 +111,19 @@ impl PdLaw {
             DerivativeSource::Error => e,
             DerivativeSource::Measurement => -input.measured,
         };
-        // Work on a copy so that an overflow leaves the filter state untouched.
-        let mut derivative = self.derivative;
-        let rate = derivative.step(source);
-        let s = input.gain_scale;
-        let ff = if self.feedforward { input.desired } else { 0.0 };
-        let raw = ff + s * (self.gains.kp * e + self.gains.kd * rate);
-        if !rate.is_finite() || raw.is_nan() {
+        // A rate that overflows (a jump between absurd but finite values) restarts the
+        // derivative filter from this sample; this one cycle then commands 0.
+        let rate = self.derivative.step(source);
+        if !rate.is_finite() {
             return LawOutput::INVALID;
         }
-        self.derivative = derivative;
-        LawOutput::limited(raw, e, &self.limits)
+        let s = input.gain_scale;
+        let ff = if self.feedforward { input.desired } else { 0.0 };
+        LawOutput::limited(
+            ff + s * (self.gains.kp * e + self.gains.kd * rate),
+            e,
+            &self.limits,
+        )
     }
 
     /// Clears the derivative filter.
