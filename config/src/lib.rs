@@ -136,15 +136,26 @@ impl RobotConfig {
         let (map, mut errors) = reader.into_parts();
         match validate::validate(raw, map) {
             Ok(config) if errors.is_empty() => Ok(config),
-            Ok(_) => Err(ConfigErrors::from_errors(errors)
-                .unwrap_or_else(|| ConfigError::new(file, None, "", "invalid robot file").into())),
+            Ok(_) => Err(Self::collected(errors, file)),
             Err(more) => {
                 errors.extend(more);
-                Err(ConfigErrors::from_errors(errors).unwrap_or_else(|| {
-                    ConfigError::new(file, None, "", "invalid robot file").into()
-                }))
+                Err(Self::collected(errors, file))
             }
         }
+    }
+
+    /// Wraps collected errors; none at all where validation failed would be a bug in this
+    /// crate, reported as such rather than hidden.
+    fn collected(errors: Vec<ConfigError>, file: &str) -> ConfigErrors {
+        ConfigErrors::from_errors(errors).unwrap_or_else(|| {
+            ConfigError::new(
+                file,
+                None,
+                "",
+                "rejected without a reason (a bug in sea-config: please report it)",
+            )
+            .into()
+        })
     }
 
     /// The file name given when the config was read.

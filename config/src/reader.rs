@@ -77,6 +77,8 @@ impl<'a> Reader<'a> {
 
     /// The root table of the document as a section with an empty path.
     pub(crate) fn root(&mut self, table: &'a DeTable<'a>) -> Section<'a> {
+        // Errors about missing top-level tables point at the start of the file.
+        self.map.insert(String::new(), self.lines.locate(0));
         Section {
             table,
             path: String::new(),
@@ -84,9 +86,16 @@ impl<'a> Reader<'a> {
         }
     }
 
-    /// Reports a TOML syntax error at byte `offset`.
+    /// Reports a TOML syntax error at byte `offset`, unless one was already reported on
+    /// that line (the parser's recovery tends to cascade within a line).
     pub(crate) fn syntax_error(&mut self, offset: Option<usize>, message: &str) {
         let location = offset.map(|o| self.lines.locate(o));
+        let same_line = |e: &ConfigError| {
+            e.location().map(|l| l.line) == location.map(|l| l.line) && location.is_some()
+        };
+        if self.errors.iter().any(same_line) {
+            return;
+        }
         self.errors.push(ConfigError::new(
             self.map.file(),
             location,
@@ -280,7 +289,7 @@ impl<'a> Reader<'a> {
                 known: Vec::new(),
             }),
             other => {
-                self.wrong_type(&path, &format!("a table ([{path}])"), other);
+                self.wrong_type(&path, &format!("a table ([{}])", header(&path)), other);
                 None
             }
         }
@@ -320,19 +329,31 @@ impl<'a> Reader<'a> {
     }
 
     /// Reports every key of `section` the schema did not ask for, with a suggestion when a
-    /// known key is close, or else the list of valid keys.
+    /// known key is close, or else the list of valid keys. A suggested key that is absent
+    /// is marked as written (at the typo), so it is not also reported missing.
     pub(crate) fn finish(&mut self, section: Section<'a>) {
-        for (key, _) in section.table.iter() {
+        for (key, value) in section.table.iter() {
             let name: &str = key.get_ref();
             if section.known.contains(&name) {
                 continue;
             }
             let path = join(&section.path, name);
-            let message = match closest(name, &section.known) {
-                Some(suggestion) => format!("unknown key, did you mean `{suggestion}`?"),
-                None => format!("unknown key; valid keys here: {}", section.known.join(", ")),
+            let what = if value.get_ref().is_table() {
+                "unknown table"
+            } else {
+                "unknown key"
             };
             let location = self.lines.locate(key.span().start);
+            let message = match closest(name, &section.known) {
+                Some(suggestion) => {
+                    let suggested = join(&section.path, suggestion);
+                    if self.map.locate(&suggested).is_none() {
+                        self.map.insert(suggested, location);
+                    }
+                    format!("{what}, did you mean `{suggestion}`?")
+                }
+                None => format!("{what}; valid keys here: {}", section.known.join(", ")),
+            };
             self.errors.push(ConfigError::new(
                 self.map.file(),
                 Some(location),
@@ -341,4 +362,19 @@ impl<'a> Reader<'a> {
             ));
         }
     }
+}
+
+/// The TOML header spelling of a table path: `actuator[0].spring` → `actuator.spring`.
+fn header(path: &str) -> String {
+    let mut out = String::with_capacity(path.len());
+    let mut in_index = false;
+    for ch in path.chars() {
+        match ch {
+            '[' => in_index = true,
+            ']' => in_index = false,
+            _ if !in_index => out.push(ch),
+            _ => {}
+        }
+    }
+    out
 }

@@ -88,13 +88,16 @@ impl SourceMap {
     }
 }
 
-/// `a.b[2].c` → `a.b[2]` → `a.b` → `a` → none.
+/// `a.b[2].c` → `a.b[2]` → `a.b` → `a` → `` (the file itself) → none.
 fn parent(path: &str) -> Option<&str> {
+    if path.is_empty() {
+        return None;
+    }
     if let Some(stripped) = path.strip_suffix(']') {
         let open = stripped.rfind('[')?;
         return Some(&path[..open]);
     }
-    path.rfind('.').map(|dot| &path[..dot])
+    Some(path.rfind('.').map_or("", |dot| &path[..dot]))
 }
 
 #[cfg(test)]
@@ -122,6 +125,7 @@ mod tests {
         assert_eq!(map.locate_nearest("actuator[1].em.motor_mass"), Some(at));
         assert_eq!(map.locate_nearest("actuator[0].em"), None);
         assert_eq!(parent("a.b[2]"), Some("a.b"));
-        assert_eq!(parent("a"), None);
+        assert_eq!(parent("a"), Some(""));
+        assert_eq!(parent(""), None);
     }
 }

@@ -284,24 +284,16 @@ pub(crate) fn validate(raw: RawRobot, map: SourceMap) -> Result<RobotConfig, Vec
     let buses = buses(&mut c, raw.buses);
     let actuators = actuators(&mut c, raw.actuators, &buses, timing);
     let errors = c.errors;
-    match (instance, rt, errors.is_empty()) {
-        (Some(instance), Some(rt), true) => {
-            let buses: Option<Vec<Bus>> = buses.into_iter().map(|(_, b)| b).collect();
-            match (buses, actuators) {
-                (Some(buses), Some(actuators)) => {
-                    Ok(RobotConfig::new(instance, rt, buses, actuators, map))
-                }
-                _ => Err(vec![map.error(
-                    "",
-                    "could not be validated (internal error: a failed check reported nothing)",
-                )]),
-            }
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    let buses: Option<Vec<Bus>> = buses.into_iter().map(|(_, b)| b).collect();
+    match (instance, rt, buses, actuators) {
+        (Some(instance), Some(rt), Some(buses), Some(actuators)) => {
+            Ok(RobotConfig::new(instance, rt, buses, actuators, map))
         }
-        (_, _, true) => Err(vec![map.error(
-            "",
-            "could not be validated (internal error: a failed check reported nothing)",
-        )]),
-        _ => Err(errors),
+        // Only values the low stage already reported (ill-typed ones) fail silently here.
+        _ => Err(Vec::new()),
     }
 }
 
@@ -381,15 +373,16 @@ fn buses(c: &mut Check<'_>, raw: Vec<RawBus>) -> Vec<(String, Option<Bus>)> {
     let mut out = Vec::with_capacity(raw.len());
     for bus in raw {
         let p = |key: &str| join(&bus.path, key);
-        let name = c.name(&p("name"), bus.name, 31);
-        if let Some(name) = &name {
-            if let Some(first) = names.get(name) {
+        let mut name = c.name(&p("name"), bus.name, 31);
+        if let Some(n) = &name {
+            if let Some(first) = names.get(n) {
                 c.error(
                     &p("name"),
-                    format!("duplicate bus name \"{name}\" (first used by {first})"),
+                    format!("duplicate bus name \"{n}\" (first used by {first})"),
                 );
+                name = None;
             } else {
-                names.insert(name.clone(), bus.path.clone());
+                names.insert(n.clone(), bus.path.clone());
             }
         }
         let interface = c
@@ -569,8 +562,9 @@ fn resolve_bus(
     {
         return Some(BusIndex(i));
     }
-    if buses.iter().any(|(_, b)| b.is_none()) {
-        // A bus with errors may be the one meant; its own errors say what to fix.
+    if known.is_empty() || buses.iter().any(|(_, b)| b.is_none()) {
+        // No valid bus at all, or a bus with errors that may be the one meant: the buses'
+        // own errors say what to fix.
         return None;
     }
     let mut message = format!(

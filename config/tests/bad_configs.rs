@@ -1,0 +1,487 @@
+//! The table of bad robot files and their exact messages.
+//!
+//! Each case edits one valid base file and states every message the edit must produce,
+//! word for word. The same table is rendered to `config/BAD_CONFIGS.md`; the test fails
+//! when that file differs from the table, and `UPDATE_BAD_CONFIGS=1 cargo test -p
+//! sea-config --test bad_configs` rewrites it.
+
+use sea_config::RobotConfig;
+
+/// A valid robot: an EM and a hydraulic actuator on two buses.
+const BASE: &str = r#"[instance]
+name = "demo"
+
+[rt]
+rate_hz = 1000.0
+priority = 80
+sync_window_s = 0.0005
+
+[[bus]]
+name = "leg"
+interface = "can0"
+
+[[bus]]
+name = "arm"
+interface = "can1"
+fd = true
+data_bitrate = 5000000
+
+[[actuator]]
+name = "knee"
+bus = "leg"
+node_id = 1
+kind = "em"
+spring = { stiffness = 286000.0 }
+  [actuator.em]
+  motor_mass = 128.0
+  damping = 2500.0
+  force_limit = 1350.0
+  velocity_limit = 0.25
+  [actuator.limits]
+  force = 1350.0
+  deflection = 0.005
+  [actuator.control]
+  law = "pd"
+  kp = 16.0
+  kd = 0.16
+
+[[actuator]]
+name = "ankle"
+bus = "arm"
+node_id = 1
+kind = "hydraulic"
+  [actuator.spring]
+  curve = [[-0.01, -2800.0], [0.0, 0.0], [0.01, 2800.0]]
+  [actuator.hydraulic]
+  piston_area = 1.29e-4
+  valve_flow_gain = 0.0197
+  valve_time_constant = 0.00142
+  supply_pressure = 2.07e7
+  max_flow = 1.97e-4
+  current_limit = 0.01
+  [actuator.limits]
+  force = 2500.0
+  deflection = 0.009
+  [actuator.control]
+  law = "pi"
+  kp = 7.5e-6
+  ki = 50.0
+  [actuator.load]
+  kind = "free_mass"
+  mass = 18.0
+"#;
+
+/// One bad file: the base with `edits` applied (each `from` must occur exactly once).
+struct Case {
+    name: &'static str,
+    edits: &'static [(&'static str, &'static str)],
+    expected: &'static [&'static str],
+}
+
+const CASES: &[Case] = &[
+    Case {
+        name: "TOML syntax error",
+        edits: &[("motor_mass = 128.0", "motor_mass = = 128.0")],
+        expected: &["robot.toml:26:16: TOML syntax: extra `=`, expected nothing"],
+    },
+    Case {
+        name: "unknown key, with a suggestion",
+        edits: &[("motor_mass = 128.0", "motor_mas = 128.0")],
+        expected: &[
+            "robot.toml:26:3: actuator[0].em.motor_mas: unknown key, did you mean `motor_mass`?",
+        ],
+    },
+    Case {
+        name: "unknown key, without a suggestion: the valid keys are listed",
+        edits: &[("name = \"demo\"", "name = \"demo\"\ncolour = \"red\"")],
+        expected: &["robot.toml:3:1: instance.colour: unknown key; valid keys here: name"],
+    },
+    Case {
+        name: "unknown table at the top",
+        edits: &[("[rt]\n", "[realtime]\nrate_hz = 1000.0\n\n[rt]\n")],
+        expected: &[
+            "robot.toml:4:2: realtime: unknown table; valid keys here: instance, rt, bus, actuator",
+        ],
+    },
+    Case {
+        name: "missing required field",
+        edits: &[("  motor_mass = 128.0\n", "")],
+        expected: &[
+            "robot.toml:25:3: actuator[0].em.motor_mass: missing; give reflected motor mass m_m (> 0 kg)",
+        ],
+    },
+    Case {
+        name: "missing required table",
+        edits: &[(
+            "[rt]\nrate_hz = 1000.0\npriority = 80\nsync_window_s = 0.0005\n",
+            "",
+        )],
+        expected: &["robot.toml:1:1: rt: missing; add an [rt] table with rate_hz = …"],
+    },
+    Case {
+        name: "wrong type: string for a number",
+        edits: &[("rate_hz = 1000.0", "rate_hz = \"fast\"")],
+        expected: &["robot.toml:5:11: rt.rate_hz: must be a number, got a string"],
+    },
+    Case {
+        name: "wrong type: float for an integer",
+        edits: &[("node_id = 1\nkind = \"em\"", "node_id = 1.5\nkind = \"em\"")],
+        expected: &["robot.toml:22:11: actuator[0].node_id: must be an integer, got a float"],
+    },
+    Case {
+        name: "wrong type: a value where a table belongs",
+        edits: &[("spring = { stiffness = 286000.0 }", "spring = 286000.0")],
+        expected: &[
+            "robot.toml:24:10: actuator[0].spring: must be a table ([actuator.spring]), got a float",
+        ],
+    },
+    Case {
+        name: "wrong type: [bus] instead of [[bus]]",
+        edits: &[
+            (
+                "[[bus]]\nname = \"arm\"\ninterface = \"can1\"\nfd = true\ndata_bitrate = 5000000\n",
+                "",
+            ),
+            ("[[bus]]\nname = \"leg\"", "[bus]\nname = \"leg\""),
+        ],
+        expected: &["robot.toml:9:1: bus: must be an array of tables ([[bus]]), got a table"],
+    },
+    Case {
+        name: "not a finite number",
+        edits: &[("damping = 2500.0", "damping = nan")],
+        expected: &["robot.toml:27:13: actuator[0].em.damping: must be a finite number, got NaN"],
+    },
+    Case {
+        name: "rate out of range",
+        edits: &[("rate_hz = 1000.0", "rate_hz = 50.0")],
+        expected: &["robot.toml:5:11: rt.rate_hz: must be in 100–10000 Hz (cycle rate), got 50"],
+    },
+    Case {
+        name: "priority out of range",
+        edits: &[("priority = 80", "priority = 0")],
+        expected: &["robot.toml:6:12: rt.priority: must be in 1–99 (SCHED_FIFO priority), got 0"],
+    },
+    Case {
+        name: "sync window not shorter than the period",
+        edits: &[("sync_window_s = 0.0005", "sync_window_s = 0.002")],
+        expected: &[
+            "robot.toml:7:17: rt.sync_window_s: must be > 0 s and < the cycle period 0.001 s (wait for TPDOs after SYNC), got 0.002",
+        ],
+    },
+    Case {
+        name: "node id out of range",
+        edits: &[("node_id = 1\nkind = \"em\"", "node_id = 128\nkind = \"em\"")],
+        expected: &[
+            "robot.toml:22:11: actuator[0].node_id: must be in 1–127 (CANopen node id), got 128",
+        ],
+    },
+    Case {
+        name: "negative mass",
+        edits: &[("motor_mass = 128.0", "motor_mass = -128.0")],
+        expected: &[
+            "robot.toml:26:16: actuator[0].em.motor_mass: must be > 0 kg (reflected motor mass m_m), got -128",
+        ],
+    },
+    Case {
+        name: "zero stiffness",
+        edits: &[(
+            "spring = { stiffness = 286000.0 }",
+            "spring = { stiffness = 0.0 }",
+        )],
+        expected: &[
+            "robot.toml:24:24: actuator[0].spring.stiffness: must be > 0 N/m (spring stiffness k_s), got 0",
+        ],
+    },
+    Case {
+        name: "negative piston area",
+        edits: &[("piston_area = 1.29e-4", "piston_area = -1.29e-4")],
+        expected: &[
+            "robot.toml:46:17: actuator[1].hydraulic.piston_area: must be > 0 m² (piston area A), got -0.000129",
+        ],
+    },
+    Case {
+        name: "zero valve time constant",
+        edits: &[("valve_time_constant = 0.00142", "valve_time_constant = 0")],
+        expected: &[
+            "robot.toml:48:25: actuator[1].hydraulic.valve_time_constant: must be > 0 s (valve time constant τ_v), got 0",
+        ],
+    },
+    Case {
+        name: "restitution out of 0–1",
+        edits: &[(
+            "kind = \"free_mass\"\n  mass = 18.0",
+            "kind = \"mass_gravity\"\n  mass = 18.0\n  end_stop = -0.05\n  restitution = 1.5",
+        )],
+        expected: &[
+            "robot.toml:63:17: actuator[1].load.restitution: must be in 0–1 (coefficient of restitution at the end stop), got 1.5",
+        ],
+    },
+    Case {
+        name: "non-increasing spring curve",
+        edits: &[("[0.0, 0.0], [0.01, 2800.0]", "[0.0, 0.0], [0.0, 2800.0]")],
+        expected: &[
+            "robot.toml:44:42: actuator[1].spring.curve[2]: deflection must increase strictly along the curve: 0 m is not > 0 m of actuator[1].spring.curve[1]",
+        ],
+    },
+    Case {
+        name: "spring curve with falling force",
+        edits: &[("[0.0, 0.0], [0.01, 2800.0]", "[0.0, 0.0], [0.01, -5.0]")],
+        expected: &[
+            "robot.toml:44:42: actuator[1].spring.curve[2]: force must increase strictly along the curve (positive stiffness): -5 N is not > 0 N of actuator[1].spring.curve[1]",
+        ],
+    },
+    Case {
+        name: "two spring forms",
+        edits: &[(
+            "spring = { stiffness = 286000.0 }",
+            "spring = { stiffness = 286000.0, curve = [[0.0, 0.0], [0.01, 2860.0]] }",
+        )],
+        expected: &[
+            "robot.toml:24:42: actuator[0].spring.curve: give either stiffness or curve, not both (a spring is linear or a curve)",
+        ],
+    },
+    Case {
+        name: "no spring form",
+        edits: &[("spring = { stiffness = 286000.0 }", "spring = {}")],
+        expected: &[
+            "robot.toml:24:10: actuator[0].spring: needs stiffness (k_s, N/m) or curve ([[deflection m, force N], …])",
+        ],
+    },
+    Case {
+        name: "duplicate actuator names",
+        edits: &[("name = \"ankle\"", "name = \"knee\"")],
+        expected: &[
+            "robot.toml:39:8: actuator[1].name: duplicate actuator name \"knee\" (first used by actuator[0])",
+        ],
+    },
+    Case {
+        name: "duplicate node id on a bus",
+        edits: &[("bus = \"arm\"", "bus = \"leg\"")],
+        expected: &[
+            "robot.toml:41:11: actuator[1].node_id: node id 1 is already used on bus \"leg\" by actuator[0] (knee); node ids must be unique per bus",
+        ],
+    },
+    Case {
+        name: "unknown bus reference",
+        edits: &[("bus = \"arm\"", "bus = \"amr\"")],
+        expected: &["robot.toml:40:7: actuator[1].bus: unknown bus \"amr\"; did you mean \"arm\"?"],
+    },
+    Case {
+        name: "duplicate bus name",
+        edits: &[("name = \"arm\"", "name = \"leg\"")],
+        expected: &[
+            "robot.toml:14:8: bus[1].name: duplicate bus name \"leg\" (first used by bus[0])",
+        ],
+    },
+    Case {
+        name: "data bit rate on a classic bus",
+        edits: &[(
+            "interface = \"can0\"",
+            "interface = \"can0\"\ndata_bitrate = 5000000",
+        )],
+        expected: &[
+            "robot.toml:12:16: bus[0].data_bitrate: only for CAN FD buses; set fd = true or remove it",
+        ],
+    },
+    Case {
+        name: "CAN FD bus without its data bit rate",
+        edits: &[("data_bitrate = 5000000\n", "")],
+        expected: &[
+            "robot.toml:13:1: bus[1].data_bitrate: missing; a CAN FD bus needs its data-phase bit rate in bit/s, e.g. 5000000",
+        ],
+    },
+    Case {
+        name: "unknown kind, with a suggestion",
+        edits: &[("kind = \"em\"", "kind = \"emm\"")],
+        expected: &[
+            "robot.toml:23:8: actuator[0].kind: must be one of \"velocity_source\", \"hydraulic\", \"em\", got \"emm\"; did you mean \"em\"?",
+        ],
+    },
+    Case {
+        name: "wrong law for the kind",
+        edits: &[("law = \"pd\"", "law = \"pi\"")],
+        expected: &[
+            "robot.toml:34:9: actuator[0].control.law: law \"pi\" does not fit kind = \"em\"; use law = \"pd\" (p ↔ velocity_source, pi ↔ hydraulic, pd ↔ em)",
+        ],
+    },
+    Case {
+        name: "kind changed: the other kind's section, the missing one and the law all reported",
+        edits: &[("kind = \"em\"", "kind = \"velocity_source\"")],
+        expected: &[
+            "robot.toml:19:1: actuator[0].velocity_source: missing; kind = \"velocity_source\" needs an [actuator.velocity_source] table",
+            "robot.toml:25:3: actuator[0].em: section for kind = \"em\", but this actuator is kind = \"velocity_source\"; remove it",
+            "robot.toml:34:9: actuator[0].control.law: law \"pd\" does not fit kind = \"velocity_source\"; use law = \"p\" (p ↔ velocity_source, pi ↔ hydraulic, pd ↔ em)",
+        ],
+    },
+    Case {
+        name: "a key of another law",
+        edits: &[("kd = 0.16", "kd = 0.16\n  ki = 5.0")],
+        expected: &[
+            "robot.toml:37:8: actuator[0].control.ki: only for law = \"pi\" (this law is \"pd\"); remove it",
+        ],
+    },
+    Case {
+        name: "gains and design targets together",
+        edits: &[(
+            "kd = 0.16",
+            "kd = 0.16\n  design = { bandwidth_hz = 30.0, damping_ratio = 1.0 }",
+        )],
+        expected: &[
+            "robot.toml:35:8: actuator[0].control.kp: gains and design targets exclude each other; remove the gains or the design table",
+        ],
+    },
+    Case {
+        name: "design targets above the Nyquist frequency",
+        edits: &[(
+            "kp = 16.0\n  kd = 0.16",
+            "design = { bandwidth_hz = 600.0, damping_ratio = 1.0 }",
+        )],
+        expected: &[
+            "robot.toml:35:29: actuator[0].control.design.bandwidth_hz: must be below the Nyquist frequency 500 Hz of rt.rate_hz (closed-loop bandwidth ω_c/2π), got 600",
+        ],
+    },
+    Case {
+        name: "command limit above the drive's saturation",
+        edits: &[(
+            "force = 1350.0\n  deflection = 0.005",
+            "force = 1350.0\n  deflection = 0.005\n  command = 2000.0",
+        )],
+        expected: &[
+            "robot.toml:33:13: actuator[0].limits.command: must be > 0 and ≤ em.force_limit = 1350 N (command clamp), got 2000",
+        ],
+    },
+    Case {
+        name: "deflection limit outside the spring curve",
+        edits: &[("deflection = 0.009", "deflection = 0.02")],
+        expected: &[
+            "robot.toml:54:16: actuator[1].limits.deflection: must lie within the spring curve's deflection range -0.01–0.01 m (±limit), got 0.02",
+        ],
+    },
+    Case {
+        name: "dither larger than the rated current",
+        edits: &[("ki = 50.0", "ki = 50.0\n  dither_amplitude = 0.02")],
+        expected: &[
+            "robot.toml:59:22: actuator[1].control.dither_amplitude: must be ≤ hydraulic.current_limit = 0.01 A (the thesis used 1 % of rated current), got 0.02",
+        ],
+    },
+    Case {
+        name: "gain scheduling on a linear spring",
+        edits: &[("kd = 0.16", "kd = 0.16\n  gain_scheduling = true")],
+        expected: &[
+            "robot.toml:37:21: actuator[0].control.gain_scheduling: needs a curve spring (spring.curve): a linear spring has one stiffness",
+        ],
+    },
+    Case {
+        name: "invalid names",
+        edits: &[("name = \"demo\"", "name = \"Demo Robot\"")],
+        expected: &[
+            "robot.toml:2:8: instance.name: must be 1–32 characters of a–z, 0–9, `_` and `-`, got \"Demo Robot\"",
+        ],
+    },
+    Case {
+        name: "many errors in one file are all reported",
+        edits: &[
+            ("rate_hz = 1000.0", "rate_hz = 20000.0"),
+            ("motor_mass = 128.0", "motor_mass = -1.0"),
+            ("max_flow = 1.97e-4", "max_flw = 1.97e-4"),
+        ],
+        expected: &[
+            "robot.toml:5:11: rt.rate_hz: must be in 100–10000 Hz (cycle rate), got 20000",
+            "robot.toml:26:16: actuator[0].em.motor_mass: must be > 0 kg (reflected motor mass m_m), got -1",
+            "robot.toml:50:3: actuator[1].hydraulic.max_flw: unknown key, did you mean `max_flow`?",
+        ],
+    },
+];
+
+fn apply(case: &Case) -> String {
+    let mut source = BASE.to_owned();
+    for (from, to) in case.edits {
+        assert_eq!(
+            source.matches(from).count(),
+            1,
+            "case {:?}: {from:?} must occur exactly once in the base",
+            case.name
+        );
+        source = source.replacen(from, to, 1);
+    }
+    source
+}
+
+fn messages(source: &str) -> Vec<String> {
+    match RobotConfig::parse(source, "robot.toml") {
+        Ok(_) => Vec::new(),
+        Err(errors) => errors.to_string().lines().map(str::to_owned).collect(),
+    }
+}
+
+fn render(results: &[(&Case, Vec<String>)]) -> String {
+    let mut md = String::new();
+    md.push_str("# Bad robot files and their exact messages\n\n");
+    md.push_str(
+        "Generated by `config/tests/bad_configs.rs` (the test fails when this file and the \
+         table differ; `UPDATE_BAD_CONFIGS=1 cargo test -p sea-config --test bad_configs` \
+         rewrites it). Each case edits the valid base file below, named `robot.toml`; every \
+         message the edit produces is listed, in file order.\n\n",
+    );
+    md.push_str("## The base file\n\n```toml\n");
+    md.push_str(BASE);
+    md.push_str("```\n");
+    for (i, (case, got)) in results.iter().enumerate() {
+        md.push_str(&format!("\n## {}. {}\n\n```diff\n", i + 1, case.name));
+        for (from, to) in case.edits {
+            for line in from.lines() {
+                md.push_str(&format!("-{line}\n"));
+            }
+            for line in to.lines() {
+                md.push_str(&format!("+{line}\n"));
+            }
+        }
+        md.push_str("```\n\n```text\n");
+        for line in got {
+            md.push_str(line);
+            md.push('\n');
+        }
+        md.push_str("```\n");
+    }
+    md
+}
+
+#[test]
+fn the_base_file_is_valid() {
+    if let Err(errors) = RobotConfig::parse(BASE, "robot.toml") {
+        panic!("the base file must be valid:\n{errors}");
+    }
+}
+
+#[test]
+fn bad_configs_give_their_exact_messages() {
+    assert!(CASES.len() >= 25, "the table must keep at least 25 cases");
+    let results: Vec<(&Case, Vec<String>)> =
+        CASES.iter().map(|c| (c, messages(&apply(c)))).collect();
+    let mut mismatches = String::new();
+    for (case, got) in &results {
+        if got.is_empty() {
+            mismatches.push_str(&format!("\n{}: the edited file validated\n", case.name));
+        } else if got != case.expected {
+            mismatches.push_str(&format!(
+                "\n{}:\n  expected {:#?}\n  got      {:#?}\n",
+                case.name, case.expected, got
+            ));
+        }
+    }
+    assert!(
+        mismatches.is_empty(),
+        "messages differ from the table:{mismatches}"
+    );
+
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/BAD_CONFIGS.md");
+    let rendered = render(&results);
+    if std::env::var_os("UPDATE_BAD_CONFIGS").is_some() {
+        std::fs::write(path, &rendered).expect("write BAD_CONFIGS.md");
+    }
+    let on_disk = std::fs::read_to_string(path).unwrap_or_default();
+    assert!(
+        on_disk == rendered,
+        "config/BAD_CONFIGS.md is out of date: run UPDATE_BAD_CONFIGS=1 cargo test -p sea-config --test bad_configs"
+    );
+}
