@@ -565,13 +565,14 @@ impl Plant {
                     FlowSaturation::Linear => q * margin,
                     FlowSaturation::Sqrt => q * margin.signum() * margin.abs().sqrt(),
                 };
-                let v = if modes.motion == Motion::Stuck && self.has_friction() {
-                    0.0
+                // A stuck piston blocks the flow.
+                let (v, flow) = if modes.motion == Motion::Stuck && self.has_friction() {
+                    (0.0, 0.0)
                 } else {
-                    flow / area
+                    (flow / area, flow)
                 };
                 dx[XM] = v;
-                (v, if v == 0.0 { 0.0 } else { flow })
+                (v, flow)
             }
             Kind::Em {
                 mass,
