@@ -210,3 +210,67 @@ impl RobotConfig {
         self.source.error(path, message)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn messages(source: &str) -> Vec<String> {
+        match RobotConfig::parse(source, "r.toml") {
+            Ok(_) => panic!("expected errors"),
+            Err(e) => e.into_iter().map(|e| e.to_string()).collect(),
+        }
+    }
+
+    #[test]
+    fn an_empty_file_names_every_missing_table() {
+        assert_eq!(
+            messages(""),
+            [
+                "r.toml:1:1: instance: missing; add an [instance] table with name = \"…\"",
+                "r.toml:1:1: rt: missing; add an [rt] table with rate_hz = …",
+                "r.toml:1:1: bus: missing; add at least one [[bus]] with name and interface",
+                "r.toml:1:1: actuator: missing; add at least one [[actuator]]",
+            ]
+        );
+    }
+
+    #[test]
+    fn errors_come_in_file_order() {
+        let got = messages("[rt]\nrate_hz = 5.0\n[instance]\nname = \"X\"\n");
+        let lines: Vec<&str> = got.iter().map(|m| &m[..9]).collect();
+        assert_eq!(lines, ["r.toml:1:", "r.toml:1:", "r.toml:2:", "r.toml:4:"]);
+    }
+
+    #[test]
+    fn unreadable_file_is_an_error_not_a_panic() {
+        let e = RobotConfig::from_file("/nonexistent/robot.toml").unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.starts_with("/nonexistent/robot.toml: cannot read the robot file: "),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn external_validators_report_against_the_file() {
+        let source = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../examples/minimal.toml"
+        ))
+        .unwrap();
+        let config = RobotConfig::parse(&source, "examples/minimal.toml").unwrap();
+        let (index, joint) = config.actuator("joint").unwrap();
+        assert_eq!((index, joint.node_id), (0, 1));
+        let at = config.locate("bus[0].interface").unwrap();
+        let line = source.lines().nth(at.line as usize - 1).unwrap();
+        assert_eq!(line, "interface = \"can0\"");
+        let e = config.error_at(
+            "bus[0]",
+            "3 actuators at 1000 Hz exceed classic CAN at 1 Mbit/s",
+        );
+        assert_eq!(e.location(), config.locate("bus[0]"));
+        assert_eq!(e.path(), "bus[0]");
+        assert!(e.to_string().starts_with("examples/minimal.toml:"));
+    }
+}

@@ -391,6 +391,120 @@ const CASES: &[Case] = &[
             "robot.toml:50:3: actuator[1].hydraulic.max_flw: unknown key, did you mean `max_flow`?",
         ],
     },
+    Case {
+        name: "CAN bit rate out of range",
+        edits: &[(
+            "interface = \"can0\"",
+            "interface = \"can0\"\nbitrate = 2000000",
+        )],
+        expected: &[
+            "robot.toml:12:11: bus[0].bitrate: must be in 10000–1000000 (nominal bit rate in bit/s), got 2000000",
+        ],
+    },
+    Case {
+        name: "two buses on one interface",
+        edits: &[("interface = \"can1\"", "interface = \"can0\"")],
+        expected: &[
+            "robot.toml:15:13: bus[1].interface: interface \"can0\" is already used by bus[0]; each bus needs its own",
+        ],
+    },
+    Case {
+        name: "static friction below Coulomb friction",
+        edits: &[(
+            "velocity_limit = 0.25",
+            "velocity_limit = 0.25\n  coulomb_friction = 20.0\n  static_friction = 10.0",
+        )],
+        expected: &[
+            "robot.toml:31:21: actuator[0].em.static_friction: must be ≥ coulomb_friction 20 N (static friction F_s), got 10",
+        ],
+    },
+    Case {
+        name: "valve resonance without its damping ratio",
+        edits: &[(
+            "current_limit = 0.01\n",
+            "current_limit = 0.01\n  valve_resonance_hz = 800.0\n",
+        )],
+        expected: &[
+            "robot.toml:45:3: actuator[1].hydraulic.valve_damping_ratio: missing; valve_resonance_hz needs valve_damping_ratio (> 0)",
+        ],
+    },
+    Case {
+        name: "sensor low-pass above the Nyquist frequency",
+        edits: &[(
+            "kind = \"em\"\n",
+            "kind = \"em\"\nsensor = { lowpass_hz = 800.0 }\n",
+        )],
+        expected: &[
+            "robot.toml:24:25: actuator[0].sensor.lowpass_hz: must be below the Nyquist frequency 500 Hz of rt.rate_hz (force low-pass corner; 0 = off), got 800",
+        ],
+    },
+    Case {
+        name: "position window upside down",
+        edits: &[(
+            "deflection = 0.005",
+            "deflection = 0.005\n  position = [0.1, -0.1]",
+        )],
+        expected: &[
+            "robot.toml:33:14: actuator[0].limits.position: must be [min, max] with min < max (motor position window, m), got [0.1, -0.1]",
+        ],
+    },
+    Case {
+        name: "dither frequency without an amplitude",
+        edits: &[("ki = 50.0", "ki = 50.0\n  dither_hz = 100.0")],
+        expected: &[
+            "robot.toml:59:15: actuator[1].control.dither_hz: needs dither_amplitude (A) beside it, or remove it",
+        ],
+    },
+    Case {
+        name: "heartbeat timeout not longer than a period",
+        edits: &[(
+            "kind = \"em\"\n",
+            "kind = \"em\"\ntimeouts = { heartbeat_s = 0.0005 }\n",
+        )],
+        expected: &[
+            "robot.toml:24:28: actuator[0].timeouts.heartbeat_s: must be > the cycle period 0.001 s (drive heartbeat timeout), got 0.0005",
+        ],
+    },
+    Case {
+        name: "unknown stale reaction, with a suggestion",
+        edits: &[(
+            "kind = \"em\"\n",
+            "kind = \"em\"\ntimeouts = { stale_reaction = \"disabel\" }\n",
+        )],
+        expected: &[
+            "robot.toml:24:31: actuator[0].timeouts.stale_reaction: must be one of \"zero_force_then_disable\", \"disable\", got \"disabel\"; did you mean \"disable\"?",
+        ],
+    },
+    Case {
+        name: "a load key the load kind does not use",
+        edits: &[(
+            "kind = \"free_mass\"\n  mass = 18.0",
+            "kind = \"fixed\"\n  mass = 18.0",
+        )],
+        expected: &[
+            "robot.toml:61:10: actuator[1].load.mass: not used by load kind = \"fixed\" (it takes no other keys); remove it",
+        ],
+    },
+    Case {
+        name: "restitution without an end stop",
+        edits: &[
+            ("mass = 18.0\n", "mass = 18.0\n  restitution = 0.3\n"),
+            ("kind = \"free_mass\"", "kind = \"mass_gravity\""),
+        ],
+        expected: &[
+            "robot.toml:62:17: actuator[1].load.restitution: needs end_stop (m) beside it, or remove it",
+        ],
+    },
+    Case {
+        name: "impedance frequencies not increasing",
+        edits: &[(
+            "  mass = 18.0\n",
+            "  mass = 18.0\n  [actuator.analysis]\n  impedance_frequencies_hz = [1.0, 10.0, 10.0]\n",
+        )],
+        expected: &[
+            "robot.toml:63:42: actuator[1].analysis.impedance_frequencies_hz[2]: frequencies must increase strictly: 10 Hz is not > 10 Hz of actuator[1].analysis.impedance_frequencies_hz[1]",
+        ],
+    },
 ];
 
 fn apply(case: &Case) -> String {
