@@ -62,6 +62,8 @@ pub struct CurvePoint {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpringCurve {
     points: [CurvePoint; MAX_CURVE_POINTS],
+    /// `slopes[i]`: stiffness of the segment `points[i]..points[i + 1]`, N/m.
+    slopes: [f64; MAX_CURVE_POINTS - 1],
     len: usize,
 }
 
@@ -104,8 +106,15 @@ impl SpringCurve {
         if !has_origin {
             return Err(ConfigError::CurveWithoutOrigin);
         }
+        let mut slopes = [0.0; MAX_CURVE_POINTS - 1];
+        for (i, pair) in points.windows(2).enumerate() {
+            let slope = (pair[1].force - pair[0].force) / (pair[1].deflection - pair[0].deflection);
+            // Finite points can still give an infinite slope (e.g. 1e308 N over 1e-300 m).
+            slopes[i] = positive("curve.stiffness", slope)?;
+        }
         Ok(Self {
             points: table,
+            slopes,
             len: points.len(),
         })
     }
@@ -118,24 +127,26 @@ impl SpringCurve {
     /// Force and local stiffness at `deflection` (m). NaN in gives NaN force out.
     #[inline]
     pub fn evaluate(&self, deflection: f64) -> SpringState {
-        let pts = self.points();
-        let first = pts[0].deflection;
-        let last = pts[pts.len() - 1].deflection;
-        // Segment i spans points[i]..points[i+1]; the segment to the right wins at a
-        // breakpoint. Bounded scan over at most MAX_CURVE_POINTS − 1 segments.
-        let mut seg = 0;
-        for (i, p) in pts.iter().enumerate().take(pts.len() - 1).skip(1) {
-            if deflection >= p.deflection {
-                seg = i;
+        // Binary search for the segment i (points[i]..points[i+1]) containing the
+        // deflection; the segment to the right wins at a breakpoint, the end segments
+        // extend beyond the table. At most log2(MAX_CURVE_POINTS) = 4 iterations.
+        let last = self.len - 1;
+        let (mut lo, mut hi) = (0, last);
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if deflection >= self.points[mid].deflection {
+                lo = mid;
+            } else {
+                hi = mid;
             }
         }
-        let a = pts[seg];
-        let b = pts[seg + 1];
-        let stiffness = (b.force - a.force) / (b.deflection - a.deflection);
+        let a = self.points[lo];
+        let stiffness = self.slopes[lo];
         SpringState {
             force: a.force + stiffness * (deflection - a.deflection),
             stiffness,
-            in_table: deflection >= first && deflection <= last,
+            in_table: deflection >= self.points[0].deflection
+                && deflection <= self.points[last].deflection,
         }
     }
 }

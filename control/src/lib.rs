@@ -11,6 +11,23 @@
 //! `sea-model` or `sea-sim`: the controller is never checked against its own copy of the
 //! plant.
 //!
+//! ## Gains and the thesis's symbols
+//!
+//! All quantities SI. `e = F_d − F_l` is the force error (eq. 3.3), N.
+//!
+//! | law | command | gain field | thesis symbol | SI unit | thesis equation |
+//! |-----|---------|------------|---------------|---------|-----------------|
+//! | [`PLaw`]  | velocity `v_c`, m/s   | `k`  | `K`   | (m/s)/N | `v_c = K f_e` (3.4); `ω_c = k_s K K_m` (3.13) |
+//! | [`PiLaw`] | valve current `i`, A  | `k`  | `K`   | A/N     | `i = K(1 + K_i/s) f_e` (4.4); `κ = k_s K K_v/(ω_o A)` (4.14) |
+//! |           |                       | `ki` | `K_i` | 1/s     | zero at `ω_i = K_i` |
+//! | [`PdLaw`] | motor force `F_m`, N  | `kp` | `K_p` | 1       | `F_m = (K_p + K_d s) f_e` (5.1); `K_p = (ω_c/ω_o)²` (5.22) |
+//! |           |                       | `kd` | `K_d` | s       | `K_d = (2ζ_c ω_c m_m − b_m)/k_s` (5.23) |
+//!
+//! The drive's own gains of the thesis (`K_m` of eq. 3.5, the amplifier `K_a` of ch. 5, the
+//! valve's `K_v`) are plant parameters, not controller gains: they are 1 (K_m, K_a) or
+//! physical (K_v) and live in `sea-model`. [`GainSchedule`] multiplies every loop gain by
+//! `k_nominal / k_local` (§6.1.2; derivation in its module).
+//!
 //! ## One cycle, as the daemon runs it
 //!
 //! ```
@@ -102,7 +119,7 @@ pub use law::{
     LawKind, LawOutput, PConfig, PGains, PLaw, PdConfig, PdGains, PdLaw, PiConfig, PiGains, PiLaw,
 };
 pub use schedule::GainSchedule;
-pub use setpoint::{ImpedanceSetpoint, Setpoint, SetpointBounds};
+pub use setpoint::{ImpedanceSetpoint, Setpoint, SetpointBounds, load_position};
 pub use supervisor::{
     CycleInput, Directive, FaultKind, FaultRecord, FaultSet, Limits, Reaction, SensorReading,
     State, Supervisor, SupervisorConfig, SupervisorOutput, TransitionError,

@@ -70,3 +70,10 @@ impl Setpoint {
         }
     }
 }
+
+/// The load position from the motor position and the spring deflection, eq. 3.2
+/// (`x_s = x_a − x_l`, so `x_l = x_a − x_s`), m; the impedance mode's `x`.
+#[inline]
+pub fn load_position(motor_position: f64, deflection: f64) -> f64 {
+    motor_position - deflection
+}

@@ -9,11 +9,13 @@ use crate::math;
 /// Gains of [`PiLaw`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiGains {
-    /// `K` of eq. 4.4 in SI form, A/N: valve current per newton of force error. The thesis
-    /// scales `K` from sensor volts to valve current in its own units ("K and K_i have the
-    /// proper units", fig. 4-5 uses K = 3); in SI the dimensionless group of eq. 4.14 is
-    /// `κ = k_s·K·K_v/(ω_o·A)` with `K_v` in (m³/s)/A, so `K` here is exactly the thesis's
-    /// `K` once its force and current are expressed in N and A.
+    /// `K` of eq. 4.4 in SI form, A/N: valve current per newton of force error. The
+    /// thesis leaves the units open ("K and K_i have the proper units to take voltage
+    /// signals F_d and F_l … to control current"), and its K = 3 (fig. 4-12) is in the lab's
+    /// sensor-volt/valve-drive units, so it is not 3 A/N: convert it with the sensor's V/N
+    /// and the valve amplifier's A/V, or design from the dimensionless loop gain of
+    /// eq. 4.14, `κ = k_s·K·K_v/(ω_o·A)` (K_v in (m³/s)/A, A in m²), which is unit-free
+    /// exactly when K is in A/N.
     pub k: f64,
     /// `K_i` of eq. 4.4, 1/s: the controller zero sits at `ω_i = K_i` rad/s.
     pub ki: f64,
