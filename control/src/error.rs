@@ -18,6 +18,11 @@ pub enum ConfigError {
         /// The refused value.
         value: f64,
     },
+    /// The field must not be zero.
+    Zero {
+        /// Field name.
+        field: &'static str,
+    },
     /// The field must not be negative.
     Negative {
         /// Field name.
@@ -75,6 +80,7 @@ impl fmt::Display for ConfigError {
         match *self {
             Self::NotFinite { field } => write!(f, "{field} must be a finite number"),
             Self::NotPositive { field, value } => write!(f, "{field} must be > 0 (got {value})"),
+            Self::Zero { field } => write!(f, "{field} must not be zero"),
             Self::Negative { field, value } => write!(f, "{field} must be >= 0 (got {value})"),
             Self::EmptyRange { field, min, max } => {
                 write!(f, "{field}: minimum {min} is above maximum {max}")

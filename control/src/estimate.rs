@@ -26,10 +26,7 @@ impl Calibration {
         finite("offset", offset)?;
         finite("scale", scale)?;
         if scale == 0.0 {
-            return Err(ConfigError::NotPositive {
-                field: "scale",
-                value: scale,
-            });
+            return Err(ConfigError::Zero { field: "scale" });
         }
         Ok(Self { offset, scale })
     }

@@ -512,9 +512,12 @@ impl Supervisor {
         self.transition(State::Off, State::BringingUp)
     }
 
-    /// `BringingUp → Ready`: the drive is up and its frames flow.
+    /// `BringingUp → Ready`: the drive is up and its frames flow. The missing-frame count
+    /// restarts here, so frames that were absent during bring-up do not count.
     pub fn bring_up_complete(&mut self) -> Result<(), TransitionError> {
-        self.transition(State::BringingUp, State::Ready)
+        self.transition(State::BringingUp, State::Ready)?;
+        self.missing = 0;
+        Ok(())
     }
 
     /// `Ready → Enabled`, refused while any fault condition was present in the last cycle

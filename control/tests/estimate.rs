@@ -10,10 +10,7 @@ fn calibration_maps_raw_to_metres_and_refuses_bad_parameters() {
     assert_eq!(Calibration::IDENTITY.deflection(0.125), 0.125);
     assert_eq!(
         Calibration::new(0.0, 0.0),
-        Err(ConfigError::NotPositive {
-            field: "scale",
-            value: 0.0
-        })
+        Err(ConfigError::Zero { field: "scale" })
     );
     assert_eq!(
         Calibration::new(f64::NAN, 1.0),

@@ -127,6 +127,24 @@ fn sensor_missing_faults_after_exactly_n_consecutive_cycles() {
 }
 
 #[test]
+fn frames_missing_during_bring_up_do_not_count_once_ready() {
+    let mut s = Supervisor::new(config()).unwrap();
+    s.begin_bring_up().unwrap();
+    let missing = CycleInput {
+        sensor: None,
+        ..healthy()
+    };
+    for _ in 0..10 * MISSING {
+        assert_eq!(s.step(&missing).state, State::BringingUp);
+    }
+    s.bring_up_complete().unwrap();
+    for _ in 0..MISSING - 1 {
+        assert_eq!(s.step(&missing).state, State::Ready);
+    }
+    assert_eq!(s.step(&missing).state, State::Fault);
+}
+
+#[test]
 fn non_finite_sensor_values_fault_at_once() {
     for bad in [
         SensorReading {
