@@ -579,3 +579,36 @@ fn scheduled_pd_keeps_k_local_times_gains_constant_on_a_stiffening_spring() {
         );
     }
 }
+
+#[test]
+fn pi_discretisation_is_the_documented_backward_rectangle() {
+    // I_k = I_(k−1) + s·K·K_i·T·e_k, i_k = s·K·e_k + I_k (what sea-model must reproduce).
+    let (k, ki, period, scale) = (0.02, 30.0, 2e-3, 0.5);
+    let mut law = pi_law(k, ki, 100.0, AntiWindup::Clamp, None);
+    let errors = [10.0, -4.0, 7.5, 0.0, 3.0];
+    let mut integrator = 0.0;
+    for e in errors {
+        integrator += scale * k * ki * period * e;
+        let out = law.step(&LawInput::new(e, 0.0, period).with_gain_scale(scale));
+        assert!((out.command - (scale * k * e + integrator)).abs() < 1e-15);
+        assert!((law.integrator() - integrator).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn reset_clears_integrator_and_derivative_state() {
+    let mut pi = ForceLaw::Pi(pi_law(0.02, 30.0, 100.0, AntiWindup::Clamp, None));
+    for _ in 0..10 {
+        pi.step(&LawInput::new(10.0, 0.0, 1e-3));
+    }
+    pi.reset();
+    let out = pi.step(&LawInput::new(10.0, 0.0, 1e-3));
+    assert!((out.command - (0.02 * 10.0 + 0.02 * 30.0 * 1e-3 * 10.0)).abs() < 1e-15);
+
+    let mut pd = ForceLaw::Pd(pd_law(2.0, 0.1, 0.0, DerivativeSource::Error, false, 1e9));
+    pd.step(&LawInput::new(0.0, 0.0, 1e-3));
+    pd.reset();
+    // After reset the first sample only initialises the derivative: no kick.
+    let out = pd.step(&LawInput::new(10.0, 0.0, 1e-3));
+    assert!((out.command - 20.0).abs() < 1e-12);
+}
