@@ -155,7 +155,7 @@ pub(crate) struct RawMaxImpedance {
     pub newtons_per_metre: Option<f64>,
 }
 
-/// Reads an optional sub-table with `read`, then reports its unknown keys.
+/// Reads an optional sub-table with `read`; its unknown keys are judged with `parent`'s.
 fn sub<'a, T>(
     r: &mut Reader<'a>,
     parent: &mut Section<'a>,
@@ -164,7 +164,7 @@ fn sub<'a, T>(
 ) -> Option<T> {
     let mut section = r.section(parent, key)?;
     let value = read(r, &mut section);
-    r.finish(section);
+    r.finish_child(section, parent);
     Some(value)
 }
 

@@ -18,6 +18,18 @@ pub(crate) struct Section<'a> {
     table: &'a DeTable<'a>,
     path: String,
     known: Vec<&'static str>,
+    /// Unknown keys of sub-tables, judged when this table's own keys are all known: a key
+    /// of this table written after a sub-table's header lands in the sub-table (TOML).
+    strays: Vec<Stray<'a>>,
+}
+
+/// An unknown key of a sub-table, waiting for its parent's verdict.
+struct Stray<'a> {
+    key: &'a str,
+    is_table: bool,
+    location: crate::error::Location,
+    table_path: String,
+    table_known: Vec<&'static str>,
 }
 
 impl Section<'_> {
@@ -83,6 +95,7 @@ impl<'a> Reader<'a> {
             table,
             path: String::new(),
             known: Vec::new(),
+            strays: Vec::new(),
         }
     }
 
@@ -287,6 +300,7 @@ impl<'a> Reader<'a> {
                 table,
                 path,
                 known: Vec::new(),
+                strays: Vec::new(),
             }),
             other => {
                 self.wrong_type(&path, &format!("a table ([{}])", header(&path)), other);
@@ -321,6 +335,7 @@ impl<'a> Reader<'a> {
                     table,
                     path: element_path,
                     known: Vec::new(),
+                    strays: Vec::new(),
                 }),
                 other => self.wrong_type(&element_path, &format!("a table ([[{path}]])"), other),
             }
@@ -328,39 +343,111 @@ impl<'a> Reader<'a> {
         sections
     }
 
+    /// Finishes a sub-table read through `parent`: its unknown keys wait for the parent's
+    /// [`Reader::finish`], which knows whether they are the parent's keys in the wrong place.
+    pub(crate) fn finish_child(&mut self, child: Section<'a>, parent: &mut Section<'a>) {
+        for (key, value) in child.table.iter() {
+            let name: &'a str = key.get_ref();
+            if child.known.contains(&name) {
+                continue;
+            }
+            parent.strays.push(Stray {
+                key: name,
+                is_table: value.get_ref().is_table(),
+                location: self.lines.locate(key.span().start),
+                table_path: child.path.clone(),
+                table_known: child.known.clone(),
+            });
+        }
+        parent.strays.extend(child.strays);
+    }
+
     /// Reports every key of `section` the schema did not ask for, with a suggestion when a
-    /// known key is close, or else the list of valid keys. A suggested key that is absent
-    /// is marked as written (at the typo), so it is not also reported missing.
+    /// known key is close, or else the list of valid keys; and the strays of its sub-tables.
     pub(crate) fn finish(&mut self, section: Section<'a>) {
         for (key, value) in section.table.iter() {
             let name: &str = key.get_ref();
             if section.known.contains(&name) {
                 continue;
             }
-            let path = join(&section.path, name);
-            let what = if value.get_ref().is_table() {
-                "unknown table"
-            } else {
-                "unknown key"
-            };
             let location = self.lines.locate(key.span().start);
-            let message = match closest(name, &section.known) {
-                Some(suggestion) => {
-                    let suggested = join(&section.path, suggestion);
-                    if self.map.locate(&suggested).is_none() {
-                        self.map.insert(suggested, location);
-                    }
-                    format!("{what}, did you mean `{suggestion}`?")
-                }
-                None => format!("{what}; valid keys here: {}", section.known.join(", ")),
-            };
-            self.errors.push(ConfigError::new(
-                self.map.file(),
-                Some(location),
-                path,
-                message,
-            ));
+            let is_table = value.get_ref().is_table();
+            self.unknown(&section.path, &section.known, name, is_table, location);
         }
+        for stray in section.strays {
+            if section.known.contains(&stray.key) {
+                self.misplaced(&section.path, stray);
+            } else {
+                let Stray {
+                    key,
+                    is_table,
+                    location,
+                    table_path,
+                    table_known,
+                } = stray;
+                self.unknown(&table_path, &table_known, key, is_table, location);
+            }
+        }
+    }
+
+    /// An unknown key of the table at `table_path`. A suggested key that is absent is
+    /// marked as written (at the typo), so it is not also reported missing.
+    fn unknown(
+        &mut self,
+        table_path: &str,
+        known: &[&'static str],
+        key: &str,
+        is_table: bool,
+        location: crate::error::Location,
+    ) {
+        let what = if is_table {
+            "unknown table"
+        } else {
+            "unknown key"
+        };
+        let message = match closest(key, known) {
+            Some(suggestion) => {
+                let suggested = join(table_path, suggestion);
+                if self.map.locate(&suggested).is_none() {
+                    self.map.insert(suggested, location);
+                }
+                format!("{what}, did you mean `{suggestion}`?")
+            }
+            None => format!("{what}; valid keys here: {}", known.join(", ")),
+        };
+        let path = join(table_path, key);
+        self.errors.push(ConfigError::new(
+            self.map.file(),
+            Some(location),
+            path,
+            message,
+        ));
+    }
+
+    /// A key of the table at `parent_path` written after a sub-table's header, so TOML put
+    /// it into the sub-table. Marks the parent's key as written so it is not also missing.
+    fn misplaced(&mut self, parent_path: &str, stray: Stray<'_>) {
+        let parent_header = if parent_path.ends_with(']') {
+            format!("[[{}]]", header(parent_path))
+        } else {
+            format!("[{}]", header(parent_path))
+        };
+        let child_header = format!("[{}]", header(&stray.table_path));
+        let intended = join(parent_path, stray.key);
+        if self.map.locate(&intended).is_none() {
+            self.map.insert(intended, stray.location);
+        }
+        let message = format!(
+            "belongs to {parent_header}, not to {child_header}: a key after a table header \
+             goes into that table; move it above {child_header}"
+        );
+        let path = join(&stray.table_path, stray.key);
+        self.errors.push(ConfigError::new(
+            self.map.file(),
+            Some(stray.location),
+            path,
+            message,
+        ));
     }
 }
 

@@ -97,6 +97,19 @@ const CASES: &[Case] = &[
         expected: &["robot.toml:3:1: instance.colour: unknown key; valid keys here: name"],
     },
     Case {
+        name: "a key written after a sub-table's header (the TOML trap)",
+        edits: &[
+            ("spring = { stiffness = 286000.0 }\n", ""),
+            (
+                "velocity_limit = 0.25\n",
+                "velocity_limit = 0.25\n  spring = { stiffness = 286000.0 }\n",
+            ),
+        ],
+        expected: &[
+            "robot.toml:29:3: actuator[0].em.spring: belongs to [[actuator]], not to [actuator.em]: a key after a table header goes into that table; move it above [actuator.em]",
+        ],
+    },
+    Case {
         name: "unknown table at the top",
         edits: &[("[rt]\n", "[realtime]\nrate_hz = 1000.0\n\n[rt]\n")],
         expected: &[
