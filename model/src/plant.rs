@@ -74,7 +74,8 @@ pub struct LoadInput {
     /// m: the load position at the start of the period (prescribed load; ignored otherwise).
     pub position: f64,
     /// m/s: the load velocity during the period (prescribed load: the position moves as a
-    /// ramp position + velocity·t through the period; ignored otherwise).
+    /// ramp position + velocity·t through the period; ignored otherwise). For a continuous
+    /// path give the chord to the next period's position, (x[k+1] − x[k]) / period.
     pub velocity: f64,
     /// N: an external force on a mass load towards +x (a hand, a disturbance; ignored by the
     /// fixed and prescribed loads).
@@ -495,22 +496,17 @@ impl Plant {
         }
     }
 
-    /// The net force on a mass load (spring, external, gravity), N; zero for other loads.
-    pub(crate) fn load_net_force(&self, x: &Vector, input: &LoadInput) -> f64 {
+    /// The mass load's (m_l, g), if the load is a mass.
+    pub(crate) fn mass_load(&self) -> Option<(f64, f64)> {
         match self.load_kind {
-            LoadKind::Mass { mass, gravity, .. } => {
-                self.spring().force(x[XM] - x[XL]) + input.force - mass * gravity
-            }
-            _ => 0.0,
+            LoadKind::Mass { mass, gravity, .. } => Some((mass, gravity)),
+            _ => None,
         }
     }
 
-    /// The load mass (for the end-stop rest criterion), kg; 1 for other loads.
-    pub(crate) fn load_mass(&self) -> f64 {
-        match self.load_kind {
-            LoadKind::Mass { mass, .. } => mass,
-            _ => 1.0,
-        }
+    /// The spring force at state `x`, N.
+    pub(crate) fn spring_force(&self, x: &Vector) -> f64 {
+        self.spring().force(x[XM] - x[XL])
     }
 
     /// The derivative of the state under `modes`, with the algebraic outputs.

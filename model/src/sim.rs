@@ -1,29 +1,32 @@
-//! Fixed-period simulation of a [`Plant`]: what the actuator emulator runs once per SYNC.
+//! Fixed-period simulation of plants: what the actuator emulator runs once per SYNC.
+//!
+//! A [`Simulator`] advances one actuator and its load ([`Simulator::new`]), or several
+//! actuators pushing one shared load ([`Simulator::coupled`]: each spring acts on the load
+//! towards +x; a fixed or prescribed load simply leaves them independent), by one period
+//! per [`Simulator::step`] / [`Simulator::step_coupled`].
 //!
 //! Two integrators, chosen at construction:
-//! - [`Simulator::new`]: the full nonlinear hybrid model, classical fourth-order Runge–Kutta
-//!   with a fixed number of sub-steps per period. Events are located inside a sub-step by
-//!   bisection on the Runge–Kutta step length (a fixed 48 halvings, so the crossing is known
-//!   to 2⁻⁴⁸ of a sub-step): the EM motor's velocity reaching zero while it slides (it then
-//!   sticks exactly, v_m = 0, or reverses), and a mass load reaching its end stop (its
-//!   velocity is reversed and scaled by the restitution; a rebound too slow to leave the stop
-//!   within one sub-step leaves the load resting on it). Breakaway from sticking, the
-//!   hydraulic piston's stick/slip, and a resting load leaving its stop are decided at the
-//!   start of each sub-step.
-//! - [`Simulator::linear`]: the plant linearised at rest ([`Plant::linearise`]), discretised
-//!   exactly ([`crate::expm::ramp_hold`]): exact for the linear plant whatever the period,
-//!   with the command held over the period and a prescribed load moving as a ramp.
+//! - [`Simulator::new`] / [`Simulator::coupled`]: the full nonlinear hybrid model, classical
+//!   fourth-order Runge–Kutta with a fixed number of sub-steps per period. Events are located
+//!   inside a sub-step by bisection on the Runge–Kutta step length (a fixed 48 halvings, so
+//!   the crossing is known to 2⁻⁴⁸ of a sub-step): an EM motor's velocity reaching zero while
+//!   it slides (it then sticks exactly, v_m = 0, or reverses), and a mass load reaching its
+//!   end stop (its velocity is reversed and scaled by the restitution; a rebound too slow to
+//!   leave the stop for a whole sub-step leaves the load resting on it). Breakaway from
+//!   sticking, the hydraulic piston's stick/slip, and a resting load leaving its stop are
+//!   decided at the start of each sub-step.
+//! - [`Simulator::linear`]: one plant linearised at rest ([`Plant::linearise`]),
+//!   discretised exactly ([`crate::expm::ramp_hold`]): exact for the linear plant whatever
+//!   the period, with the command held over the period and a prescribed load moving as a
+//!   ramp.
 //!
 //! Both are deterministic (the same inputs give bit-identical outputs: no randomness, no
-//! clock, a fixed operation order) and allocate nothing in [`Simulator::step`]. The command
-//! is held constant through each period (zero-order hold, as a drive applies a cyclic
-//! setpoint).
+//! clock, a fixed operation order) and allocate nothing in a step. The command is held
+//! constant through each period (zero-order hold, as a drive applies a cyclic setpoint).
 
 use crate::expm::{ExpmError, ramp_hold};
 use crate::params::{Actuator, Load, ParamError, ParamProblem, positive};
-use crate::plant::{
-    Eval, LoadInput, Modes, Motion, N, Outputs, Plant, State, VL, VM, Vector, XL, XM,
-};
+use crate::plant::{LoadInput, Modes, Motion, N, Outputs, Plant, State, VL, VM, Vector, XL, XM};
 use nalgebra::DMatrix;
 use std::fmt;
 
@@ -34,11 +37,13 @@ const BISECTIONS: u32 = 48;
 const MAX_EVENTS: u32 = 16;
 /// Largest number of sub-steps per period accepted.
 pub const MAX_SUBSTEPS: usize = 100_000;
+/// Largest number of actuators on one shared load.
+pub const MAX_COUPLED: usize = 16;
 
 /// Why a simulator could not be built or its state set.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SimError {
-    /// A parameter (of the actuator, the load or the simulation) is wrong.
+    /// A parameter (of an actuator, the load or the simulation) is wrong.
     Param(ParamError),
     /// The exact discretisation failed.
     Discretisation(ExpmError),
@@ -67,22 +72,35 @@ impl From<ExpmError> for SimError {
     }
 }
 
-/// A step input that is NaN or infinite; the state is left unchanged.
+/// A step input that was refused; the state is left unchanged.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InputError {
-    /// Which input: `"command"`, `"load.position"`, `"load.velocity"` or `"load.force"`.
-    pub input: &'static str,
-    /// The offending value.
-    pub value: f64,
+pub enum InputError {
+    /// An input is NaN or infinite.
+    NotFinite {
+        /// Which input: `"command"`, `"load.position"`, `"load.velocity"` or `"load.force"`.
+        input: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// The number of commands (or output slots) is not the number of actuators.
+    WrongCount {
+        /// The number of actuators.
+        expected: usize,
+        /// The number given.
+        got: usize,
+    },
 }
 
 impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "simulation input {} = {} is not finite",
-            self.input, self.value
-        )
+        match self {
+            Self::NotFinite { input, value } => {
+                write!(f, "simulation input {input} = {value} is not finite")
+            }
+            Self::WrongCount { expected, got } => {
+                write!(f, "{got} commands or outputs for {expected} actuators")
+            }
+        }
     }
 }
 
@@ -116,22 +134,324 @@ struct LinearStepper {
     next: Vec<f64>,
 }
 
-/// A plant simulated with a fixed period.
+/// Preallocated buffers of the Runge–Kutta steps, one vector per actuator each.
+#[derive(Debug, Clone)]
+struct Work {
+    k: [Vec<Vector>; 4],
+    stage: Vec<Vector>,
+    x0: Vec<Vector>,
+    x1: Vec<Vector>,
+    trial: Vec<Vector>,
+}
+
+impl Work {
+    fn new(n: usize) -> Self {
+        let v = || vec![[0.0; N]; n];
+        Self {
+            k: [v(), v(), v(), v()],
+            stage: v(),
+            x0: v(),
+            x1: v(),
+            trial: v(),
+        }
+    }
+}
+
+/// The hybrid model: the plants, their discrete modes, and the shared load's.
+#[derive(Debug, Clone)]
+struct Model {
+    plants: Vec<Plant>,
+    motion: Vec<Motion>,
+    on_stop: bool,
+}
+
+/// An event that can end a piece of a sub-step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Event {
+    /// Actuator `i`'s sliding EM motor reaches zero velocity.
+    MotorStops(usize),
+    /// The mass load reaches its end stop.
+    Impact,
+}
+
+impl Model {
+    fn modes(&self, i: usize) -> Modes {
+        Modes {
+            motion: self.motion[i],
+            on_stop: self.on_stop,
+        }
+    }
+
+    /// Every actuator's derivative; a mass load's derivative is the sum of all springs' pull.
+    fn derivative(&self, x: &[Vector], commands: &[f64], input: &LoadInput, dx: &mut [Vector]) {
+        let mut spring_sum = 0.0;
+        for (i, plant) in self.plants.iter().enumerate() {
+            let e = plant.eval(&x[i], self.modes(i), commands[i], input);
+            dx[i] = e.dx;
+            spring_sum += e.spring_force;
+        }
+        if let Some((mass, gravity)) = self.plants[0].mass_load() {
+            let (dxl, dvl) = if self.on_stop {
+                (0.0, 0.0)
+            } else {
+                (x[0][VL], (spring_sum + input.force) / mass - gravity)
+            };
+            for d in dx.iter_mut() {
+                d[XL] = dxl;
+                d[VL] = dvl;
+            }
+        }
+    }
+
+    /// One classical RK4 step of length `h` from `x0` into `out` under the current modes.
+    fn rk4(
+        &self,
+        x0: &[Vector],
+        h: f64,
+        commands: &[f64],
+        input: &LoadInput,
+        work: &mut Work,
+        out: &mut [Vector],
+    ) {
+        let [k1, k2, k3, k4] = &mut work.k;
+        let stage = &mut work.stage;
+        self.derivative(x0, commands, input, k1);
+        axpy(stage, x0, 0.5 * h, k1);
+        self.derivative(stage, commands, input, k2);
+        axpy(stage, x0, 0.5 * h, k2);
+        self.derivative(stage, commands, input, k3);
+        axpy(stage, x0, h, k3);
+        self.derivative(stage, commands, input, k4);
+        for (i, o) in out.iter_mut().enumerate() {
+            for j in 0..N {
+                o[j] = x0[i][j] + h / 6.0 * (k1[i][j] + 2.0 * k2[i][j] + 2.0 * k3[i][j] + k4[i][j]);
+            }
+        }
+    }
+
+    /// The net force on the shared mass load (springs, external, gravity), N.
+    fn load_net_force(&self, x: &[Vector], input: &LoadInput) -> f64 {
+        match self.plants[0].mass_load() {
+            Some((mass, gravity)) => {
+                let springs: f64 = self
+                    .plants
+                    .iter()
+                    .zip(x)
+                    .map(|(p, xi)| p.spring_force(xi))
+                    .sum();
+                springs + input.force - mass * gravity
+            }
+            None => 0.0,
+        }
+    }
+
+    /// Mode transitions decided at the start of a sub-step.
+    fn update_modes(&mut self, x: &[Vector], commands: &[f64], input: &LoadInput) {
+        for (i, plant) in self.plants.iter().enumerate() {
+            if !plant.has_friction() {
+                continue;
+            }
+            if plant.is_em() {
+                if self.motion[i] == Motion::Stuck {
+                    let net = plant.em_net_force_at_rest(&x[i], commands[i]);
+                    if net.abs() > plant.em_breakaway() {
+                        self.motion[i] = direction(net);
+                    }
+                }
+            } else {
+                self.motion[i] = plant.hydraulic_motion(&x[i], self.motion[i]);
+            }
+        }
+        if self.on_stop && self.load_net_force(x, input) > 0.0 {
+            self.on_stop = false;
+        }
+    }
+
+    /// The event function g (the event happens where g reaches zero from above).
+    fn event_value(&self, event: Event, x: &[Vector]) -> f64 {
+        match event {
+            Event::MotorStops(i) => match self.motion[i] {
+                Motion::Forward => x[i][VM],
+                Motion::Backward => -x[i][VM],
+                Motion::Stuck => 1.0,
+            },
+            Event::Impact => match self.plants[0].end_stop() {
+                Some((stop, _)) if !self.on_stop => x[0][XL] - stop,
+                _ => 1.0,
+            },
+        }
+    }
+
+    /// Whether `event` happens during the step from `x0` to `x1`.
+    fn happens(&self, event: Event, x0: &[Vector], x1: &[Vector]) -> bool {
+        let (g0, g1) = (self.event_value(event, x0), self.event_value(event, x1));
+        match event {
+            Event::MotorStops(i) => {
+                self.plants[i].has_friction()
+                    && self.plants[i].is_em()
+                    && self.motion[i] != Motion::Stuck
+                    && g0 >= 0.0
+                    && g1 <= 0.0
+                    && !(g0 == 0.0 && g1 == 0.0)
+            }
+            Event::Impact => g1 < 0.0,
+        }
+    }
+
+    /// The fraction θ ∈ (0, 1] of a step of length `h` from `x0` at which `event` happens:
+    /// the smallest θ found with g ≤ 0.
+    fn locate(
+        &self,
+        event: Event,
+        x0: &[Vector],
+        h: f64,
+        commands: &[f64],
+        input: &LoadInput,
+        work: &mut Work,
+    ) -> f64 {
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        let mut trial = std::mem::take(&mut work.trial);
+        for _ in 0..BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            self.rk4(x0, mid * h, commands, input, work, &mut trial);
+            if self.event_value(event, &trial) > 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        work.trial = trial;
+        hi
+    }
+
+    /// Actuator `i`'s EM motor has reached zero velocity: stick if the net force cannot break
+    /// it loose, else slide the way the net force pushes.
+    fn motor_stops(&mut self, i: usize, x: &mut [Vector], command: f64) {
+        x[i][VM] = 0.0;
+        let plant = &self.plants[i];
+        let net = plant.em_net_force_at_rest(&x[i], command);
+        self.motion[i] = if net.abs() <= plant.em_breakaway() {
+            Motion::Stuck
+        } else {
+            direction(net)
+        };
+    }
+
+    /// The load has reached its stop: rebound with the restitution, or come to rest if the
+    /// rebound cannot carry it off the stop for a whole sub-step of length `h`.
+    fn impact(&mut self, x: &mut [Vector], h: f64, input: &LoadInput) {
+        let (Some((stop, restitution)), Some((mass, _))) =
+            (self.plants[0].end_stop(), self.plants[0].mass_load())
+        else {
+            return;
+        };
+        let rebound = -restitution * x[0][VL].min(0.0);
+        for xi in x.iter_mut() {
+            xi[XL] = stop;
+        }
+        let pull_in = (-self.load_net_force(x, input) / mass).max(0.0);
+        let (velocity, rests) = if rebound <= pull_in * h {
+            (0.0, pull_in > 0.0)
+        } else {
+            (rebound, false)
+        };
+        for xi in x.iter_mut() {
+            xi[VL] = velocity;
+        }
+        self.on_stop = rests;
+    }
+
+    /// Keeps a mass load at or above its stop if a sub-step ran out of events.
+    fn clamp_to_stop(&self, x: &mut [Vector]) {
+        if let Some((stop, _)) = self.plants[0].end_stop()
+            && x[0][XL] < stop
+        {
+            for xi in x.iter_mut() {
+                xi[XL] = stop;
+                xi[VL] = xi[VL].max(0.0);
+            }
+        }
+    }
+
+    /// One sub-step of length `h` with events.
+    fn substep(
+        &mut self,
+        x: &mut [Vector],
+        h: f64,
+        commands: &[f64],
+        input: &LoadInput,
+        work: &mut Work,
+    ) {
+        self.update_modes(x, commands, input);
+        let mut remaining = h;
+        let mut events = 0;
+        let mut x0 = std::mem::take(&mut work.x0);
+        let mut x1 = std::mem::take(&mut work.x1);
+        loop {
+            x0.copy_from_slice(x);
+            self.rk4(&x0, remaining, commands, input, work, &mut x1);
+            let mut first: Option<(f64, Event)> = None;
+            if events < MAX_EVENTS {
+                let candidates = (0..self.plants.len())
+                    .map(Event::MotorStops)
+                    .chain(std::iter::once(Event::Impact));
+                for event in candidates {
+                    if self.happens(event, &x0, &x1) {
+                        let theta = self.locate(event, &x0, remaining, commands, input, work);
+                        if first.is_none_or(|(t, _)| theta < t) {
+                            first = Some((theta, event));
+                        }
+                    }
+                }
+            }
+            let Some((theta, event)) = first else {
+                x.copy_from_slice(&x1);
+                break;
+            };
+            self.rk4(&x0, theta * remaining, commands, input, work, x);
+            match event {
+                Event::Impact => self.impact(x, h, input),
+                Event::MotorStops(i) => self.motor_stops(i, x, commands[i]),
+            }
+            remaining -= theta * remaining;
+            events += 1;
+            if remaining <= 0.0 {
+                break;
+            }
+        }
+        work.x0 = x0;
+        work.x1 = x1;
+        self.clamp_to_stop(x);
+    }
+}
+
+/// One or more plants sharing a load, simulated with a fixed period.
 #[derive(Debug, Clone)]
 pub struct Simulator {
-    plant: Plant,
+    model: Model,
     period: f64,
     integration: Integration,
-    x: Vector,
-    modes: Modes,
+    x: Vec<Vector>,
+    work: Work,
     steps: u64,
-    last_command: f64,
+    last_commands: Vec<f64>,
     last_input: LoadInput,
     linear: Option<LinearStepper>,
 }
 
 fn check_period(period: f64) -> Result<f64, ParamError> {
     positive("sim.period", period, "> 0 s, finite")
+}
+
+fn check_substeps(substeps: usize) -> Result<usize, ParamError> {
+    if substeps == 0 || substeps > MAX_SUBSTEPS {
+        return Err(ParamError {
+            field: "sim.substeps",
+            problem: ParamProblem::OutOfRange(substeps as f64),
+            valid: "1 to 100000",
+        });
+    }
+    Ok(substeps)
 }
 
 impl Simulator {
@@ -144,17 +464,34 @@ impl Simulator {
         period: f64,
         substeps: usize,
     ) -> Result<Self, SimError> {
-        let plant = Plant::new(actuator, load)?;
-        check_period(period)?;
-        if substeps == 0 || substeps > MAX_SUBSTEPS {
+        Self::coupled(vec![actuator], load, period, substeps)
+    }
+
+    /// Several actuators (1 to [`MAX_COUPLED`]) on one shared `load`, each through its own
+    /// spring pushing the load towards +x, advanced with [`Simulator::step_coupled`]; the
+    /// nonlinear model with `substeps` RK4 sub-steps per `period`. Actuator `i`'s outputs
+    /// and state are indexed by its position in `actuators`.
+    pub fn coupled(
+        actuators: Vec<Actuator>,
+        load: Load,
+        period: f64,
+        substeps: usize,
+    ) -> Result<Self, SimError> {
+        if actuators.is_empty() || actuators.len() > MAX_COUPLED {
             return Err(SimError::Param(ParamError {
-                field: "sim.substeps",
-                problem: ParamProblem::OutOfRange(substeps as f64),
-                valid: "1 to 100000",
+                field: "sim.actuators",
+                problem: ParamProblem::OutOfRange(actuators.len() as f64),
+                valid: "1 to 16 actuators on one load",
             }));
         }
+        let plants = actuators
+            .into_iter()
+            .map(|a| Plant::new(a, load))
+            .collect::<Result<Vec<_>, _>>()?;
+        check_period(period)?;
+        check_substeps(substeps)?;
         Ok(Self::with(
-            plant,
+            plants,
             period,
             Integration::Rk4 { substeps },
             None,
@@ -190,7 +527,7 @@ impl Simulator {
             next: vec![0.0; n],
         };
         Ok(Self::with(
-            plant,
+            vec![plant],
             period,
             Integration::ExactLinear,
             Some(stepper),
@@ -198,31 +535,39 @@ impl Simulator {
     }
 
     fn with(
-        plant: Plant,
+        plants: Vec<Plant>,
         period: f64,
         integration: Integration,
         linear: Option<LinearStepper>,
     ) -> Self {
-        let rest = plant.rest_state();
-        Self {
-            x: rest.to_vector(),
-            modes: Modes {
-                motion: rest.motor_motion,
-                on_stop: rest.load_on_stop,
+        let n = plants.len();
+        let mut sim = Self {
+            model: Model {
+                motion: vec![Motion::Forward; n],
+                on_stop: false,
+                plants,
             },
-            plant,
             period,
             integration,
+            x: vec![[0.0; N]; n],
+            work: Work::new(n),
             steps: 0,
-            last_command: 0.0,
+            last_commands: vec![0.0; n],
             last_input: LoadInput::default(),
             linear,
-        }
+        };
+        sim.reset();
+        sim
     }
 
-    /// The plant being simulated.
+    /// The (first) plant being simulated.
     pub fn plant(&self) -> &Plant {
-        &self.plant
+        &self.model.plants[0]
+    }
+
+    /// All plants, in the order given to [`Simulator::coupled`].
+    pub fn plants(&self) -> &[Plant] {
+        &self.model.plants
     }
 
     /// The period, s.
@@ -245,16 +590,35 @@ impl Simulator {
         self.steps
     }
 
-    /// The current state.
+    /// The (first) actuator's state with the load's.
     pub fn state(&self) -> State {
-        State::from_vector(&self.x, self.modes)
+        State::from_vector(&self.x[0], self.model.modes(0))
     }
 
-    /// Sets the state (initial conditions). Refused, leaving the state unchanged, if a value is
-    /// not finite or a mass load would start below its end stop. The load position of a fixed
-    /// load is kept at zero; for a friction-free actuator the motion flag is ignored.
+    /// Actuator `i`'s state with the shared load's; `None` past the last actuator.
+    pub fn state_of(&self, i: usize) -> Option<State> {
+        let x = self.x.get(i)?;
+        Some(State::from_vector(x, self.model.modes(i)))
+    }
+
+    /// Sets the (first) actuator's state and the load's: [`Simulator::set_state_of`] for 0.
     pub fn set_state(&mut self, state: &State) -> Result<(), SimError> {
-        let x = state.to_vector();
+        self.set_state_of(0, state)
+    }
+
+    /// Sets actuator `i`'s state and the shared load's (initial conditions). Refused, leaving
+    /// the state unchanged, if `i` is past the last actuator, a value is not finite or a
+    /// mass load would start below its end stop. A fixed load stays at zero; the motion flag
+    /// of a friction-free actuator is ignored, and a stuck motor's velocity is set to zero.
+    pub fn set_state_of(&mut self, i: usize, state: &State) -> Result<(), SimError> {
+        if i >= self.x.len() {
+            return Err(SimError::Param(ParamError {
+                field: "sim.actuator",
+                problem: ParamProblem::OutOfRange(i as f64),
+                valid: "an index below the number of actuators",
+            }));
+        }
+        let mut x = state.to_vector();
         if let Some(v) = x.iter().find(|v| !v.is_finite()) {
             return Err(SimError::Param(ParamError {
                 field: "sim.state",
@@ -262,7 +626,9 @@ impl Simulator {
                 valid: "finite values",
             }));
         }
-        if let Some((stop, _)) = self.plant.end_stop()
+        let plant = &self.model.plants[i];
+        let stop = plant.end_stop();
+        if let Some((stop, _)) = stop
             && x[XL] < stop
         {
             return Err(SimError::Param(ParamError {
@@ -271,103 +637,142 @@ impl Simulator {
                 valid: "at or above the end stop",
             }));
         }
-        self.x = x;
-        if self.plant.load_is_fixed() {
-            self.x[XL] = 0.0;
-            self.x[VL] = 0.0;
+        if plant.load_is_fixed() {
+            x[XL] = 0.0;
+            x[VL] = 0.0;
         }
-        self.modes = Modes {
-            motion: if self.plant.has_friction() {
-                state.motor_motion
-            } else {
-                Motion::Forward
-            },
-            on_stop: state.load_on_stop && self.plant.end_stop().is_some(),
+        let motion = if plant.has_friction() {
+            state.motor_motion
+        } else {
+            Motion::Forward
         };
-        if self.plant.has_friction() && self.modes.motion == Motion::Stuck {
-            self.x[VM] = 0.0;
+        if plant.has_friction() && plant.is_em() && motion == Motion::Stuck {
+            x[VM] = 0.0;
         }
-        if self.modes.on_stop {
-            self.x[VL] = 0.0;
+        let on_stop = state.load_on_stop && stop.is_some();
+        if on_stop {
+            x[VL] = 0.0;
+        }
+        self.x[i] = x;
+        self.model.motion[i] = motion;
+        self.model.on_stop = on_stop;
+        for xj in self.x.iter_mut() {
+            xj[XL] = x[XL];
+            xj[VL] = x[VL];
         }
         Ok(())
     }
 
     /// Back to rest ([`Plant::rest_state`]) at time zero.
     pub fn reset(&mut self) {
-        let rest = self.plant.rest_state();
-        self.x = rest.to_vector();
-        self.modes = Modes {
-            motion: rest.motor_motion,
-            on_stop: rest.load_on_stop,
-        };
+        for (i, plant) in self.model.plants.iter().enumerate() {
+            let rest = plant.rest_state();
+            self.x[i] = rest.to_vector();
+            self.model.motion[i] = rest.motor_motion;
+            self.model.on_stop = rest.load_on_stop;
+        }
         self.steps = 0;
-        self.last_command = 0.0;
+        self.last_commands.fill(0.0);
         self.last_input = LoadInput::default();
     }
 
-    /// The outputs at the current state with the last command (zero before the first step).
+    /// The (first) actuator's outputs at the current state with the last command (zero
+    /// before the first step).
     pub fn outputs(&self) -> Outputs {
-        self.outputs_for(self.last_command, &self.last_input)
+        self.outputs_of(0).unwrap_or_default()
     }
 
-    fn outputs_for(&self, command: f64, input: &LoadInput) -> Outputs {
-        match &self.linear {
-            None => self.plant.outputs(&self.x, self.modes, command, input),
+    /// Actuator `i`'s outputs at the current state with its last command; `None` past the
+    /// last actuator.
+    pub fn outputs_of(&self, i: usize) -> Option<Outputs> {
+        let x = self.x.get(i)?;
+        let command = self.last_commands[i];
+        Some(match &self.linear {
+            None => self.model.plants[i].outputs(x, self.model.modes(i), command, &self.last_input),
             Some(lin) => {
-                let (motor_velocity, drive) = self.plant.linear_drive(&self.x, command);
-                let deflection = self.x[XM] - self.x[XL];
+                let (motor_velocity, drive) = self.model.plants[i].linear_drive(x, command);
+                let deflection = x[XM] - x[XL];
                 Outputs {
                     spring_deflection: deflection,
                     spring_force: lin.stiffness * deflection,
-                    motor_position: self.x[XM],
+                    motor_position: x[XM],
                     motor_velocity,
-                    load_position: self.x[XL],
-                    load_velocity: self.x[VL],
+                    load_position: x[XL],
+                    load_velocity: x[VL],
                     drive,
                 }
             }
-        }
+        })
     }
 
     /// Advances one period with the drive `command` (velocity command m/s, valve current A
     /// or motor force N, by kind) held constant and the load boundary `input`, and returns the
-    /// outputs at the end of the period. A non-finite input is refused and changes nothing.
+    /// outputs at the end of the period. A non-finite input, or a simulator of several
+    /// actuators (use [`Simulator::step_coupled`]), is refused and changes nothing.
     pub fn step(&mut self, command: f64, input: &LoadInput) -> Result<Outputs, InputError> {
-        for (name, value) in [
-            ("command", command),
+        let mut out = [Outputs::default()];
+        self.step_coupled(&[command], input, &mut out)?;
+        Ok(out[0])
+    }
+
+    /// Advances one period with one command per actuator held constant and the load
+    /// boundary `input`, writing each actuator's outputs at the end of the period into
+    /// `outputs`. Refused, changing nothing, if an input is not finite or `commands` or
+    /// `outputs` do not have one entry per actuator.
+    pub fn step_coupled(
+        &mut self,
+        commands: &[f64],
+        input: &LoadInput,
+        outputs: &mut [Outputs],
+    ) -> Result<(), InputError> {
+        let n = self.x.len();
+        for got in [commands.len(), outputs.len()] {
+            if got != n {
+                return Err(InputError::WrongCount { expected: n, got });
+            }
+        }
+        let named = [
             ("load.position", input.position),
             ("load.velocity", input.velocity),
             ("load.force", input.force),
-        ] {
+        ];
+        let all = commands.iter().map(|&c| ("command", c)).chain(named);
+        for (name, value) in all {
             if !value.is_finite() {
-                return Err(InputError { input: name, value });
+                return Err(InputError::NotFinite { input: name, value });
             }
         }
-        if self.plant.load_is_prescribed() {
-            self.x[XL] = input.position;
-            self.x[VL] = input.velocity;
+        if self.model.plants[0].load_is_prescribed() {
+            for xi in self.x.iter_mut() {
+                xi[XL] = input.position;
+                xi[VL] = input.velocity;
+            }
         }
         match self.integration {
-            Integration::ExactLinear => self.step_linear(command, input),
+            Integration::ExactLinear => self.step_linear(commands[0], input),
             Integration::Rk4 { substeps } => {
                 let h = self.period / substeps as f64;
                 for _ in 0..substeps {
-                    self.substep(h, command, input);
+                    self.model
+                        .substep(&mut self.x, h, commands, input, &mut self.work);
                 }
             }
         }
         self.steps += 1;
-        self.last_command = command;
+        self.last_commands.copy_from_slice(commands);
         self.last_input = *input;
-        Ok(self.outputs_for(command, input))
+        for (i, out) in outputs.iter_mut().enumerate() {
+            *out = self.outputs_of(i).unwrap_or_default();
+        }
+        Ok(())
     }
 
     fn step_linear(&mut self, command: f64, input: &LoadInput) {
-        let prescribed = self.plant.load_is_prescribed();
+        let prescribed = self.model.plants[0].load_is_prescribed();
         let Some(lin) = self.linear.as_mut() else {
             return;
         };
+        let x = &mut self.x[0];
         let boundary = if prescribed {
             input.position
         } else {
@@ -376,7 +781,7 @@ impl Simulator {
         let u = [command, boundary, 1.0];
         let rate = [0.0, if prescribed { input.velocity } else { 0.0 }, 0.0];
         for (zi, &full) in lin.z.iter_mut().zip(&lin.layout) {
-            *zi = self.x[full];
+            *zi = x[full];
         }
         let n = lin.z.len();
         for i in 0..n {
@@ -390,174 +795,11 @@ impl Simulator {
             lin.next[i] = acc;
         }
         for (&v, &full) in lin.next.iter().zip(&lin.layout) {
-            self.x[full] = v;
+            x[full] = v;
         }
         if prescribed {
-            self.x[XL] = input.position + input.velocity * self.period;
-            self.x[VL] = input.velocity;
-        }
-    }
-
-    fn eval(&self, x: &Vector, command: f64, input: &LoadInput) -> Eval {
-        self.plant.eval(x, self.modes, command, input)
-    }
-
-    /// One classical RK4 step of length `h` from `x0` under the current modes.
-    fn rk4(&self, x0: &Vector, h: f64, command: f64, input: &LoadInput) -> Vector {
-        let k1 = self.eval(x0, command, input).dx;
-        let x2 = axpy(x0, 0.5 * h, &k1);
-        let k2 = self.eval(&x2, command, input).dx;
-        let x3 = axpy(x0, 0.5 * h, &k2);
-        let k3 = self.eval(&x3, command, input).dx;
-        let x4 = axpy(x0, h, &k3);
-        let k4 = self.eval(&x4, command, input).dx;
-        let mut x = *x0;
-        for i in 0..N {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-        x
-    }
-
-    /// Mode transitions decided at the start of a sub-step.
-    fn update_modes(&mut self, command: f64, input: &LoadInput) {
-        if self.plant.has_friction() {
-            if self.plant.is_em() {
-                if self.modes.motion == Motion::Stuck {
-                    let net = self.plant.em_net_force_at_rest(&self.x, command);
-                    if net.abs() > self.plant.em_breakaway() {
-                        self.modes.motion = direction(net);
-                    }
-                }
-            } else {
-                self.modes.motion = self.plant.hydraulic_motion(&self.x, self.modes.motion);
-            }
-        }
-        if self.modes.on_stop && self.plant.load_net_force(&self.x, input) > 0.0 {
-            self.modes.on_stop = false;
-        }
-    }
-
-    /// Whether the EM motor, sliding, has reached zero velocity: g = v·direction ≤ 0.
-    fn motor_event(&self, x: &Vector) -> f64 {
-        match self.modes.motion {
-            Motion::Forward => x[VM],
-            Motion::Backward => -x[VM],
-            Motion::Stuck => 1.0,
-        }
-    }
-
-    /// Height of the load above its stop (g ≤ 0: reached).
-    fn stop_event(&self, x: &Vector) -> f64 {
-        match self.plant.end_stop() {
-            Some((stop, _)) if !self.modes.on_stop => x[XL] - stop,
-            _ => 1.0,
-        }
-    }
-
-    /// The fraction θ ∈ (0, 1] of a step of length `h` from `x0` at which `g` first reaches
-    /// zero, given g(x0) ≥ 0 and g ≤ 0 at the step's end: the smallest θ found with g ≤ 0.
-    fn locate(
-        &self,
-        g: impl Fn(&Self, &Vector) -> f64,
-        x0: &Vector,
-        h: f64,
-        command: f64,
-        input: &LoadInput,
-    ) -> f64 {
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..BISECTIONS {
-            let mid = 0.5 * (lo + hi);
-            let x = self.rk4(x0, mid * h, command, input);
-            if g(self, &x) > 0.0 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        hi
-    }
-
-    fn substep(&mut self, h: f64, command: f64, input: &LoadInput) {
-        self.update_modes(command, input);
-        let track_motor = self.plant.has_friction() && self.plant.is_em();
-        let mut remaining = h;
-        let mut events = 0;
-        loop {
-            let x0 = self.x;
-            let x1 = self.rk4(&x0, remaining, command, input);
-            let motor_hit = track_motor
-                && self.modes.motion != Motion::Stuck
-                && self.motor_event(&x1) <= 0.0
-                && self.motor_event(&x0) >= 0.0
-                && !(self.motor_event(&x0) == 0.0 && self.motor_event(&x1) == 0.0);
-            let stop_hit = self.stop_event(&x1) < 0.0;
-            if events >= MAX_EVENTS || !(motor_hit || stop_hit) {
-                self.x = x1;
-                break;
-            }
-            let theta_motor = if motor_hit {
-                self.locate(Self::motor_event, &x0, remaining, command, input)
-            } else {
-                f64::INFINITY
-            };
-            let theta_stop = if stop_hit {
-                self.locate(Self::stop_event, &x0, remaining, command, input)
-            } else {
-                f64::INFINITY
-            };
-            let theta = theta_motor.min(theta_stop);
-            self.x = self.rk4(&x0, theta * remaining, command, input);
-            if theta_stop <= theta_motor {
-                self.impact(h, input);
-            } else {
-                self.motor_stops(command);
-            }
-            remaining -= theta * remaining;
-            events += 1;
-            if remaining <= 0.0 {
-                break;
-            }
-        }
-        self.clamp_to_stop();
-    }
-
-    /// The EM motor's velocity has reached zero: stick if the net force cannot break it
-    /// loose, else slide the way the net force pushes.
-    fn motor_stops(&mut self, command: f64) {
-        self.x[VM] = 0.0;
-        let net = self.plant.em_net_force_at_rest(&self.x, command);
-        self.modes.motion = if net.abs() <= self.plant.em_breakaway() {
-            Motion::Stuck
-        } else {
-            direction(net)
-        };
-    }
-
-    /// The load has reached its stop: rebound with the restitution, or come to rest if the
-    /// rebound cannot carry it off the stop for a whole sub-step of length `h`.
-    fn impact(&mut self, h: f64, input: &LoadInput) {
-        let Some((stop, restitution)) = self.plant.end_stop() else {
-            return;
-        };
-        self.x[XL] = stop;
-        let rebound = -restitution * self.x[VL].min(0.0);
-        let net = self.plant.load_net_force(&self.x, input);
-        let pull_in = (-net / self.plant.load_mass()).max(0.0);
-        if rebound <= pull_in * h {
-            self.x[VL] = 0.0;
-            self.modes.on_stop = pull_in > 0.0;
-        } else {
-            self.x[VL] = rebound;
-        }
-    }
-
-    /// Keeps a mass load at or above its stop if a sub-step ran out of events.
-    fn clamp_to_stop(&mut self) {
-        if let Some((stop, _)) = self.plant.end_stop()
-            && self.x[XL] < stop
-        {
-            self.x[XL] = stop;
-            self.x[VL] = self.x[VL].max(0.0);
+            x[XL] = input.position + input.velocity * self.period;
+            x[VL] = input.velocity;
         }
     }
 }
@@ -570,10 +812,11 @@ fn direction(force: f64) -> Motion {
     }
 }
 
-fn axpy(x: &Vector, a: f64, y: &Vector) -> Vector {
-    let mut r = *x;
-    for i in 0..N {
-        r[i] += a * y[i];
+/// out = x + a·y, for every actuator.
+fn axpy(out: &mut [Vector], x: &[Vector], a: f64, y: &[Vector]) {
+    for ((o, xi), yi) in out.iter_mut().zip(x).zip(y) {
+        for j in 0..N {
+            o[j] = xi[j] + a * yi[j];
+        }
     }
-    r
 }

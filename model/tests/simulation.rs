@@ -11,9 +11,9 @@ use sea_model::params::{
 };
 use sea_model::plant::{
     INPUT_COMMAND, INPUT_LOAD, LoadInput, Motion, OUTPUT_LOAD_POSITION, OUTPUT_MOTOR_VELOCITY,
-    OUTPUT_SPRING_FORCE, Plant, State,
+    OUTPUT_SPRING_FORCE, Outputs, Plant, State,
 };
-use sea_model::sim::{Integration, Simulator};
+use sea_model::sim::{InputError, Integration, Simulator};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::f64::consts::PI;
@@ -884,6 +884,14 @@ fn step_does_not_allocate() {
         .unwrap(),
         Simulator::linear(Actuator::Em(em(0.0, 0.0)), Load::Prescribed, 1e-3).unwrap(),
     ];
+    let mut coupled = coupled_pair();
+    let mut outs = [Outputs::default(); 2];
+    let before = allocations();
+    for k in 0..500 {
+        let f = if k % 2 == 0 { 300.0 } else { -200.0 };
+        coupled.step_coupled(&[f, -f], &still(), &mut outs).unwrap();
+    }
+    assert_eq!(allocations() - before, 0);
     for sim in &mut sims {
         let input = LoadInput {
             position: 1e-3,
@@ -930,7 +938,13 @@ fn bad_parameters_and_inputs_are_typed_errors() {
     let mut sim = Simulator::new(Actuator::Em(em(0.0, 0.0)), stop_load, 1e-3, 1).unwrap();
     let before = sim.state();
     let err = sim.step(f64::NAN, &still()).unwrap_err();
-    assert_eq!(err.input, "command");
+    assert!(matches!(
+        err,
+        InputError::NotFinite {
+            input: "command",
+            ..
+        }
+    ));
     let err = sim
         .step(
             0.0,
@@ -940,7 +954,24 @@ fn bad_parameters_and_inputs_are_typed_errors() {
             },
         )
         .unwrap_err();
-    assert_eq!(err.input, "load.force");
+    assert!(matches!(
+        err,
+        InputError::NotFinite {
+            input: "load.force",
+            ..
+        }
+    ));
+    let mut outs = [Outputs::default(); 2];
+    let err = sim
+        .step_coupled(&[0.0, 0.0], &still(), &mut outs)
+        .unwrap_err();
+    assert_eq!(
+        err,
+        InputError::WrongCount {
+            expected: 1,
+            got: 2
+        }
+    );
     assert_eq!(sim.state(), before);
     assert_eq!(sim.steps(), 0);
     let below = State {
@@ -949,4 +980,98 @@ fn bad_parameters_and_inputs_are_typed_errors() {
     };
     assert!(sim.set_state(&below).is_err());
     assert_eq!(sim.state(), before);
+}
+
+// ---------------------------------------------------------------------------------------
+// Several actuators on one shared load.
+
+fn coupled_pair() -> Simulator {
+    let load = Load::MassGravity {
+        mass: 18.0,
+        gravity: 9.81,
+        end_stop: Some(EndStop {
+            position: -0.002,
+            restitution: 0.4,
+        }),
+    };
+    Simulator::coupled(
+        vec![Actuator::Em(em(30.0, 50.0)), Actuator::Em(em(0.0, 0.0))],
+        load,
+        1e-3,
+        4,
+    )
+    .unwrap()
+}
+
+#[test]
+fn two_equal_actuators_on_one_mass_act_as_one_on_half_the_mass() {
+    // By symmetry each of two identical, identically driven actuators carries half of the
+    // mass: the same motion as one actuator on m_l/2.
+    let p = em(0.0, 0.0);
+    let mut pair = Simulator::coupled(
+        vec![Actuator::Em(p.clone()), Actuator::Em(p.clone())],
+        Load::FreeMass { mass: 18.0 },
+        1e-3,
+        4,
+    )
+    .unwrap();
+    let mut single =
+        Simulator::new(Actuator::Em(p), Load::FreeMass { mass: 9.0 }, 1e-3, 4).unwrap();
+    let mut outs = [Outputs::default(); 2];
+    for k in 0..2000 {
+        let f = 300.0 * (2.0 * PI * 5.0 * k as f64 * 1e-3).sin();
+        let input = LoadInput {
+            force: 10.0,
+            ..LoadInput::default()
+        };
+        pair.step_coupled(&[f, f], &input, &mut outs).unwrap();
+        let one = single
+            .step(
+                f,
+                &LoadInput {
+                    force: 5.0,
+                    ..LoadInput::default()
+                },
+            )
+            .unwrap();
+        assert_eq!(outs[0], outs[1]);
+        // Tolerance: the same ODE written with the sum of two springs over m_l instead of
+        // one over m_l/2 differs only by rounding.
+        assert!((outs[0].load_position - one.load_position).abs() < 1e-12);
+        assert!((outs[0].spring_force - one.spring_force).abs() < 1e-6);
+    }
+    assert!(outs[0].load_position.abs() > 1e-4, "it moved");
+}
+
+#[test]
+fn coupled_actuators_share_the_load_and_are_deterministic() {
+    let run = || {
+        let mut sim = coupled_pair();
+        let mut outs = [Outputs::default(); 2];
+        let mut trace = vec![];
+        for k in 0..3000 {
+            let t = k as f64 * 1e-3;
+            let f = 500.0 * (2.0 * PI * 2.0 * t).sin();
+            sim.step_coupled(&[f + 80.0, -0.5 * f + 100.0], &still(), &mut outs)
+                .unwrap();
+            // One load: both actuators see the same position and velocity.
+            assert_eq!(outs[0].load_position, outs[1].load_position);
+            assert_eq!(outs[0].load_velocity, outs[1].load_velocity);
+            assert!(outs[0].load_position >= -0.002);
+            trace.push([
+                outs[0].spring_force,
+                outs[1].spring_force,
+                outs[0].load_position,
+            ]);
+        }
+        trace
+    };
+    let a = run();
+    let b = run();
+    assert!(
+        a.iter()
+            .zip(&b)
+            .all(|(x, y)| x.map(f64::to_bits) == y.map(f64::to_bits))
+    );
+    assert!(a.iter().any(|r| r[0] != r[1]), "the two actuators differ");
 }
