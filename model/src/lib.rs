@@ -15,3 +15,5 @@ pub mod plant;
 pub mod sim;
 pub mod analysis;
 pub mod tf;
+pub mod design;
+pub mod discrete;

@@ -175,10 +175,61 @@ impl Poly {
         for i in 0..n {
             m[(i, n - 1)] = -a[i];
         }
-        let schur = Schur::try_new(m, f64::EPSILON, 10_000).ok_or(TfError::RootsDidNotConverge)?;
-        roots.extend(schur.complex_eigenvalues().iter().map(|w| w * sigma));
+        roots.extend(eigenvalues(m)?.iter().map(|w| w * sigma));
         Ok(roots)
     }
+}
+
+/// The eigenvalues of a real square matrix: balancing (Parlett–Reinsch: a diagonal similarity
+/// by powers of two that equalises row and column norms, so the QR iteration sees entries of
+/// comparable size) followed by the real Schur decomposition.
+pub fn eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<Complex<f64>>, TfError> {
+    if m.iter().any(|x| !x.is_finite()) {
+        return Err(TfError::NotFinite);
+    }
+    let n = m.nrows();
+    if n == 0 || m.ncols() != n {
+        return Ok(Vec::new());
+    }
+    for _ in 0..100 {
+        let mut converged = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0, 0.0);
+            for j in 0..n {
+                if j != i {
+                    c += m[(j, i)].abs();
+                    r += m[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let mut f = 1.0;
+            let s = c + r;
+            while c < r / 2.0 {
+                c *= 2.0;
+                r /= 2.0;
+                f *= 2.0;
+            }
+            while c >= r * 2.0 {
+                c /= 2.0;
+                r *= 2.0;
+                f /= 2.0;
+            }
+            if (c + r) < 0.95 * s {
+                converged = false;
+                for j in 0..n {
+                    m[(i, j)] /= f;
+                    m[(j, i)] *= f;
+                }
+            }
+        }
+        if converged {
+            break;
+        }
+    }
+    let schur = Schur::try_new(m, f64::EPSILON, 100_000).ok_or(TfError::RootsDidNotConverge)?;
+    Ok(schur.complex_eigenvalues().iter().copied().collect())
 }
 
 /// Anything with a frequency response: a value at each angular frequency ω (rad/s, or
