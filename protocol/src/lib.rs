@@ -16,6 +16,10 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+// Tests may use std (collections, formatting); the library itself never does.
+#[cfg(test)]
+extern crate std;
+
 pub mod cia402;
 pub mod cob;
 pub mod emcy;
@@ -25,7 +29,9 @@ pub mod message;
 pub mod nmt;
 pub mod pdo;
 pub mod pdo_map;
+pub mod reference_node;
 pub mod sdo;
+pub mod shm;
 pub mod sync;
 
 pub use message::{DecodeError, Message, decode, encode};
