@@ -1075,3 +1075,109 @@ fn coupled_actuators_share_the_load_and_are_deterministic() {
     );
     assert!(a.iter().any(|r| r[0] != r[1]), "the two actuators differ");
 }
+
+// ---------------------------------------------------------------------------------------
+// Closed loops: the simulated plant under the thesis's control laws (computed here, once per
+// period, from the outputs of the period before) against the analysis half's closed forms.
+
+/// Runs `law(F_d, Ḟ_d, outputs) -> command` around `sim` with F_d = amplitude·sin ωt and
+/// returns the fitted F_l/F_d.
+fn closed_loop_response(
+    sim: &mut Simulator,
+    amplitude: f64,
+    omega: f64,
+    settle: f64,
+    periods: usize,
+    mut law: impl FnMut(f64, f64, &Outputs) -> f64,
+) -> Complex<f64> {
+    let period = sim.period();
+    let settle_steps = (settle / period).ceil() as usize;
+    let fit_steps = (periods as f64 * 2.0 * PI / omega / period).round() as usize;
+    let (mut ts, mut ys) = (Vec::new(), Vec::new());
+    let mut out = sim.outputs();
+    for k in 0..settle_steps + fit_steps {
+        let t = k as f64 * period;
+        let fd = amplitude * (omega * t).sin();
+        let fd_dot = amplitude * omega * (omega * t).cos();
+        let command = law(fd, fd_dot, &out);
+        out = sim.step(command, &still()).unwrap();
+        if k >= settle_steps {
+            ts.push(t + period);
+            ys.push(out.spring_force);
+        }
+    }
+    fit_sine(&ts, &ys, omega) / amplitude
+}
+
+fn tf_at(tf: &sea_model::tf::Tf, omega: f64) -> Complex<f64> {
+    tf.eval(Complex::new(0.0, omega))
+}
+
+// Tolerance of the closed loops: the law is sampled every 10 µs, so the loop carries about
+// half a period of extra delay (ω_c T/2 ≈ 1e-3 rad at most here), far inside 1 % and 1°.
+
+#[test]
+fn em_under_pd_control_follows_eq_5_7() {
+    // κ = 4 (K_p = 16, ω_c = 4 ω_o), ζ_c = 0.707 (eq. 5.23).
+    let p = em(0.0, 0.0);
+    let k = 286e3;
+    let kp = 16.0;
+    let wc = 4.0 * (k / p.motor_mass).sqrt();
+    let kd = (2.0 * 0.707 * wc * p.motor_mass - p.damping) / k;
+    let tf = sea_model::analysis::em::closed_loop(&p, kp, kd, false).unwrap();
+    for hz in [1.0, 10.0, 30.0, 60.0] {
+        let omega = 2.0 * PI * hz;
+        let mut sim = Simulator::new(Actuator::Em(p.clone()), Load::Fixed, 1e-5, 1).unwrap();
+        // 5 N: the derivative term asks K_d Ḟ_d ≈ 210 N at 60 Hz, inside F_sat = 1350 N
+        // (50 N would saturate the amplifier there).
+        let measured = closed_loop_response(&mut sim, 5.0, omega, 0.3, 3, |fd, fd_dot, out| {
+            // Eq. 5.1 with the error's derivative from the spring's rate k_s v_m.
+            kp * (fd - out.spring_force) + kd * (fd_dot - k * out.motor_velocity)
+        });
+        let expected = tf_at(&tf, omega) * zoh_factor(omega, 1e-5);
+        assert_close(measured, expected, &format!("EM PD loop at {hz} Hz"));
+    }
+}
+
+#[test]
+fn hydraulic_under_pi_control_follows_eq_4_7() {
+    // Fig. 4-5's groups: κ = 2, I = 0.3 with ω_o = k_s K_sat / A² (eq. 4.13).
+    let p = hydraulic(None, None, FlowSaturation::Sqrt);
+    let ks = p.spring.nominal_stiffness();
+    let omega_o = ks * p.k_sat() / (p.piston_area * p.piston_area);
+    let k = 2.0 * omega_o * p.piston_area / (ks * p.valve_flow_gain);
+    let ki = 0.3 * omega_o;
+    let tf = sea_model::analysis::hydraulic::closed_loop(&p, k, ki).unwrap();
+    for hz in [2.0, 10.0, 25.0, 60.0] {
+        let omega = 2.0 * PI * hz;
+        let mut sim = Simulator::new(Actuator::Hydraulic(p.clone()), Load::Fixed, 1e-5, 1).unwrap();
+        let mut integral = 0.0;
+        // 20 N: the load pressure changes the square-root law's flow by < 0.4 %, and only
+        // in the second harmonic.
+        let measured = closed_loop_response(&mut sim, 20.0, omega, 0.4, 3, |fd, _, out| {
+            let e = fd - out.spring_force;
+            integral += e * 1e-5;
+            k * (e + ki * integral)
+        });
+        let expected = tf_at(&tf, omega) * zoh_factor(omega, 1e-5);
+        assert_close(measured, expected, &format!("hydraulic PI loop at {hz} Hz"));
+    }
+}
+
+#[test]
+fn velocity_source_under_p_control_follows_eq_3_12() {
+    let p = velocity_source();
+    // ω_c = k_s K K_m = 4 ω_o, ω_o = k_s V_sat/F_sat (eq. 3.21).
+    let k = 4.0 * p.k_sat();
+    let tf = sea_model::analysis::minimal::closed_loop(&p, k).unwrap();
+    for hz in [5.0, 50.0, 180.0, 400.0] {
+        let omega = 2.0 * PI * hz;
+        let mut sim =
+            Simulator::new(Actuator::VelocitySource(p.clone()), Load::Fixed, 1e-5, 1).unwrap();
+        let measured = closed_loop_response(&mut sim, 50.0, omega, 0.02, 3, |fd, _, out| {
+            k * (fd - out.spring_force)
+        });
+        let expected = tf_at(&tf, omega) * zoh_factor(omega, 1e-5);
+        assert_close(measured, expected, &format!("minimal P loop at {hz} Hz"));
+    }
+}
