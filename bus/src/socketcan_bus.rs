@@ -1,17 +1,23 @@
 //! [`CanBus`] on a Linux SocketCAN raw socket (real controllers and vcan).
 
-use std::os::fd::AsFd;
+use std::io::IoSliceMut;
+use std::os::fd::{AsFd, AsRawFd};
 use std::time::Instant;
 
 use nix::errno::Errno;
 use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::socket::{ControlMessageOwned, MsgFlags, recvmsg, setsockopt, sockopt};
 use nix::sys::time::TimeSpec;
 use sea_protocol::frame::{CanId, Frame, FrameKind};
 use socketcan::frame::{AsPtr, CanAnyFrame, CanDataFrame, CanFdFrame};
-use socketcan::id::{CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_MASK, CAN_SFF_MASK, FdFlags};
+use socketcan::id::{
+    CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_ERR_MASK, CAN_RTR_FLAG, CAN_SFF_MASK, CANFD_BRS,
+    FdFlags,
+};
+use socketcan::socket::{CAN_MTU, CANFD_MTU};
 use socketcan::{
-    CanFdSocket, CanFilter, CanSocket, EmbeddedFrame, ExtendedId, Frame as _, Id, Socket,
-    SocketOptions, StandardId,
+    CanFdSocket, CanFilter, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions,
+    StandardId,
 };
 
 use crate::filter::IdFilter;
@@ -35,7 +41,17 @@ use crate::{BusError, BusMode, BusStatus, CanBus, status::BusState};
 pub struct SocketCanBus {
     socket: RawSocket,
     status: BusStatus,
+    /// The socket's cumulative drop count (`SO_RXQ_OVFL`) as last reported.
+    socket_drops: u32,
 }
+
+/// Room for the `SO_RXQ_OVFL` control message (`CMSG_SPACE(4)` is 24 bytes on 64-bit
+/// Linux), aligned as `struct cmsghdr` requires.
+#[repr(C, align(8))]
+struct ControlBuffer([u8; 64]);
+
+/// Offset of the payload in `struct can_frame` and `struct canfd_frame`.
+const DATA_OFFSET: usize = 8;
 
 #[derive(Debug)]
 enum RawSocket {
@@ -63,56 +79,49 @@ impl SocketCanBus {
             BusMode::Fd => RawSocket::Fd(CanFdSocket::open(ifname).map_err(io_err)?),
         };
         socket.configure().map_err(io_err)?;
+        // Have the kernel attach its count of frames dropped on this socket's full receive
+        // queue to every frame it delivers, so losses are counted, not silent.
+        setsockopt(&socket.as_fd(), sockopt::RxqOvfl, &1)
+            .map_err(|e| BusError::from_errno(e as i32))?;
         Ok(Self {
             socket,
             status: BusStatus::default(),
+            socket_drops: 0,
         })
     }
 
-    /// Reads one frame from the socket without waiting.
+    /// Reads one frame from the socket without waiting (`recvmsg(2)`, for the drop count).
     fn read_once(&mut self) -> Result<Received, BusError> {
-        let raw = match &self.socket {
-            RawSocket::Classic(s) => s.read_frame().map(CanAnyFrame::from),
-            RawSocket::Fd(s) => s.read_frame(),
+        let mut raw = [0u8; CANFD_MTU];
+        let mut control = ControlBuffer([0; 64]);
+        let mut drops = None;
+        let bytes = {
+            let mut iov = [IoSliceMut::new(&mut raw)];
+            let msg = match recvmsg::<()>(
+                self.socket.as_fd().as_raw_fd(),
+                &mut iov,
+                Some(&mut control.0),
+                MsgFlags::MSG_DONTWAIT,
+            ) {
+                Ok(msg) => msg,
+                Err(Errno::EINTR) => return Ok(Received::Consumed),
+                Err(e) => return Err(BusError::from_errno(e as i32)),
+            };
+            if let Ok(cmsgs) = msg.cmsgs() {
+                for cmsg in cmsgs {
+                    if let ControlMessageOwned::RxqOvfl(n) = cmsg {
+                        drops = Some(n);
+                    }
+                }
+            }
+            msg.bytes
         };
-        match raw {
-            Ok(frame) => Ok(self.convert(frame)),
-            // A read of neither CAN_MTU nor CANFD_MTU bytes: not a frame we can use.
-            Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
-                bump(&mut self.status.skipped_frames);
-                Ok(Received::Consumed)
-            }
-            Err(e) if e.raw_os_error() == Some(Errno::EINTR as i32) => Ok(Received::Consumed),
-            Err(e) => Err(BusError::from_io(&e)),
+        if let Some(total) = drops {
+            let new = total.wrapping_sub(self.socket_drops);
+            self.socket_drops = total;
+            self.status.rx_overflows = self.status.rx_overflows.saturating_add(u64::from(new));
         }
-    }
-
-    /// Turns what the kernel delivered into a [`Frame`], or folds it into the status.
-    fn convert(&mut self, raw: CanAnyFrame) -> Received {
-        let frame = match raw {
-            CanAnyFrame::Normal(f) => {
-                can_id(f.id_word()).and_then(|id| Frame::classic(id, f.data()).ok())
-            }
-            CanAnyFrame::Fd(f) => {
-                can_id(f.id_word()).and_then(|id| Frame::fd(id, f.data(), f.is_brs()).ok())
-            }
-            CanAnyFrame::Error(f) => {
-                let mut data = [0u8; 8];
-                let n = f.data().len().min(8);
-                data[..n].copy_from_slice(&f.data()[..n]);
-                self.status
-                    .apply_error_frame(f.id_word() & CAN_ERR_MASK, &data);
-                return Received::Consumed;
-            }
-            CanAnyFrame::Remote(_) => None,
-        };
-        match frame {
-            Some(frame) => Received::Data(frame),
-            None => {
-                bump(&mut self.status.skipped_frames);
-                Received::Consumed
-            }
-        }
+        Ok(decode(&raw, bytes, &mut self.status))
     }
 
     /// Reads until a data frame or an empty queue; bounded by what the kernel has queued.
@@ -256,6 +265,38 @@ impl CanBus for SocketCanBus {
     }
 }
 
+/// Turns the `can_frame`/`canfd_frame` bytes the kernel delivered (`bytes` of them) into a
+/// [`Frame`]; folds an error frame into `status`; counts a frame that cannot be represented
+/// (remote, bad length) in [`BusStatus::skipped_frames`].
+fn decode(raw: &[u8; CANFD_MTU], bytes: usize, status: &mut BusStatus) -> Received {
+    let word = u32::from_ne_bytes([raw[0], raw[1], raw[2], raw[3]]);
+    let len = usize::from(raw[4]);
+    let fd_flags = raw[5];
+    if word & CAN_ERR_FLAG != 0 {
+        let mut data = [0u8; 8];
+        data.copy_from_slice(&raw[DATA_OFFSET..DATA_OFFSET + 8]);
+        status.apply_error_frame(word & CAN_ERR_MASK, &data);
+        return Received::Consumed;
+    }
+    let payload = raw.get(DATA_OFFSET..DATA_OFFSET + len);
+    let frame = match (bytes, can_id(word), payload) {
+        _ if word & CAN_RTR_FLAG != 0 => None,
+        (CAN_MTU, Some(id), Some(data)) => Frame::classic(id, data).ok(),
+        (CANFD_MTU, Some(id), Some(data)) => {
+            Frame::fd(id, data, fd_flags & CANFD_BRS as u8 != 0).ok()
+        }
+        // Neither CAN_MTU nor CANFD_MTU bytes, or a length past the buffer: not a frame.
+        _ => None,
+    };
+    match frame {
+        Some(frame) => Received::Data(frame),
+        None => {
+            bump(&mut status.skipped_frames);
+            Received::Consumed
+        }
+    }
+}
+
 fn io_err(e: std::io::Error) -> BusError {
     BusError::from_io(&e)
 }
@@ -316,6 +357,66 @@ mod tests {
             kernel_filter(&ext),
             CanFilter::new(0x42 | CAN_EFF_FLAG, CAN_EFF_MASK | CAN_EFF_FLAG)
         );
+    }
+
+    /// A `can_frame` / `canfd_frame` as the kernel lays it out.
+    fn kernel_frame(word: u32, len: u8, flags: u8, data: &[u8]) -> [u8; CANFD_MTU] {
+        let mut raw = [0u8; CANFD_MTU];
+        raw[..4].copy_from_slice(&word.to_ne_bytes());
+        raw[4] = len;
+        raw[5] = flags;
+        raw[DATA_OFFSET..DATA_OFFSET + data.len()].copy_from_slice(data);
+        raw
+    }
+
+    fn decoded(raw: &[u8; CANFD_MTU], bytes: usize, status: &mut BusStatus) -> Option<Frame> {
+        match decode(raw, bytes, status) {
+            Received::Data(frame) => Some(frame),
+            Received::Consumed => None,
+        }
+    }
+
+    #[test]
+    fn kernel_frames_decode_to_frames() {
+        let mut status = BusStatus::default();
+        let classic = kernel_frame(0x181, 3, 0, &[1, 2, 3]);
+        assert_eq!(
+            decoded(&classic, CAN_MTU, &mut status),
+            Frame::classic(CanId::standard(0x181).unwrap(), &[1, 2, 3]).ok()
+        );
+        let fd = kernel_frame(0x42 | CAN_EFF_FLAG, 12, CANFD_BRS as u8 | 0x04, &[9; 12]);
+        assert_eq!(
+            decoded(&fd, CANFD_MTU, &mut status),
+            Frame::fd(CanId::extended(0x42).unwrap(), &[9; 12], true).ok()
+        );
+        assert_eq!(status, BusStatus::default());
+    }
+
+    #[test]
+    fn unrepresentable_kernel_frames_are_counted_and_skipped() {
+        let mut status = BusStatus::default();
+        let rtr = kernel_frame(0x181 | CAN_RTR_FLAG, 8, 0, &[]);
+        let classic_too_long = kernel_frame(0x181, 9, 0, &[0; 9]);
+        let fd_bad_length = kernel_frame(0x181, 13, 0, &[0; 13]);
+        let odd_size = kernel_frame(0x181, 1, 0, &[0]);
+        assert_eq!(decoded(&rtr, CAN_MTU, &mut status), None);
+        assert_eq!(decoded(&classic_too_long, CAN_MTU, &mut status), None);
+        assert_eq!(decoded(&fd_bad_length, CANFD_MTU, &mut status), None);
+        assert_eq!(decoded(&odd_size, 20, &mut status), None);
+        let past_buffer = kernel_frame(0x181, 255, 0, &[]);
+        assert_eq!(decoded(&past_buffer, CANFD_MTU, &mut status), None);
+        assert_eq!(status.skipped_frames, 5);
+        assert_eq!(status.error_frames, 0);
+    }
+
+    #[test]
+    fn kernel_error_frames_fold_into_status() {
+        let mut status = BusStatus::default();
+        // CAN_ERR_BUSOFF, as a controller driver sends it.
+        let bus_off = kernel_frame(CAN_ERR_FLAG | 0x040, 8, 0, &[0; 8]);
+        assert_eq!(decoded(&bus_off, CAN_MTU, &mut status), None);
+        assert_eq!(status.state, BusState::BusOff);
+        assert_eq!((status.error_frames, status.skipped_frames), (1, 0));
     }
 
     #[test]

@@ -46,8 +46,9 @@ pub struct BusStatus {
     pub lost_arbitrations: u64,
     /// Transmissions that timed out in the driver.
     pub tx_timeouts: u64,
-    /// Frames lost because a receive queue was full (controller overrun, or a loopback
-    /// port's queue).
+    /// Frames lost because a receive queue was full: a controller overrun, the kernel
+    /// socket's queue (SocketCAN reports these with the next frame queued after the loss),
+    /// or a loopback port's queue.
     pub rx_overflows: u64,
     /// Frames received that cannot be represented as a `Frame` (remote frames, invalid
     /// lengths): skipped and counted.

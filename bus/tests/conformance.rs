@@ -112,10 +112,13 @@ mod cases {
     }
 
     /// A stream of 1000 frames sent from another thread while this one receives arrives in
-    /// order. Full transmit queues are retried; none may be lost (the receiver keeps up).
+    /// order, without duplicates, and every frame that does not arrive is counted in
+    /// `rx_overflows` (a kernel socket queue may overflow when the receiver falls behind;
+    /// the loopback ports' queues hold the whole stream, so there nothing may be lost).
     pub fn cross_thread_stream_keeps_order<B: CanBus + Send + 'static>((mut a, mut b): (B, B)) {
+        const STREAM: u16 = 1000;
         let sender = std::thread::spawn(move || {
-            for n in 0..1000u16 {
+            for n in 0..STREAM {
                 let f = Frame::classic(std_id(0x182), &n.to_le_bytes()).unwrap();
                 let mut tries = 0u32;
                 loop {
@@ -129,13 +132,35 @@ mod cases {
                     }
                 }
             }
+            a
         });
-        for n in 0..1000u16 {
-            let got = expect_frame(&mut b);
-            assert_eq!(got.data(), n.to_le_bytes(), "frame {n}");
+        let mut received = 0u64;
+        let mut last: Option<u16> = None;
+        while last != Some(STREAM - 1) {
+            match b.recv_until(Instant::now() + ARRIVAL) {
+                Ok(f) => {
+                    let n = u16::from_le_bytes([f.data()[0], f.data()[1]]);
+                    assert!(last.is_none_or(|l| n > l), "frame {n} after {last:?}");
+                    last = Some(n);
+                    received += 1;
+                }
+                Err(BusError::WouldBlock) => break, // the tail was lost: counted below
+                Err(e) => panic!("receive: {e:?}"),
+            }
         }
-        sender.join().unwrap();
-        assert_eq!(b.status().rx_overflows, 0);
+        // A trailer sent into the now-empty queue carries the up-to-date loss count.
+        let mut a = sender.join().unwrap();
+        let trailer = Frame::classic(std_id(0x183), &[]).unwrap();
+        a.send(&trailer).unwrap();
+        assert_eq!(expect_frame(&mut b), trailer);
+        let lost = b.status().rx_overflows;
+        assert_eq!(
+            received + lost,
+            u64::from(STREAM),
+            "{received} received, {lost} lost"
+        );
+        assert!(received > 0);
+        println!("cross-thread stream: {received} received, {lost} lost and counted");
     }
 
     /// With nothing sent, `recv_until` returns WouldBlock no earlier than the deadline,

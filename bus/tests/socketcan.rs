@@ -158,3 +158,51 @@ fn vcan_interface_down_is_reported_and_recovers() {
     a.send(&marker(2)).unwrap();
     assert_eq!(expect_frame(&mut b), marker(2));
 }
+
+/// A receiver that does not read while 5000 frames are sent overflows its socket's receive
+/// queue (the default `rmem` holds a few hundred); the kernel's drop count (`SO_RXQ_OVFL`)
+/// appears in `rx_overflows`, so every frame is either received, in order, or counted. The
+/// kernel stamps the count on frames queued after the drops, so it arrives with the next
+/// frame: here a trailer sent once the queue is drained.
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_receive_queue_overflow_is_counted() {
+    const SENT: u16 = 5000;
+    let name = classic_iface();
+    let mut a = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let mut b = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    for n in 0..SENT {
+        let f = Frame::classic(CanId::standard(0x181).unwrap(), &n.to_le_bytes()).unwrap();
+        loop {
+            match a.send(&f) {
+                Ok(()) => break,
+                Err(BusError::TxQueueFull) => std::thread::yield_now(),
+                Err(e) => panic!("send {n}: {e:?}"),
+            }
+        }
+    }
+    let mut received = 0u64;
+    let mut last = None;
+    loop {
+        match b.try_recv() {
+            Ok(f) => {
+                let n = u16::from_le_bytes([f.data()[0], f.data()[1]]);
+                assert!(last.is_none_or(|l| n > l), "frame {n} after {last:?}");
+                last = Some(n);
+                received += 1;
+            }
+            Err(BusError::WouldBlock) => break,
+            Err(e) => panic!("receive: {e:?}"),
+        }
+    }
+    let trailer = marker(0xFF);
+    a.send(&trailer).unwrap();
+    assert_eq!(expect_frame(&mut b), trailer);
+    let lost = b.status().rx_overflows;
+    println!("{SENT} sent to a reader that waited: {received} received, {lost} dropped");
+    assert!(
+        lost > 0,
+        "5000 frames should overflow a default socket queue"
+    );
+    assert_eq!(received + lost, u64::from(SENT));
+}
