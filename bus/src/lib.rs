@@ -95,3 +95,22 @@ pub trait CanBus {
     /// Whether this endpoint carries CAN FD frames.
     fn mode(&self) -> BusMode;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn is_send<T: Send>() {}
+    fn is_send_sync<T: Send + Sync>() {}
+
+    #[test]
+    fn endpoints_can_move_to_their_threads() {
+        // Compile-time facts, checked where the compiler can see them: the RT thread and the
+        // emulator thread each own their endpoint; fault injectors and hubs are shared.
+        is_send::<SocketCanBus>();
+        is_send::<LoopbackPort>();
+        is_send_sync::<LoopbackHub>();
+        is_send_sync::<FaultInjector>();
+        is_send_sync::<BusError>();
+    }
+}
