@@ -118,7 +118,9 @@ fn hydro_omega_o_is_160_rad_s_from_table_4_2() {
 #[test]
 fn hydro_equivalent_mass_is_20_kg_with_the_fig_4_5_groups() {
     // Fig. 4-5: ω_o = 152 rad/s, κ = 2, I = 0.3, V = 4.4; K = 3 (fig. 4-12). K_v and τ_v follow
-    // from κ and V (eq. 4.14), K_i = I ω_o.
+    // from κ and V (eq. 4.14), K_i = I ω_o. (Table 4.2's parameters give ω_o = 160 rad/s by
+    // eq. 4.13 — the thesis quotes both — so relative to 160 these K_v, τ_v, K_i make κ = 1.9,
+    // V = 4.18, I = 0.285; the groups of fig. 4-5 are relative to its own 152 rad/s.)
     let wo = 152.0;
     let p = hydro_prototype(2.0, 4.4, wo, 3.0);
     let ki = 0.3 * wo;
@@ -670,4 +672,177 @@ fn analyze_reports_the_em_prototype() {
     assert!(e.to_string().contains("motor_mass"), "{e}");
     let e = analysis::analyze(&a, &Controller::P { k: 1.0 }, &Load::Fixed, &f, &grid());
     assert!(e.is_err());
+}
+
+// ---- The analysis against the simulation half (sea_model::plant, sea_model::sim) ----
+
+use sea_model::params::ValveSecondOrder;
+use sea_model::plant::{INPUT_COMMAND, INPUT_LOAD, OUTPUT_SPRING_FORCE, Plant};
+use sea_model::sim::Simulator;
+
+fn all_kinds() -> Vec<(Actuator, Controller)> {
+    let mut pair = hydro_prototype(2.0, 4.4, 160.0, 3.0);
+    pair.valve_second_order = Some(ValveSecondOrder {
+        natural_frequency: 800.0 * TAU,
+        damping_ratio: 0.5,
+    });
+    vec![
+        (
+            Actuator::VelocitySource(minimal_example()),
+            Controller::P { k: 2e-3 },
+        ),
+        (
+            Actuator::Hydraulic(hydro_prototype(2.0, 4.4, 160.0, 3.0)),
+            Controller::PI { k: 3.0, ki: 48.0 },
+        ),
+        (
+            Actuator::Hydraulic(pair),
+            Controller::PI { k: 3.0, ki: 48.0 },
+        ),
+        (
+            Actuator::Em(em_prototype()),
+            Controller::PD {
+                kp: 16.0,
+                kd: 0.05,
+                feedforward: false,
+            },
+        ),
+    ]
+}
+
+#[test]
+fn simulated_plant_linearisation_equals_the_analysis_plant() {
+    // The simulation half builds its plants independently (state space from eqs. 3.5, 4.1–4.2,
+    // 5.2); linearised at rest they must be the transfer functions the analysis uses
+    // (eqs. 3.9, 4.5, 5.4, 5.6). Same linear system two ways: rounding only, 1e-9.
+    for (a, c) in all_kinds() {
+        let l = ContinuousLoop::new(&a, &c, &Filters::default()).unwrap();
+        let fixed = Plant::new(a.clone(), Load::Fixed).unwrap().linearise();
+        let moving = Plant::new(a.clone(), Load::Prescribed).unwrap().linearise();
+        let zp = l.plant_impedance().unwrap();
+        for &w in grid().omegas().iter().step_by(11) {
+            let g = fixed
+                .frequency_response(INPUT_COMMAND, OUTPUT_SPRING_FORCE, w)
+                .unwrap();
+            let p = l.plant.at(w);
+            assert!((g - p).norm() <= 1e-9 * p.norm(), "{a:?} ω={w}: {g} vs {p}");
+            // F_l = P u − Z_p x_l: the load column is −Z_p.
+            let gz = moving
+                .frequency_response(INPUT_LOAD, OUTPUT_SPRING_FORCE, w)
+                .unwrap();
+            let z = -zp.at(w);
+            assert!((gz - z).norm() <= 1e-9 * z.norm(), "ω={w}: {gz} vs {z}");
+        }
+    }
+}
+
+#[test]
+fn mass_load_closed_forms_equal_the_simulated_plant_under_the_controller() {
+    // Eqs. 3.31, 4.25 and 5.31 (generalised to b_m ≠ 0) against the simulation half's
+    // free-mass plant closed around C(s): F_l/F_d = G C / (1 + G C). Rounding only.
+    let ml = 18.0;
+    for (a, c) in all_kinds() {
+        let mut has_pair = false;
+        let closed: Tf = match (&a, c) {
+            (Actuator::VelocitySource(p), Controller::P { k }) => {
+                minimal::load_force(p, k, ml).unwrap()
+            }
+            (Actuator::Hydraulic(p), Controller::PI { k, ki }) => {
+                has_pair = p.valve_second_order.is_some();
+                hydraulic::load_force(p, k, ki, ml).unwrap()
+            }
+            (
+                Actuator::Em(p),
+                Controller::PD {
+                    kp,
+                    kd,
+                    feedforward,
+                },
+            ) => em::load_force(p, kp, kd, feedforward, ml).unwrap(),
+            _ => unreachable!(),
+        };
+        if has_pair {
+            continue; // eq. 4.25 has the first-order valve only
+        }
+        let plant = Plant::new(a.clone(), Load::FreeMass { mass: ml })
+            .unwrap()
+            .linearise();
+        let ctrl = ContinuousLoop::new(&a, &c, &Filters::default())
+            .unwrap()
+            .controller;
+        for &w in grid().omegas().iter().step_by(11) {
+            let gc = plant
+                .frequency_response(INPUT_COMMAND, OUTPUT_SPRING_FORCE, w)
+                .unwrap()
+                * ctrl.at(w);
+            let sim = gc / (gc + 1.0);
+            let thesis = closed.at(w);
+            assert!(
+                (sim - thesis).norm() <= 1e-8 * thesis.norm(),
+                "{a:?} ω={w}: {sim} vs {thesis}"
+            );
+        }
+    }
+}
+
+#[test]
+fn simulated_sampled_loop_shows_the_discrete_prediction() {
+    // Run the simulation half's nonlinear EM plant (RK4, 20 sub-steps, friction off, forces far
+    // below the limits so it is linear) in closed loop with the control law exactly as the
+    // module doc of `discrete` tells the daemon to implement it — backward-Euler filters, the
+    // command applied one period late — and fit a sine to the sampled spring force. It must
+    // match DiscreteLoop's prediction: the RK4 error at 20 sub-steps is ~1e-8 and the fit
+    // over whole periods is exact for a sinusoid, so 1e-4 covers the residual transient.
+    let mut p = em_prototype();
+    p.static_friction = 0.0;
+    let (_, c, f) = em_loop();
+    let Controller::PD { kp, kd, .. } = c else {
+        panic!("not PD")
+    };
+    let a = Actuator::Em(p);
+    let rate = 2000.0;
+    let t = 1.0 / rate;
+    let freq = 20.0; // Hz: 100 samples per period
+    let w = freq * TAU;
+    let mut sim = Simulator::new(a.clone(), Load::Fixed, t, 20).unwrap();
+    let (wf, wd) = (f.sensor_lowpass_hz * TAU, f.derivative_filter_hz * TAU);
+    let alpha = wf * t / (1.0 + wf * t);
+    let beta = 1.0 / (1.0 + wd * t);
+    let (mut yf, mut d, mut e_prev, mut applied) = (0.0, 0.0, 0.0, 0.0);
+    let mut y = sim.outputs().spring_force;
+    let amplitude = 10.0; // N
+    let (settle, fit) = (4000, 2000);
+    let (mut ys, mut yc, mut xs) = (0.0, 0.0, 0.0);
+    for k in 0..settle + fit {
+        let tk = k as f64 * t;
+        let fd = amplitude * (w * tk).sin();
+        yf += alpha * (y - yf);
+        let e = fd - yf;
+        d = beta * (d + wd * (e - e_prev));
+        e_prev = e;
+        let u = kp * e + kd * d;
+        if k >= settle {
+            ys += y * (w * tk).sin();
+            yc += y * (w * tk).cos();
+            xs += fd * (w * tk).sin();
+        }
+        y = sim.step(applied, &Default::default()).unwrap().spring_force;
+        applied = u; // computed in cycle k, applied from SYNC k+1
+    }
+    let measured = Complex::new(ys, yc) / xs;
+    let predicted = DiscreteLoop::new(&a, &c, &f, t)
+        .unwrap()
+        .force_response()
+        .at(w);
+    assert!(
+        (measured - predicted).norm() < 1e-4 * predicted.norm(),
+        "simulated {measured} vs predicted {predicted}"
+    );
+    // And it is not the continuous response: the delay shows (≥ 1 % apart at 20 Hz, 2 kHz).
+    let cont = ContinuousLoop::new(&a, &c, &f)
+        .unwrap()
+        .force_response()
+        .unwrap()
+        .at(w);
+    assert!((measured - cont).norm() > 0.01 * cont.norm());
 }
