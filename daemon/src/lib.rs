@@ -6,5 +6,5 @@
 //!
 //! **Allowed dependencies:** `sea-protocol`, `sea-control`, `sea-bus`, `sea-config`,
 //! `sea-sim` (for `--sim`), `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`.
-//!
-//! The daemon itself is delivered by issue 5; until then this crate holds no code.
+
+pub mod ports;
