@@ -1181,3 +1181,142 @@ fn velocity_source_under_p_control_follows_eq_3_12() {
         assert_close(measured, expected, &format!("minimal P loop at {hz} Hz"));
     }
 }
+
+#[test]
+fn linear_and_nonlinear_simulations_agree_where_linear() {
+    // Prescribed motion (ramp input of the exact discretisation), a mass under gravity (its
+    // constant term) and the third-order valve, at amplitudes far inside every limit.
+    // (actuator, load, command amplitude, external force on the mass)
+    let cases = [
+        (Actuator::Em(em(0.0, 0.0)), Load::Prescribed, 20.0, 0.0),
+        (
+            Actuator::Em(em(0.0, 0.0)),
+            Load::MassGravity {
+                mass: 18.0,
+                gravity: 9.81,
+                end_stop: None,
+            },
+            20.0,
+            2.0,
+        ),
+        // 10 nA: the load pressure's effect on the flow (F_l/(P_s A) ~ 1e-5) stays far
+        // below the tolerance.
+        (
+            Actuator::Hydraulic(hydraulic(Some(valve_pair()), None, FlowSaturation::Linear)),
+            Load::FreeMass { mass: 18.0 },
+            1e-8,
+            0.0,
+        ),
+    ];
+    for (actuator, load, amplitude, force) in cases {
+        let period = 1e-3;
+        let mut exact = Simulator::linear(actuator.clone(), load, period).unwrap();
+        let mut rk4 = Simulator::new(actuator, load, period, 20).unwrap();
+        let mut scale: f64 = 0.0;
+        let mut worst: f64 = 0.0;
+        let mut worst_position: f64 = 0.0;
+        for k in 0..1500 {
+            let t = k as f64 * period;
+            let input = LoadInput {
+                position: 1e-5 * (2.0 * PI * 3.0 * t).sin(),
+                velocity: 1e-5
+                    * ((2.0 * PI * 3.0 * (t + period)).sin() - (2.0 * PI * 3.0 * t).sin())
+                    / period,
+                force,
+            };
+            let command = amplitude * (2.0 * PI * 7.0 * t).sin();
+            let a = exact.step(command, &input).unwrap();
+            let b = rk4.step(command, &input).unwrap();
+            scale = scale.max(a.spring_force.abs());
+            worst = worst.max((a.spring_force - b.spring_force).abs());
+            worst_position = worst_position.max((a.load_position - b.load_position).abs());
+        }
+        // Tolerance: RK4 with 50 µs sub-steps against the exact discretisation (~1e-9), and
+        // the flow law's load-pressure term at 10 nA (~1e-5).
+        assert!(worst < 1e-4 * scale, "{load:?}: worst {worst} of {scale}");
+        assert!(
+            worst_position < 1e-9,
+            "{load:?}: load position off by {worst_position}"
+        );
+        assert!(scale > 0.0);
+    }
+}
+
+#[test]
+fn closed_loop_drop_test_splits_gravity_between_the_load_and_the_equivalent_mass() {
+    // Fig. 4-18/4-19: an 18 kg mass hangs from the hydro-elastic actuator under PI control,
+    // held (F_d = m_l g), then F_d = 0. The actuator's low-frequency impedance is the
+    // equivalent mass m_eq = A/(K K_i K_v) (eq. 4.21), which gravity must accelerate too, so
+    // the spring keeps pulling up with F ≈ m_l g · m_eq/(m_l + m_eq) while the mass falls
+    // (the thesis: ~20 lb of 40 lb with m_eq ≈ m_l = 20 kg).
+    let p = hydraulic(None, None, FlowSaturation::Sqrt);
+    let (ml, g, m_eq, ki) = (18.0, 9.81, 20.0, 50.0);
+    let k = p.piston_area / (m_eq * ki * p.valve_flow_gain);
+    let h = 0.05;
+    let load = Load::MassGravity {
+        mass: ml,
+        gravity: g,
+        end_stop: Some(EndStop {
+            position: -h,
+            restitution: 0.3,
+        }),
+    };
+    let period = 1e-4;
+    let mut sim = Simulator::new(Actuator::Hydraulic(p.clone()), load, period, 1).unwrap();
+    let ks = p.spring.nominal_stiffness();
+    sim.set_state(&State {
+        motor_position: ml * g / ks,
+        ..State::default()
+    })
+    .unwrap();
+    let mut integral = 0.0;
+    let mut out = sim.outputs();
+    let mut step = |fd: f64, out: &Outputs, sim: &mut Simulator| {
+        let e = fd - out.spring_force;
+        integral += e * period;
+        sim.step(k * (e + ki * integral), &still()).unwrap()
+    };
+    for _ in 0..500 {
+        out = step(ml * g, &out, &mut sim);
+        assert_eq!(out.load_position, 0.0, "held still");
+    }
+    let (mut t, mut forces, mut impact_velocity) = (0.0, vec![], None);
+    for _ in 0..5000 {
+        let before = out;
+        out = step(0.0, &out, &mut sim);
+        t += period;
+        if impact_velocity.is_none() && before.load_velocity < 0.0 && out.load_velocity >= 0.0 {
+            impact_velocity = Some(-before.load_velocity);
+            break;
+        }
+        forces.push((t, out.spring_force));
+    }
+    let v_impact = impact_velocity.expect("the mass reached the stop");
+    let fall = t;
+    let f_eq = ml * g * m_eq / (ml + m_eq);
+    // The force in the second half of the fall, after the release transient.
+    let late: Vec<f64> = forces
+        .iter()
+        .filter(|(ti, _)| *ti > 0.5 * fall)
+        .map(|&(_, f)| f)
+        .collect();
+    let mean = late.iter().sum::<f64>() / late.len() as f64;
+    // Tolerance 10 %: m_eq is the impedance's low-frequency asymptote; the fall lasts only
+    // a few closed-loop time constants, and the integrator is still settling.
+    assert!(
+        (mean / f_eq - 1.0).abs() < 0.1,
+        "mean pull {mean} N vs {f_eq} N"
+    );
+    // Eq. 4.31 with that force: v_l = √(2h (g − F/m_l)).
+    let v_pred = (2.0 * h * (g - f_eq / ml)).sqrt();
+    assert!(
+        (v_impact / v_pred - 1.0).abs() < 0.1,
+        "v {v_impact} vs {v_pred}"
+    );
+    // The fall time of the split acceleration g m_l/(m_l + m_eq): √(2h/a).
+    let t_pred = (2.0 * h * (ml + m_eq) / (ml * g)).sqrt();
+    assert!(
+        (fall / t_pred - 1.0).abs() < 0.1,
+        "fall {fall} s vs {t_pred} s"
+    );
+}
