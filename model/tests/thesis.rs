@@ -791,8 +791,10 @@ fn simulated_sampled_loop_shows_the_discrete_prediction() {
     // below the limits so it is linear) in closed loop with the control law exactly as the
     // module doc of `discrete` tells the daemon to implement it — backward-Euler filters, the
     // command applied one period late — and fit a sine to the sampled spring force. It must
-    // match DiscreteLoop's prediction: the RK4 error at 20 sub-steps is ~1e-8 and the fit
-    // over whole periods is exact for a sinusoid, so 1e-4 covers the residual transient.
+    // match DiscreteLoop's prediction: RK4 with 20 sub-steps of 25 µs has a local error of
+    // order (ω h)⁵ ≈ 1e-12 for the fastest plant mode here, the fit over whole periods is
+    // exact for a sinusoid and the start-up transient has decayed by e^-50 after 4000
+    // samples: allow 1e-6 (observed below 1e-10).
     let mut p = em_prototype();
     p.static_friction = 0.0;
     let (_, c, f) = em_loop();
@@ -835,7 +837,7 @@ fn simulated_sampled_loop_shows_the_discrete_prediction() {
         .force_response()
         .at(w);
     assert!(
-        (measured - predicted).norm() < 1e-4 * predicted.norm(),
+        (measured - predicted).norm() < 1e-6 * predicted.norm(),
         "simulated {measured} vs predicted {predicted}"
     );
     // And it is not the continuous response: the delay shows (≥ 1 % apart at 20 Hz, 2 kHz).
@@ -845,4 +847,70 @@ fn simulated_sampled_loop_shows_the_discrete_prediction() {
         .unwrap()
         .at(w);
     assert!((measured - cont).norm() > 0.01 * cont.norm());
+}
+
+#[test]
+fn discrete_impedance_converges_and_matches_the_simulated_prescribed_motion() {
+    let (a, c, f) = em_loop();
+    let cont = ContinuousLoop::new(&a, &c, &f)
+        .unwrap()
+        .impedance()
+        .unwrap();
+    let w = 10.0 * TAU;
+    let mut last = f64::INFINITY;
+    for rate in [1000.0, 2000.0, 5000.0, 10_000.0, 20_000.0] {
+        let d = DiscreteLoop::new(&a, &c, &f, 1.0 / rate).unwrap();
+        let err = (d.impedance().at(w) - cont.at(w)).norm() / cont.at(w).norm();
+        // O(T) like the force response: strictly decreasing as T halves.
+        assert!(err < last, "{rate} Hz: {err}");
+        last = err;
+    }
+    // Simulated: the simulation half's EM plant with a prescribed load moving as the sine,
+    // under the daemon's discrete law (F_d = 0), sampled force fitted over whole periods.
+    let mut p = em_prototype();
+    p.static_friction = 0.0;
+    let a = Actuator::Em(p);
+    let Controller::PD { kp, kd, .. } = c else {
+        panic!("not PD")
+    };
+    let t = 1.0 / 2000.0;
+    let mut sim = Simulator::new(a.clone(), Load::Prescribed, t, 20).unwrap();
+    let (wf, wd) = (f.sensor_lowpass_hz * TAU, f.derivative_filter_hz * TAU);
+    let (alpha, beta) = (wf * t / (1.0 + wf * t), 1.0 / (1.0 + wd * t));
+    let (mut yf, mut d, mut e_prev, mut applied) = (0.0, 0.0, 0.0, 0.0);
+    let mut y = sim.outputs().spring_force;
+    let amp = 1e-4; // m
+    let xl = |k: usize| amp * (w * k as f64 * t).sin();
+    let (settle, fit) = (4000, 2000); // 200 samples per period, 10 periods fitted
+    let (mut ys, mut yc, mut xs) = (0.0, 0.0, 0.0);
+    for k in 0..settle + fit {
+        yf += alpha * (y - yf);
+        let e = -yf;
+        d = beta * (d + wd * (e - e_prev));
+        e_prev = e;
+        let u = kp * e + kd * d;
+        if k >= settle {
+            let ph = w * k as f64 * t;
+            ys += y * ph.sin();
+            yc += y * ph.cos();
+            xs += xl(k) * ph.sin();
+        }
+        let input = sea_model::plant::LoadInput {
+            position: xl(k),
+            velocity: (xl(k + 1) - xl(k)) / t,
+            force: 0.0,
+        };
+        y = sim.step(applied, &input).unwrap().spring_force;
+        applied = u;
+    }
+    let measured = Complex::new(ys, yc) / xs;
+    let predicted = DiscreteLoop::new(&a, &c, &f, t).unwrap().impedance().at(w);
+    // The emulator moves the load as a ramp between samples, not a sine: the ramp's
+    // fundamental is sinc²(ωT/2) ≈ 1 − 8e-5 of the sine's and its images near the sampling
+    // rate alias back through the spring (k_s (ωT/2π)² ≈ 15 N/m against |Z| ≈ 30 kN/m):
+    // both ≲ 5e-4 (observed 4e-5), allow 5e-4.
+    assert!(
+        (measured - predicted).norm() < 5e-4 * predicted.norm(),
+        "simulated {measured} vs predicted {predicted}"
+    );
 }

@@ -72,6 +72,16 @@ pub fn impedance(p: &VelocitySourceParams, k: f64) -> Result<Tf, AnalysisError> 
     Ok(Tf::from_coeffs(&[0.0, -ks], &[wc, 1.0])?)
 }
 
+/// F_l/v_l = k_s / (s + k_s K K_m) (eq. 3.27), N·s/m: the force per load velocity of an
+/// impact with F_d = 0; the impact power is v_l² times this (eq. 3.28).
+pub fn impact_force_per_velocity(p: &VelocitySourceParams, k: f64) -> Result<Tf, AnalysisError> {
+    let wc = natural_frequency(p, k)?;
+    Ok(Tf::from_coeffs(
+        &[p.spring.nominal_stiffness()],
+        &[wc, 1.0],
+    )?)
+}
+
 /// f_l/x_n = k_s / (1 + k_s K) (eq. 3.14): the zero-order sensitivity of the output force to a
 /// motor position error x_n (backlash), N/m.
 pub fn motion_error_sensitivity(p: &VelocitySourceParams, k: f64) -> Result<f64, AnalysisError> {

@@ -84,6 +84,8 @@ pub struct Analysis {
     pub stiction_residual: Option<f64>,
     /// Routh's test of eq. 4.15 (eqs. 4.18–4.19; hydraulic only).
     pub routh: Option<hydraulic::RouthCondition>,
+    /// Routh's criterion on the denominator of the thesis's closed form [`Analysis::force`].
+    pub closed_form_routh: Verdict,
     /// The thesis's closed-loop force response, load fixed (eqs. 3.12, 4.7, 5.7).
     pub force: Tf,
     /// The thesis's output impedance F_l/x_l, N/m (eqs. 3.22, 4.8, 5.8).
@@ -215,6 +217,7 @@ pub fn analyze(
         equivalent_damping: out.equivalent_damping,
         stiction_residual: out.stiction_residual,
         routh: out.routh.take(),
+        closed_form_routh: stability::routh(out.force.den()).1,
         force: out.force,
         impedance: out.impedance,
         envelope: out.envelope,

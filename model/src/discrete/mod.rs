@@ -39,7 +39,7 @@ use crate::analysis::{
 };
 use crate::expm::{ExpmError, zoh};
 use crate::params::{Actuator, Controller, ParamError, in_range, positive};
-use crate::tf::{Complex, FrequencyResponse, eigenvalues};
+use crate::tf::{Complex, FrequencyResponse, Tf, eigenvalues};
 use nalgebra::{DMatrix, DVector};
 use std::fmt;
 
@@ -273,6 +273,9 @@ pub struct DiscreteLoop {
     /// F_d → F_l, the closed loop assembled in one state space (plant, delay, controller,
     /// sensor), for the force response and the poles.
     pub closed_loop: DiscreteSs,
+    /// Z_p(s), the continuous plant's open-loop force per load motion (N/m), for the sampled
+    /// output impedance.
+    pub plant_impedance: Tf,
 }
 
 impl DiscreteLoop {
@@ -311,6 +314,7 @@ impl DiscreteLoop {
             controller: ctrl,
             feedforward: cont.feedforward,
             closed_loop,
+            plant_impedance: cont.plant_impedance()?,
         })
     }
 
@@ -342,6 +346,25 @@ impl DiscreteLoop {
     /// The loop transfer function L = C H z⁻¹ P at z = e^{jωT}.
     pub fn loop_gain(&self) -> DiscreteLoopGain<'_> {
         DiscreteLoopGain(self)
+    }
+
+    /// The sampled output impedance F_l[k]/x_l(kT) for a sinusoidal load motion x_l(t) at ω:
+    /// Z_d(ω) = −Z_p(jω) / (1 + L(e^{jωT})). (With the command held, the sampled steady state
+    /// of the plant's response to x_l is exactly the continuous −Z_p(jω) x_l(kT); the loop then
+    /// acts on the samples.)
+    pub fn impedance(&self) -> DiscreteImpedance<'_> {
+        DiscreteImpedance(self)
+    }
+}
+
+/// The sampled output impedance as a [`FrequencyResponse`] (ω in rad/s, N/m).
+#[derive(Debug, Clone, Copy)]
+pub struct DiscreteImpedance<'a>(&'a DiscreteLoop);
+
+impl FrequencyResponse for DiscreteImpedance<'_> {
+    fn at(&self, w: f64) -> Complex<f64> {
+        let l = self.0.loop_gain().at(w);
+        -self.0.plant_impedance.at(w) / (l + 1.0)
     }
 }
 
