@@ -273,7 +273,8 @@ impl Spring {
     }
 
     /// The stiffness the linear analysis uses: k_s, or a curve's local stiffness at zero
-    /// deflection (the operating point of a zero-force setpoint).
+    /// deflection (the operating point of a zero-force setpoint; at a breakpoint, the slope of
+    /// the segment on the positive side).
     pub fn nominal_stiffness(&self) -> f64 {
         self.stiffness(0.0)
     }

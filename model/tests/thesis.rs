@@ -165,8 +165,14 @@ fn hydro_force_ratio_with_the_18_kg_mass_is_1_over_1_plus_meq_over_ml() {
         rel(at_2hz, full.dc_gain()) < 0.1,
         "|F_l/F_d|(2 Hz) = {at_2hz}"
     );
-    // With P control alone the force at low frequency vanishes (free zero, eq. 4.28): the
-    // thesis's "dramatically decreases low frequency force magnitude".
+    // P control alone: the impedance is a damper b_eq = A/(K K_v) at low frequency (eqs. 4.23,
+    // 4.29): at ω = 0.01 ω_o, |Z|/(b_eq ω) = 1 to O(ω/ω_c) ≈ 0.5 %: allow 1 %.
+    let beq = hydraulic::equivalent_damping(&p, 3.0).unwrap();
+    let zp = hydraulic::impedance(&p, 3.0, 0.0).unwrap();
+    let w = 0.01 * wo;
+    assert!(rel(zp.at(w).norm() / (beq * w), 1.0) < 0.01);
+    // And the load force at low frequency vanishes (free zero, eq. 4.28): the thesis's
+    // "dramatically decreases low frequency force magnitude".
     let p_only = hydraulic::load_force(&p, 3.0, 0.0, 18.0).unwrap();
     assert!(p_only.dc_gain().abs() < 1e-15);
     assert!(p_only.at(2.0 * TAU).norm() < 0.5 * at_2hz);

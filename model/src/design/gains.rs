@@ -37,6 +37,22 @@ pub struct Targets {
     pub em_rule: EmRule,
 }
 
+impl Targets {
+    /// Targets as the robot description file gives them (`design = { bandwidth_hz,
+    /// damping_ratio }`): ω_c = 2π·`natural_frequency_hz` (the thesis's controlled natural
+    /// frequency, eqs. 3.13, 5.10, 5.22 — not the −3 dB bandwidth, which the analysis reports
+    /// separately), the thesis's PD rule, no feedforward, the default PI zero.
+    pub fn from_hz(natural_frequency_hz: f64, damping_ratio: f64) -> Self {
+        Self {
+            natural_frequency: natural_frequency_hz * std::f64::consts::TAU,
+            damping_ratio,
+            integral_zero: None,
+            feedforward: false,
+            em_rule: EmRule::Thesis,
+        }
+    }
+}
+
 /// Designed gains and what they achieve in the model the rule is exact for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GainDesign {
@@ -147,4 +163,70 @@ pub fn design_hydraulic_pi(
         natural_frequency: wc,
         damping_ratio: Some(zeta),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{FlowSaturation, Spring};
+
+    fn valve() -> HydraulicParams {
+        HydraulicParams {
+            spring: Spring::Linear { stiffness: 280e3 },
+            piston_area: 1.29e-4,
+            piston_area_retract: None,
+            valve_flow_gain: 1e-5,
+            valve_time_constant: 1.0 / 700.0,
+            valve_second_order: None,
+            supply_pressure: 2.07e7,
+            max_flow: 1.97e-4,
+            flow_saturation: FlowSaturation::Linear,
+            current_limit: 0.01,
+            static_friction: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_pi_zero_must_stay_below_the_valve() {
+        let t = Targets {
+            integral_zero: Some(800.0),
+            ..Targets::from_hz(20.0, 0.5)
+        };
+        let e = design_hydraulic_pi(&valve(), &t).unwrap_err();
+        assert!(
+            matches!(e, DesignError::IntegralZeroTooHigh { maximum } if (maximum - 700.0).abs() < 1e-9)
+        );
+        // The default zero, a decade below ω_c, is fine.
+        let d = design_hydraulic_pi(&valve(), &Targets::from_hz(20.0, 0.5)).unwrap();
+        let Controller::PI { ki, .. } = d.controller else {
+            panic!("not PI")
+        };
+        assert!((ki - 20.0 * std::f64::consts::TAU / 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_exact_pd_rule_needs_omega_c_above_omega_o() {
+        let p = EmParams {
+            spring: Spring::Linear { stiffness: 286e3 },
+            motor_mass: 128.0,
+            damping: 0.0,
+            force_limit: 1350.0,
+            velocity_limit: 0.25,
+            coulomb_friction: 0.0,
+            static_friction: 0.0,
+        };
+        let t = Targets {
+            em_rule: EmRule::Exact,
+            ..Targets::from_hz(5.0, 0.7)
+        };
+        let e = design_em_pd(&p, &t).unwrap_err();
+        assert!(
+            matches!(e, DesignError::NaturalFrequencyTooLow { minimum } if minimum > 5.0 * std::f64::consts::TAU)
+        );
+        // The thesis rule has no such limit (it assumes K_p ≫ 1 instead).
+        assert!(design_em_pd(&p, &Targets::from_hz(5.0, 0.7)).is_ok());
+        // Bad targets name the field.
+        let e = design_em_pd(&p, &Targets::from_hz(f64::NAN, 0.7)).unwrap_err();
+        assert!(e.to_string().contains("bandwidth_hz"), "{e}");
+    }
 }
