@@ -9,11 +9,11 @@
 //! **Allowed dependencies:** `nalgebra`. Never `sea-control` (the controller must not be
 //! checked against its own copy of the plant).
 
-pub mod params;
-pub mod expm;
-pub mod plant;
-pub mod sim;
 pub mod analysis;
-pub mod tf;
 pub mod design;
 pub mod discrete;
+pub mod expm;
+pub mod params;
+pub mod plant;
+pub mod sim;
+pub mod tf;
