@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use nix::errno::Errno;
 use nix::poll::{PollFd, PollFlags, ppoll};
-use nix::sys::socket::{ControlMessageOwned, MsgFlags, recvmsg, setsockopt, sockopt};
+use nix::sys::socket::{ControlMessageOwned, MsgFlags, getsockopt, recvmsg, setsockopt, sockopt};
 use nix::sys::time::TimeSpec;
 use sea_protocol::frame::{CanId, Frame, FrameKind};
 use socketcan::frame::{AsPtr, CanAnyFrame, CanDataFrame, CanFdFrame};
@@ -88,6 +88,18 @@ impl SocketCanBus {
             status: BusStatus::default(),
             socket_drops: 0,
         })
+    }
+
+    /// Asks the kernel for a receive queue of `bytes` (`SO_RCVBUFFORCE` when the process may,
+    /// else `SO_RCVBUF`, which the kernel caps at `net.core.rmem_max`) and returns the size
+    /// it granted. The kernel counts each frame's whole buffer (several hundred bytes), not
+    /// its 16 or 72 bytes, against this. A setup call.
+    pub fn set_rx_queue_bytes(&mut self, bytes: usize) -> Result<usize, BusError> {
+        let fd = self.socket.as_fd();
+        if setsockopt(&fd, sockopt::RcvBufForce, &bytes).is_err() {
+            setsockopt(&fd, sockopt::RcvBuf, &bytes).map_err(|e| BusError::from_errno(e as i32))?;
+        }
+        getsockopt(&fd, sockopt::RcvBuf).map_err(|e| BusError::from_errno(e as i32))
     }
 
     /// Reads one frame from the socket without waiting (`recvmsg(2)`, for the drop count).

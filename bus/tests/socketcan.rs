@@ -167,10 +167,35 @@ fn vcan_interface_down_is_reported_and_recovers() {
 #[test]
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_receive_queue_overflow_is_counted() {
-    const SENT: u16 = 5000;
     let name = classic_iface();
-    let mut a = SocketCanBus::open(&name, BusMode::Classic).unwrap();
-    let mut b = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let b = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let (received, lost) = flood_then_drain(&name, b);
+    assert!(
+        lost > 0,
+        "5000 frames should overflow a default socket queue"
+    );
+    assert!(received > 0);
+}
+
+/// A larger receive queue holds more of the same flood.
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_larger_rx_queue_holds_more_frames() {
+    let name = classic_iface();
+    let small = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let (small_received, _) = flood_then_drain(&name, small);
+    let mut large = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let granted = large.set_rx_queue_bytes(8 << 20).unwrap();
+    let (large_received, _) = flood_then_drain(&name, large);
+    println!("rx queue of {granted} bytes: {large_received} received vs {small_received}");
+    assert!(large_received > small_received);
+}
+
+/// Sends 5000 frames to `b` (which does not read meanwhile), then drains it; checks order
+/// and that every frame is received or counted lost; returns (received, lost).
+fn flood_then_drain(name: &str, mut b: SocketCanBus) -> (u64, u64) {
+    const SENT: u16 = 5000;
+    let mut a = SocketCanBus::open(name, BusMode::Classic).unwrap();
     for n in 0..SENT {
         let f = Frame::classic(CanId::standard(0x181).unwrap(), &n.to_le_bytes()).unwrap();
         loop {
@@ -200,9 +225,6 @@ fn vcan_receive_queue_overflow_is_counted() {
     assert_eq!(expect_frame(&mut b), trailer);
     let lost = b.status().rx_overflows;
     println!("{SENT} sent to a reader that waited: {received} received, {lost} dropped");
-    assert!(
-        lost > 0,
-        "5000 frames should overflow a default socket queue"
-    );
     assert_eq!(received + lost, u64::from(SENT));
+    (received, lost)
 }
