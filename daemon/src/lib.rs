@@ -7,4 +7,5 @@
 //! **Allowed dependencies:** `sea-protocol`, `sea-control`, `sea-bus`, `sea-config`,
 //! `sea-sim` (for `--sim`), `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`.
 
+pub mod ipc;
 pub mod ports;
