@@ -28,10 +28,14 @@
 //!   extending (q ≥ 0) and −F_l/A₂ when retracting: linear law (eq. 4.10)
 //!   Q = q (1 − P_L/P_s), at full flow Q_o the line K_sat (P_s − P_L); square-root law (eq. 4.9)
 //!   Q = q √(1 − P_L/P_s) (signed, so flow reverses past the supply pressure). The piston
-//!   moves at Q/A₁ or Q/A₂. Piston stiction (`static_friction` F_s): the stuck piston breaks
-//!   away when the valve's no-load flow exceeds the fraction F_s/(P_s A) of Q_o (the opening
-//!   whose blocked-port pressure on the eq. 4.10 line, P_s |q|/Q_o, overcomes the friction),
-//!   and sticks again when the flow reverses: a lurch at breakaway, the hunting of fig. 4-13.
+//!   moves at Q/A₁ or Q/A₂. Piston stiction (`static_friction` F_s): overcoming the friction
+//!   takes the valve opening whose blocked-port pressure on the eq. 4.10 line, P_s |q|/Q_o,
+//!   equals F_s/A, i.e. the breakaway flow q_b = Q_o F_s/(P_s A): the piston is held
+//!   (exactly still) while |q| ≤ q_b and slides with q − q_b·sign(q) in place of q beyond it.
+//!   The friction while sliding equals the static friction (the parameters carry no separate
+//!   Coulomb value for the piston), so this is a dead band: it delays and offsets the valve
+//!   but cannot make the stick-slip limit cycle of fig. 4-13, which needs a kinetic friction
+//!   below the static one.
 //! - EM: m_m v̇_m = F_m − b_m v_m − F_l − F_f (eq. 5.2). The motor force is the command limited
 //!   to the amplifier's ±F_sat and to the back-EMF line of eq. 5.15: in the quadrant where
 //!   the motor drives, |F_m| ≤ F_sat (1 − |v_m|/V_sat); the line continues past V_sat as a
@@ -111,8 +115,8 @@ pub struct State {
     pub load_position: f64,
     /// v_l, m/s.
     pub load_velocity: f64,
-    /// Stick/slip state of the EM motor or the hydraulic piston (only meaningful when the
-    /// actuator has friction).
+    /// Stick/slip state: the EM motor's mode (when it has friction), or whether the hydraulic
+    /// piston is held within its stiction band; `Forward` for a friction-free actuator.
     pub motor_motion: Motion,
     /// The mass load rests on its end stop.
     pub load_on_stop: bool,
@@ -473,26 +477,16 @@ impl Plant {
         }
     }
 
-    /// The stick/slip transition of the hydraulic piston, decided at the start of a substep:
-    /// a stuck piston breaks away when the no-load flow exceeds the breakaway flow; a sliding
-    /// one sticks when the flow no longer points its way.
-    pub(crate) fn hydraulic_motion(&self, x: &Vector, motion: Motion) -> Motion {
+    /// Whether the hydraulic piston is held by its stiction (the valve's no-load flow within
+    /// the breakaway flow) or sliding, and which way.
+    pub(crate) fn hydraulic_motion(&self, x: &Vector) -> Motion {
         let q = self.valve_no_load_flow(x);
-        match motion {
-            Motion::Stuck => {
-                if q.abs() > self.hydraulic_breakaway_flow(q) {
-                    if q > 0.0 {
-                        Motion::Forward
-                    } else {
-                        Motion::Backward
-                    }
-                } else {
-                    Motion::Stuck
-                }
-            }
-            Motion::Forward if q <= 0.0 => Motion::Stuck,
-            Motion::Backward if q >= 0.0 => Motion::Stuck,
-            m => m,
+        if q.abs() <= self.hydraulic_breakaway_flow(q) {
+            Motion::Stuck
+        } else if q > 0.0 {
+            Motion::Forward
+        } else {
+            Motion::Backward
         }
     }
 
@@ -544,12 +538,20 @@ impl Plant {
             } => {
                 let current = command.clamp(-current_limit, current_limit);
                 dx[Q1] = (flow_gain * current - x[Q1]) / time_constant;
-                let q = if let Some((w2, two_zeta_w)) = pair {
+                let spool = if let Some((w2, two_zeta_w)) = pair {
                     dx[Q2] = x[Q2D];
                     dx[Q2D] = w2 * (x[Q1] - x[Q2]) - two_zeta_w * x[Q2D];
                     x[Q2]
                 } else {
                     x[Q1]
+                };
+                // Stiction: the friction takes the breakaway flow's worth of the opening
+                // (zero when static_friction is zero); within it the piston is held.
+                let held = self.hydraulic_breakaway_flow(spool);
+                let q = if spool.abs() <= held {
+                    0.0
+                } else {
+                    spool - held.copysign(spool)
                 };
                 let (area, load_pressure) = if q >= 0.0 {
                     (area_extend, spring_force / area_extend)
@@ -561,12 +563,7 @@ impl Plant {
                     FlowSaturation::Linear => q * margin,
                     FlowSaturation::Sqrt => q * margin.signum() * margin.abs().sqrt(),
                 };
-                // A stuck piston blocks the flow.
-                let (v, flow) = if modes.motion == Motion::Stuck && self.has_friction() {
-                    (0.0, 0.0)
-                } else {
-                    (flow / area, flow)
-                };
+                let v = flow / area;
                 dx[XM] = v;
                 (v, flow)
             }

@@ -13,8 +13,8 @@
 //!   it slides (it then sticks exactly, v_m = 0, or reverses), and a mass load reaching its
 //!   end stop (its velocity is reversed and scaled by the restitution; a rebound too slow to
 //!   leave the stop for a whole sub-step leaves the load resting on it). Breakaway from
-//!   sticking, the hydraulic piston's stick/slip, and a resting load leaving its stop are
-//!   decided at the start of each sub-step.
+//!   sticking and a resting load leaving its stop are decided at the start of each sub-step
+//!   (the hydraulic piston's stiction is a dead band in the flow and needs no event).
 //! - [`Simulator::linear`]: one plant linearised at rest ([`Plant::linearise`]),
 //!   discretised exactly ([`crate::expm::ramp_hold`]): exact for the linear plant whatever
 //!   the period, with the command held over the period and a prescribed load moving as a
@@ -245,23 +245,27 @@ impl Model {
         }
     }
 
+    /// The hydraulic pistons' held/sliding state follows from the valve flow; refresh it
+    /// (the EM motors' is a mode of its own).
+    fn refresh_hydraulic_motion(&mut self, x: &[Vector]) {
+        for (i, plant) in self.plants.iter().enumerate() {
+            if plant.has_friction() && !plant.is_em() {
+                self.motion[i] = plant.hydraulic_motion(&x[i]);
+            }
+        }
+    }
+
     /// Mode transitions decided at the start of a sub-step.
     fn update_modes(&mut self, x: &[Vector], commands: &[f64], input: &LoadInput) {
         for (i, plant) in self.plants.iter().enumerate() {
-            if !plant.has_friction() {
-                continue;
-            }
-            if plant.is_em() {
-                if self.motion[i] == Motion::Stuck {
-                    let net = plant.em_net_force_at_rest(&x[i], commands[i]);
-                    if net.abs() > plant.em_breakaway() {
-                        self.motion[i] = direction(net);
-                    }
+            if plant.has_friction() && plant.is_em() && self.motion[i] == Motion::Stuck {
+                let net = plant.em_net_force_at_rest(&x[i], commands[i]);
+                if net.abs() > plant.em_breakaway() {
+                    self.motion[i] = direction(net);
                 }
-            } else {
-                self.motion[i] = plant.hydraulic_motion(&x[i], self.motion[i]);
             }
         }
+        self.refresh_hydraulic_motion(x);
         if self.on_stop && self.load_net_force(x, input) > 0.0 {
             self.on_stop = false;
         }
@@ -609,7 +613,8 @@ impl Simulator {
     /// Sets actuator `i`'s state and the shared load's (initial conditions). Refused, leaving
     /// the state unchanged, if `i` is past the last actuator, a value is not finite or a
     /// mass load would start below its end stop. A fixed load stays at zero; the motion flag
-    /// of a friction-free actuator is ignored, and a stuck motor's velocity is set to zero.
+    /// is taken only for an EM motor with friction (a stuck one gets zero velocity): a
+    /// hydraulic piston's follows from its valve flow, a friction-free actuator has none.
     pub fn set_state_of(&mut self, i: usize, state: &State) -> Result<(), SimError> {
         if i >= self.x.len() {
             return Err(SimError::Param(ParamError {
@@ -660,6 +665,7 @@ impl Simulator {
             xj[XL] = x[XL];
             xj[VL] = x[VL];
         }
+        self.model.refresh_hydraulic_motion(&self.x);
         Ok(())
     }
 
@@ -758,6 +764,7 @@ impl Simulator {
                 }
             }
         }
+        self.model.refresh_hydraulic_motion(&self.x);
         self.steps += 1;
         self.last_commands.copy_from_slice(commands);
         self.last_input = *input;

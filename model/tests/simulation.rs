@@ -652,19 +652,35 @@ fn em_stiction_holds_exactly_below_breakaway_and_slips_above() {
 
 #[test]
 fn hydraulic_stiction_needs_its_breakaway_flow() {
-    // F_s = 26.7 N is 1 % of P_s·A: the piston breaks away above 1 % of Q_o, i.e. 0.1 mA.
+    // F_s = 26.7 N is 1 % of P_s·A: the piston is held while the valve's no-load flow is
+    // within 1 % of Q_o (0.1 mA of the 10 mA rated current), and sliding costs that flow.
     let mut p = hydraulic(None, None, FlowSaturation::Linear);
     p.static_friction = 0.01 * p.supply_pressure * p.piston_area;
+    let breakaway = 0.01 * p.max_flow;
     let mut sim = Simulator::new(Actuator::Hydraulic(p.clone()), Load::Fixed, 1e-3, 2).unwrap();
     for _ in 0..500 {
         let out = sim.step(0.9e-4, &still()).unwrap();
         assert_eq!(out.motor_position, 0.0);
+        assert_eq!(out.motor_velocity, 0.0);
     }
-    let mut moved = false;
+    assert_eq!(sim.state().motor_motion, Motion::Stuck);
+    // Sliding: v = (q − Q_o F_s/(P_s A)) (1 − P_L/P_s) / A, with q = K_v i once the valve
+    // has settled (τ_v = 1.4 ms).
+    let current = 2e-4;
+    let mut out = sim.outputs();
     for _ in 0..50 {
-        moved |= sim.step(1.1e-4, &still()).unwrap().motor_position > 0.0;
+        out = sim.step(current, &still()).unwrap();
     }
-    assert!(moved);
+    assert_eq!(sim.state().motor_motion, Motion::Forward);
+    let q = p.valve_flow_gain * current;
+    let load_pressure = out.spring_force / p.piston_area;
+    let want = (q - breakaway) * (1.0 - load_pressure / p.supply_pressure) / p.piston_area;
+    // Tolerance: the valve lag has decayed to e^(−35); the rest is rounding.
+    assert!(
+        (out.motor_velocity / want - 1.0).abs() < 1e-9,
+        "{} vs {want}",
+        out.motor_velocity
+    );
 }
 
 #[test]
