@@ -397,16 +397,21 @@ impl Plant {
         matches!(self.kind, Kind::Em { .. })
     }
 
-    /// The state at rest: everything zero, the motor stuck if it has friction (it is at rest),
-    /// the load on its stop if the stop is at x_l = 0.
+    /// The state at rest: the spring relaxed, everything still, the motor stuck if it has
+    /// friction; motor and load at x = 0, or on the end stop if the stop is at or above 0 (a
+    /// mass load never starts below its stop).
     pub fn rest_state(&self) -> State {
+        let on_stop = self.end_stop().filter(|&(p, _)| p >= 0.0);
+        let position = on_stop.map_or(0.0, |(p, _)| p);
         State {
+            motor_position: position,
+            load_position: position,
             motor_motion: if self.has_friction() {
                 Motion::Stuck
             } else {
                 Motion::Forward
             },
-            load_on_stop: matches!(self.end_stop(), Some((p, _)) if p == 0.0),
+            load_on_stop: on_stop.is_some(),
             ..State::default()
         }
     }

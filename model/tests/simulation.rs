@@ -1336,3 +1336,30 @@ fn closed_loop_drop_test_splits_gravity_between_the_load_and_the_equivalent_mass
         "fall {fall} s vs {t_pred} s"
     );
 }
+
+#[test]
+fn a_mass_starts_on_an_end_stop_above_the_origin_and_stays_there() {
+    let load = Load::MassGravity {
+        mass: 5.0,
+        gravity: 9.81,
+        end_stop: Some(EndStop {
+            position: 0.01,
+            restitution: 0.5,
+        }),
+    };
+    let mut sim = Simulator::new(Actuator::Em(em(30.0, 50.0)), load, 1e-3, 2).unwrap();
+    let s = sim.state();
+    assert!(s.load_on_stop);
+    assert_eq!((s.load_position, s.motor_position), (0.01, 0.01));
+    for _ in 0..200 {
+        let out = sim.step(0.0, &still()).unwrap();
+        assert_eq!(out.load_position, 0.01);
+        assert_eq!(out.spring_force, 0.0);
+    }
+    // Lifted by the actuator (100 N against 49 N of weight) it leaves the stop.
+    let mut left = false;
+    for _ in 0..200 {
+        left |= sim.step(100.0, &still()).unwrap().load_position > 0.01;
+    }
+    assert!(left && !sim.state().load_on_stop);
+}
