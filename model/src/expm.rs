@@ -119,7 +119,7 @@ pub fn expm(a: &DMatrix<f64>) -> Result<DMatrix<f64>, ExpmError> {
 }
 
 /// The exact zero-order-hold discretisation of ẋ = Ax + Bu over a period `h`:
-/// x[k+1] = Φ x[k] + Γ u[k] with Φ = e^{Ah}, Γ = ∫₀ʰ e^{Aσ} dσ B. Returns (Φ, Γ).
+/// `x[k+1] = Φ x[k] + Γ u[k]` with Φ = e^{Ah}, Γ = ∫₀ʰ e^{Aσ} dσ B. Returns (Φ, Γ).
 pub fn zoh(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,

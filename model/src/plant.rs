@@ -79,7 +79,7 @@ pub struct LoadInput {
     pub position: f64,
     /// m/s: the load velocity during the period (prescribed load: the position moves as a
     /// ramp position + velocity·t through the period; ignored otherwise). For a continuous
-    /// path give the chord to the next period's position, (x[k+1] − x[k]) / period.
+    /// path give the chord to the next period's position, (x₍ₖ₊₁₎ − xₖ) / period.
     pub velocity: f64,
     /// N: an external force on a mass load towards +x (a hand, a disturbance; ignored by the
     /// fixed and prescribed loads).
