@@ -246,7 +246,7 @@ impl ControlResult {
     }
 }
 
-/// What the daemon is (2 680 bytes): filled for every response, complete for
+/// What the daemon is (2 688 bytes): filled for every response, complete for
 /// [`ControlRequestKind::GetInfo`].
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -258,6 +258,8 @@ pub struct DaemonInfo {
     pub actuator_count: u32,
     /// Loop period, ns.
     pub period_ns: u64,
+    /// This run of the daemon (as [`TelemetryFrame::daemon_epoch`](super::telemetry::TelemetryFrame::daemon_epoch)).
+    pub daemon_epoch: u64,
     /// The daemon's process id.
     pub daemon_pid: u32,
     /// [`DegradedFlags`](super::telemetry::DegradedFlags) bits.
@@ -272,7 +274,7 @@ pub struct DaemonInfo {
     pub owners: [u64; MAX_ACTUATORS],
 }
 
-/// A control response (2 720 bytes).
+/// A control response (2 728 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -359,6 +361,7 @@ impl DaemonInfo {
         contract_version: CONTRACT_VERSION,
         actuator_count: 0,
         period_ns: 0,
+        daemon_epoch: 0,
         daemon_pid: 0,
         degraded: 0,
         instance: FixedName::EMPTY,

@@ -36,7 +36,7 @@ fn sizes_and_alignments() {
     );
     assert_eq!(
         (size_of::<TelemetryFrame>(), align_of::<TelemetryFrame>()),
-        (8288, 8)
+        (8296, 8)
     );
     assert_eq!((size_of::<Gains>(), align_of::<Gains>()), (32, 8));
     assert_eq!(
@@ -45,11 +45,11 @@ fn sizes_and_alignments() {
     );
     assert_eq!(
         (size_of::<DaemonInfo>(), align_of::<DaemonInfo>()),
-        (2680, 8)
+        (2688, 8)
     );
     assert_eq!(
         (size_of::<ControlResponse>(), align_of::<ControlResponse>()),
-        (2720, 8)
+        (2728, 8)
     );
 }
 
@@ -93,9 +93,10 @@ fn telemetry_offsets_have_no_padding() {
     assert_eq!(offset_of!(ActuatorTelemetry, reserved), 123);
     assert_eq!(offset_of!(TelemetryFrame, sequence), 8);
     assert_eq!(offset_of!(TelemetryFrame, timestamp_ns), 16);
-    assert_eq!(offset_of!(TelemetryFrame, timing), 24);
-    assert_eq!(offset_of!(TelemetryFrame, actuators), 96);
-    assert_eq!(96 + MAX_ACTUATORS * 128, size_of::<TelemetryFrame>());
+    assert_eq!(offset_of!(TelemetryFrame, daemon_epoch), 24);
+    assert_eq!(offset_of!(TelemetryFrame, timing), 32);
+    assert_eq!(offset_of!(TelemetryFrame, actuators), 104);
+    assert_eq!(104 + MAX_ACTUATORS * 128, size_of::<TelemetryFrame>());
 }
 
 #[test]
@@ -108,12 +109,14 @@ fn control_offsets_have_no_padding() {
     assert_eq!(offset_of!(ControlRequest, reserved), 36);
     assert_eq!(offset_of!(ControlRequest, gains), 40);
     assert_eq!(offset_of!(DaemonInfo, period_ns), 8);
-    assert_eq!(offset_of!(DaemonInfo, daemon_pid), 16);
-    assert_eq!(offset_of!(DaemonInfo, degraded), 20);
-    assert_eq!(offset_of!(DaemonInfo, instance), 24);
-    assert_eq!(offset_of!(DaemonInfo, actuator_kinds), 56);
-    assert_eq!(offset_of!(DaemonInfo, actuator_names), 120);
-    assert_eq!(offset_of!(DaemonInfo, owners), 120 + 64 * 32);
+    assert_eq!(offset_of!(DaemonInfo, daemon_epoch), 16);
+    assert_eq!(offset_of!(DaemonInfo, daemon_pid), 24);
+    assert_eq!(offset_of!(DaemonInfo, degraded), 28);
+    assert_eq!(offset_of!(DaemonInfo, instance), 32);
+    assert_eq!(offset_of!(DaemonInfo, actuator_kinds), 64);
+    assert_eq!(offset_of!(DaemonInfo, actuator_names), 128);
+    assert_eq!(offset_of!(DaemonInfo, owners), 128 + 64 * 32);
+    assert_eq!(128 + 64 * 32 + 64 * 8, size_of::<DaemonInfo>());
     assert_eq!(offset_of!(ControlResponse, request_id), 8);
     assert_eq!(offset_of!(ControlResponse, owner_client_id), 16);
     assert_eq!(offset_of!(ControlResponse, owner_pid), 24);

@@ -179,7 +179,7 @@ pub struct ActuatorTelemetry {
     pub reserved: [u8; 5],
 }
 
-/// The telemetry frame (8 288 bytes).
+/// The telemetry frame (8 296 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -192,6 +192,9 @@ pub struct TelemetryFrame {
     pub sequence: u64,
     /// When the frame was published, CLOCK_MONOTONIC ns.
     pub timestamp_ns: u64,
+    /// Identifies this run of the daemon (chosen at start, e.g. CLOCK_REALTIME ns of the
+    /// start; never 0): a change tells a client the daemon restarted.
+    pub daemon_epoch: u64,
     /// Loop timing.
     pub timing: LoopTiming,
     /// Per actuator index.
@@ -251,6 +254,7 @@ impl TelemetryFrame {
             actuator_count,
             sequence: 0,
             timestamp_ns: 0,
+            daemon_epoch: 0,
             timing: LoopTiming {
                 cycle: 0,
                 period_ns: 0,
