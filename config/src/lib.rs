@@ -60,6 +60,7 @@ mod raw;
 mod reader;
 mod source;
 mod suggest;
+pub mod to_model;
 mod types;
 mod validate;
 
