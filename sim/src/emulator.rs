@@ -1,0 +1,880 @@
+//! The emulator of one bus: the nodes of the robot file on that bus, attached to one
+//! [`CanBus`] endpoint (a loopback port in-process, a SocketCAN socket in the `sea-sim`
+//! process), with the pacing of the physics, shared loads and fault injection.
+
+use std::fmt;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use sea_bus::{BusError, BusMode, CanBus};
+pub use sea_config::Pacing;
+use sea_config::RobotConfig;
+use sea_model::params::{self as model, Spring};
+use sea_model::plant::LoadInput;
+use sea_model::sim::{SimError, Simulator};
+use sea_protocol::cob::{Cob, NodeId, PdoChannel, PdoNumber};
+use sea_protocol::frame::{CanId, Frame};
+use sea_protocol::message::{Message, decode};
+use sea_protocol::pdo_map::PdoFormat;
+use sea_protocol::reference_node::{self as rn, DriveKind};
+
+use crate::fault::{FaultKind, FaultSpec};
+use crate::from_config::{ModelError, node_model};
+use crate::node::{LoadDrive, Node, NodeSetup};
+use crate::od::Overrides;
+use crate::rng::Rng;
+
+/// How the emulator runs, beyond the robot file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Lockstep (one period of physics per SYNC) or realtime (the wall-clock time between
+    /// SYNCs).
+    pub pacing: Pacing,
+    /// Groups of actuator names (of this bus) that share one load: the first member's load
+    /// (a `free_mass` or `mass_gravity`) carries the sum of the members' spring forces.
+    pub coupled: Vec<Vec<String>>,
+    /// Faults to inject, by emulator time.
+    pub faults: Vec<FaultSpec>,
+    /// Longest physics step, s: each period is split into ⌈T / this⌉ steps (default 50 µs).
+    pub max_step_s: f64,
+    /// Most periods one SYNC advances in realtime pacing (the bound on a late SYNC; default
+    /// 100). Time beyond it is dropped.
+    pub max_periods_per_sync: u32,
+    /// Seed of the garbage-frame generator (default 1).
+    pub seed: u64,
+}
+
+impl Options {
+    /// The defaults with `pacing`.
+    pub fn new(pacing: Pacing) -> Self {
+        Self {
+            pacing,
+            coupled: Vec::new(),
+            faults: Vec::new(),
+            max_step_s: 50e-6,
+            max_periods_per_sync: 100,
+            seed: 1,
+        }
+    }
+}
+
+/// Why an emulator could not be built or changed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EmulatorError {
+    /// No bus of that name in the file.
+    UnknownBus {
+        /// The name asked for.
+        name: String,
+        /// The buses the file has.
+        known: Vec<String>,
+    },
+    /// The bus has no actuators.
+    NoActuators {
+        /// The bus.
+        bus: String,
+    },
+    /// The file's bus is CAN FD but the endpoint is classic.
+    ClassicEndpointForFdBus {
+        /// The bus.
+        bus: String,
+    },
+    /// An actuator's parameters were refused by `sea-model`.
+    Model(ModelError),
+    /// The simulator of an actuator could not be built.
+    Sim {
+        /// The actuator.
+        actuator: String,
+        /// Why.
+        error: SimError,
+    },
+    /// A coupling group is wrong.
+    Coupling(String),
+    /// No node with this id on the bus.
+    UnknownNode(u8),
+    /// The operation needs a prescribed load and the node has another.
+    NotPrescribed(u8),
+}
+
+impl fmt::Display for EmulatorError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::UnknownBus { name, known } => {
+                write!(
+                    f,
+                    "no bus {name:?} in the robot file; buses: {}",
+                    known.join(", ")
+                )
+            }
+            Self::NoActuators { bus } => write!(f, "bus {bus:?} has no actuators to emulate"),
+            Self::ClassicEndpointForFdBus { bus } => write!(
+                f,
+                "bus {bus:?} is CAN FD in the robot file but the interface was opened classic"
+            ),
+            Self::Model(e) => write!(f, "{e}"),
+            Self::Sim { actuator, error } => write!(f, "actuator {actuator:?}: {error}"),
+            Self::Coupling(m) => write!(f, "coupling: {m}"),
+            Self::UnknownNode(n) => write!(f, "no node {n} on this bus"),
+            Self::NotPrescribed(n) => write!(f, "node {n} has no prescribed load"),
+        }
+    }
+}
+
+impl std::error::Error for EmulatorError {}
+
+/// Frame counters of the emulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counters {
+    /// Frames received.
+    pub received: u64,
+    /// Received frames that are not valid CANopen (ignored, as a drive ignores them).
+    pub undecodable: u64,
+    /// Frames sent.
+    pub sent: u64,
+    /// Frames the bus refused (transmit queue full, bus-off), dropped.
+    pub send_failures: u64,
+    /// SYNCs processed.
+    pub syncs: u64,
+    /// Garbage frames injected.
+    pub garbage: u64,
+    /// Flood frames injected.
+    pub flood: u64,
+}
+
+#[derive(Debug)]
+struct SharedLoad {
+    members: Vec<usize>,
+    mass: f64,
+    gravity: f64,
+    stop: Option<(f64, f64)>,
+    position: f64,
+    velocity: f64,
+    force: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Scheduled {
+    spec: FaultSpec,
+    fired: bool,
+    frames: u64,
+}
+
+/// The emulated nodes of one bus on one endpoint.
+///
+/// Drive it with [`Emulator::poll`] (handle what has arrived, never wait) or
+/// [`Emulator::run_until`] (handle frames as they arrive until a deadline), or move it to a
+/// thread with [`Emulator::spawn`]. The first call boots the nodes (boot-up messages).
+#[derive(Debug)]
+pub struct Emulator<B: CanBus> {
+    bus: B,
+    bus_name: String,
+    period: f64,
+    pacing: Pacing,
+    max_periods: u32,
+    nodes: Vec<Node>,
+    shared: Vec<SharedLoad>,
+    faults: Vec<Scheduled>,
+    rng: Rng,
+    out: Vec<Frame>,
+    started: Option<Instant>,
+    sim_time: f64,
+    last_sync: Option<Instant>,
+    residual: f64,
+    counters: Counters,
+}
+
+fn fnv1a(name: &str) -> u32 {
+    name.bytes().fold(0x811C_9DC5u32, |h, b| {
+        (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
+    })
+}
+
+impl<B: CanBus> Emulator<B> {
+    /// The nodes of bus `bus_name` of `config` on endpoint `bus`, paced by `pacing`.
+    pub fn new(
+        config: &RobotConfig,
+        bus_name: &str,
+        bus: B,
+        pacing: Pacing,
+    ) -> Result<Self, EmulatorError> {
+        Self::with_options(config, bus_name, bus, Options::new(pacing))
+    }
+
+    /// As [`Emulator::new`], with every option.
+    pub fn with_options(
+        config: &RobotConfig,
+        bus_name: &str,
+        bus: B,
+        options: Options,
+    ) -> Result<Self, EmulatorError> {
+        let (bus_index, bus_config) = config
+            .buses()
+            .iter()
+            .enumerate()
+            .find(|(_, b)| b.name == bus_name)
+            .ok_or_else(|| EmulatorError::UnknownBus {
+                name: bus_name.to_owned(),
+                known: config.buses().iter().map(|b| b.name.clone()).collect(),
+            })?;
+        let format = if bus_config.fd.is_some() {
+            if bus.mode() == BusMode::Classic {
+                return Err(EmulatorError::ClassicEndpointForFdBus {
+                    bus: bus_name.to_owned(),
+                });
+            }
+            PdoFormat::Fd
+        } else {
+            PdoFormat::Classic
+        };
+        let period = config.rt().period_s;
+        let micro_steps = ((period / options.max_step_s).ceil() as usize).max(1);
+        let actuators: Vec<_> = config
+            .actuators()
+            .iter()
+            .filter(|a| a.bus.0 == bus_index)
+            .collect();
+        if actuators.is_empty() {
+            return Err(EmulatorError::NoActuators {
+                bus: bus_name.to_owned(),
+            });
+        }
+        let group_of = |name: &str| {
+            options
+                .coupled
+                .iter()
+                .position(|g| g.iter().any(|n| n == name))
+        };
+        let mut nodes = Vec::new();
+        for a in &actuators {
+            let m = node_model(a).map_err(EmulatorError::Model)?;
+            let coupled = group_of(&m.name).is_some();
+            let plant_load = if coupled {
+                model::Load::Prescribed
+            } else {
+                m.load
+            };
+            let sim = Simulator::new(
+                m.actuator.clone(),
+                plant_load,
+                period / micro_steps as f64,
+                1,
+            )
+            .map_err(|error| EmulatorError::Sim {
+                actuator: m.name.clone(),
+                error,
+            })?;
+            let load = match (coupled, m.prescribed) {
+                (true, _) => LoadDrive::Coupled,
+                (false, Some(sine)) => LoadDrive::sine(sine),
+                (false, None) => LoadDrive::Own,
+            };
+            let force_rating = match &m.actuator {
+                model::Actuator::VelocitySource(p) => p.force_limit,
+                _ => m.command_saturation,
+            };
+            let overrides = Overrides {
+                cycle_period_us: (period * 1e6).round() as u32,
+                spring_stiffness: spring_rating(m.actuator.spring()),
+                rated_valve_current_ua: (m.command_saturation / rn::VALVE_CURRENT_SCALE)
+                    .round()
+                    .min(f64::from(u16::MAX)) as u16,
+                max_torque_permille: (force_rating / rn::FORCE_SCALE)
+                    .round()
+                    .min(f64::from(u16::MAX)) as u16,
+                serial: fnv1a(&m.name),
+            };
+            let id = NodeId::new(m.node_id).map_err(|_| EmulatorError::UnknownNode(m.node_id))?;
+            nodes.push(Node::new(NodeSetup {
+                name: m.name.clone(),
+                id,
+                kind: m.kind,
+                format,
+                sim,
+                micro_steps,
+                sensor: m.sensor,
+                load,
+                saturation: m.command_saturation,
+                travel: m.travel,
+                overrides,
+            }));
+        }
+        let shared = shared_loads(&options.coupled, &actuators, &nodes)?;
+        let faults = options
+            .faults
+            .iter()
+            .map(|&spec| check_fault(&nodes, spec))
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            bus,
+            bus_name: bus_name.to_owned(),
+            period,
+            pacing: options.pacing,
+            max_periods: options.max_periods_per_sync.max(1),
+            nodes,
+            shared,
+            faults,
+            rng: Rng::new(options.seed),
+            out: Vec::with_capacity(64),
+            started: None,
+            sim_time: 0.0,
+            last_sync: None,
+            residual: 0.0,
+            counters: Counters::default(),
+        })
+    }
+
+    /// The bus's name in the robot file.
+    pub fn bus_name(&self) -> &str {
+        &self.bus_name
+    }
+
+    /// The endpoint.
+    pub fn bus(&self) -> &B {
+        &self.bus
+    }
+
+    /// The cycle period T, s.
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// The pacing.
+    pub fn pacing(&self) -> Pacing {
+        self.pacing
+    }
+
+    /// The nodes, in file order.
+    pub fn nodes(&self) -> &[Node] {
+        &self.nodes
+    }
+
+    /// The node with id `node_id`.
+    pub fn node(&self, node_id: u8) -> Option<&Node> {
+        self.nodes.iter().find(|n| n.id().get() == node_id)
+    }
+
+    fn index_of(&self, node_id: u8) -> Result<usize, EmulatorError> {
+        self.nodes
+            .iter()
+            .position(|n| n.id().get() == node_id)
+            .ok_or(EmulatorError::UnknownNode(node_id))
+    }
+
+    /// Frame counters.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Emulator time, s: simulated (SYNCs × T) in lockstep, wall time since the first
+    /// [`Emulator::poll`] in realtime.
+    pub fn time(&self) -> f64 {
+        match (self.pacing, self.started) {
+            (Pacing::Lockstep, _) | (Pacing::Realtime, None) => self.sim_time,
+            (Pacing::Realtime, Some(start)) => start.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Schedules a fault (times are emulator time; see [`Emulator::time`]).
+    pub fn inject(&mut self, fault: FaultSpec) -> Result<(), EmulatorError> {
+        let s = check_fault(&self.nodes, fault)?;
+        self.faults.push(s);
+        Ok(())
+    }
+
+    /// Moves node `node_id`'s prescribed load along `motion` (x_l in m as a function of
+    /// emulator physics time in s), replacing the file's sine.
+    pub fn set_load_motion(
+        &mut self,
+        node_id: u8,
+        motion: impl FnMut(f64) -> f64 + Send + 'static,
+    ) -> Result<(), EmulatorError> {
+        let i = self.index_of(node_id)?;
+        if !self.nodes[i]
+            .simulator()
+            .plant()
+            .load()
+            .eq(&model::Load::Prescribed)
+            || self.nodes[i].is_coupled()
+        {
+            return Err(EmulatorError::NotPrescribed(node_id));
+        }
+        self.nodes[i].set_load(LoadDrive::Motion(Box::new(motion)));
+        Ok(())
+    }
+
+    /// Pushes node `node_id`'s mass load (or the shared load it is coupled to) with
+    /// `force` N towards +x.
+    pub fn set_load_force(&mut self, node_id: u8, force: f64) -> Result<(), EmulatorError> {
+        let i = self.index_of(node_id)?;
+        match self.shared.iter_mut().find(|g| g.members.contains(&i)) {
+            Some(g) => g.force = force,
+            None => self.nodes[i].set_load_force(force),
+        }
+        Ok(())
+    }
+
+    /// Replaces node `node_id`'s travel window (m of motor position; `None`: no end stops).
+    pub fn set_travel_limits(
+        &mut self,
+        node_id: u8,
+        travel: Option<(f64, f64)>,
+    ) -> Result<(), EmulatorError> {
+        let i = self.index_of(node_id)?;
+        self.nodes[i].set_travel(travel);
+        Ok(())
+    }
+
+    /// The shared load's position and velocity of the group node `node_id` is in.
+    pub fn shared_load(&self, node_id: u8) -> Option<(f64, f64)> {
+        let i = self.index_of(node_id).ok()?;
+        self.shared
+            .iter()
+            .find(|g| g.members.contains(&i))
+            .map(|g| (g.position, g.velocity))
+    }
+
+    // ----- running -------------------------------------------------------------------------
+
+    /// Boots the nodes (boot-up messages) if not done yet.
+    pub fn start(&mut self) -> Result<(), BusError> {
+        if self.started.is_none() {
+            self.started = Some(Instant::now());
+            let now = self.time();
+            for node in &mut self.nodes {
+                node.boot(now, &mut self.out);
+            }
+        }
+        self.flush()
+    }
+
+    /// Handles every frame already received and whatever is due, without waiting; returns
+    /// the number of frames handled.
+    pub fn poll(&mut self) -> Result<usize, BusError> {
+        self.start()?;
+        let mut handled = 0;
+        loop {
+            match self.bus.try_recv() {
+                Ok(frame) => {
+                    self.process(&frame);
+                    handled += 1;
+                    self.flush()?;
+                }
+                Err(BusError::WouldBlock) => break,
+                Err(e) => return Err(e),
+            }
+        }
+        self.tick();
+        self.flush()?;
+        Ok(handled)
+    }
+
+    /// Handles frames as they arrive and timers as they fall due until `deadline`.
+    pub fn run_until(&mut self, deadline: Instant) -> Result<(), BusError> {
+        loop {
+            self.poll()?;
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(());
+            }
+            let wake = self.next_wake().map_or(deadline, |w| w.min(deadline));
+            match self.bus.recv_until(wake) {
+                Ok(frame) => {
+                    self.process(&frame);
+                    self.flush()?;
+                }
+                Err(BusError::WouldBlock) => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// The instant of the next timer (realtime only: lockstep time moves with SYNC alone).
+    fn next_wake(&self) -> Option<Instant> {
+        let start = self.started?;
+        if self.pacing == Pacing::Lockstep {
+            return None;
+        }
+        let now = self.time();
+        let nodes = self.nodes.iter().filter_map(Node::next_deadline);
+        let faults = self.faults.iter().filter_map(|f| next_fault_time(f, now));
+        nodes
+            .chain(faults)
+            .fold(None, |acc: Option<f64>, t| {
+                Some(acc.map_or(t, |a| a.min(t)))
+            })
+            .map(|t| start + Duration::from_secs_f64(t.max(0.0)))
+    }
+
+    fn process(&mut self, frame: &Frame) {
+        self.counters.received += 1;
+        match decode(frame) {
+            Ok(Message::Sync(_)) => self.sync(),
+            Ok(message) => {
+                for node in &mut self.nodes {
+                    node.handle(&message, &mut self.out);
+                }
+            }
+            Err(_) => self.counters.undecodable += 1,
+        }
+    }
+
+    fn sync(&mut self) {
+        let steps = self.periods_for_sync();
+        for _ in 0..steps {
+            self.advance_period();
+        }
+        if self.pacing == Pacing::Lockstep {
+            self.sim_time = self.counters.syncs as f64 * self.period;
+        }
+        self.counters.syncs += 1;
+        let now = self.time();
+        self.apply_faults(now);
+        for node in &mut self.nodes {
+            node.on_sync(now, &mut self.out);
+            node.tick(now, &mut self.out);
+        }
+    }
+
+    /// Periods of physics this SYNC advances: lockstep one (none at the first SYNC, the
+    /// start of time); realtime the wall-clock time since the previous SYNC in whole periods,
+    /// the remainder carried, at most `max_periods_per_sync`.
+    fn periods_for_sync(&mut self) -> u32 {
+        match self.pacing {
+            Pacing::Lockstep => u32::from(self.counters.syncs > 0),
+            Pacing::Realtime => {
+                let now = Instant::now();
+                let Some(last) = self.last_sync.replace(now) else {
+                    return 0;
+                };
+                let elapsed = (now - last).as_secs_f64() + self.residual;
+                let n = (elapsed / self.period).floor();
+                if n > f64::from(self.max_periods) {
+                    self.residual = 0.0;
+                    self.max_periods
+                } else {
+                    self.residual = elapsed - n * self.period;
+                    n as u32
+                }
+            }
+        }
+    }
+
+    fn advance_period(&mut self) {
+        for node in &mut self.nodes {
+            if !node.is_coupled() {
+                node.advance_period();
+            }
+        }
+        for g in &mut self.shared {
+            let Some(&first) = g.members.first() else {
+                continue;
+            };
+            let steps = self.nodes[first].micro_steps();
+            let h = self.nodes[first].simulator().period();
+            for _ in 0..steps {
+                let input = LoadInput {
+                    position: g.position,
+                    velocity: g.velocity,
+                    force: 0.0,
+                };
+                let spring: f64 = g
+                    .members
+                    .iter()
+                    .map(|&i| self.nodes[i].micro_step(&input).spring_force)
+                    .sum();
+                // Semi-implicit Euler on the shared mass (stable for ω h < 2; here ω h ≈
+                // √(Σk/m)·50 µs ≪ 1).
+                g.velocity += ((spring + g.force) / g.mass - g.gravity) * h;
+                g.position += g.velocity * h;
+                if let Some((stop, restitution)) = g.stop
+                    && g.position < stop
+                {
+                    g.position = stop;
+                    let rebound = -restitution * g.velocity.min(0.0);
+                    g.velocity = if rebound > g.gravity * h {
+                        rebound
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+    }
+
+    /// Sets each node's active faults at `now`, fires drive faults, emits garbage and flood
+    /// frames due by `now`.
+    fn apply_faults(&mut self, now: f64) {
+        for node in &mut self.nodes {
+            node.faults = Default::default();
+        }
+        for i in 0..self.faults.len() {
+            let f = self.faults[i];
+            let node = f
+                .spec
+                .node
+                .and_then(|id| self.nodes.iter().position(|n| n.id().get() == id));
+            if let FaultKind::DriveFault { code } = f.spec.kind {
+                if now >= f.spec.at
+                    && !f.fired
+                    && let Some(n) = node
+                {
+                    self.nodes[n].raise_fault(code, f.spec.at + f.spec.duration, &mut self.out);
+                    self.faults[i].fired = true;
+                }
+                continue;
+            }
+            if !f.spec.active_at(now) && now < f.spec.at + f.spec.duration {
+                continue;
+            }
+            match f.spec.kind {
+                FaultKind::Garbage { rate } | FaultKind::Flood { rate, .. } => {
+                    let total = (f.spec.duration * rate).ceil() as u64;
+                    let due = if now < f.spec.at {
+                        0
+                    } else {
+                        (((now - f.spec.at) * rate + 1e-9).floor() as u64 + 1).min(total)
+                    };
+                    let count = due.saturating_sub(f.frames).min(100_000);
+                    for _ in 0..count {
+                        let frame = match f.spec.kind {
+                            FaultKind::Flood { id, .. } => {
+                                self.counters.flood += 1;
+                                flood_frame(id, self.counters.flood)
+                            }
+                            _ => {
+                                self.counters.garbage += 1;
+                                let n = node.map(|n| (self.nodes[n].id(), self.nodes[n].kind()));
+                                garbage_frame(&mut self.rng, n)
+                            }
+                        };
+                        self.out.push(frame);
+                    }
+                    self.faults[i].frames += count;
+                }
+                _ if !f.spec.active_at(now) => {}
+                kind => {
+                    if let Some(n) = node {
+                        let a = &mut self.nodes[n].faults;
+                        match kind {
+                            FaultKind::DropTpdo => a.drop_tpdo = true,
+                            FaultKind::DelayTpdo { delay } => a.delay_tpdo = Some(delay),
+                            FaultKind::FreezeSensor => a.freeze_sensor = true,
+                            FaultKind::SensorOutOfRange => a.sensor_out_of_range = true,
+                            FaultKind::HeartbeatStop => a.heartbeat_stopped = true,
+                            _ => {}
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn tick(&mut self) {
+        if self.started.is_none() {
+            return;
+        }
+        let now = self.time();
+        self.apply_faults(now);
+        for node in &mut self.nodes {
+            node.tick(now, &mut self.out);
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), BusError> {
+        let mut result = Ok(());
+        for frame in self.out.drain(..) {
+            match self.bus.send(&frame) {
+                Ok(()) => self.counters.sent += 1,
+                Err(BusError::TxQueueFull | BusError::BusOff | BusError::WouldBlock) => {
+                    self.counters.send_failures += 1;
+                }
+                Err(e) => {
+                    self.counters.send_failures += 1;
+                    result = Err(e);
+                }
+            }
+        }
+        result
+    }
+}
+
+impl<B: CanBus + Send + 'static> Emulator<B> {
+    /// Runs the emulator on its own thread until [`Running::stop`].
+    pub fn spawn(self) -> Running<B> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (tx, rx) = mpsc::channel::<Job<B>>();
+        let flag = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let mut emulator = self;
+            while !flag.load(Ordering::Acquire) {
+                emulator.run_until(Instant::now() + Duration::from_millis(5))?;
+                while let Ok(job) = rx.try_recv() {
+                    job(&mut emulator);
+                }
+            }
+            Ok(emulator)
+        });
+        Running { stop, tx, thread }
+    }
+}
+
+type Job<B> = Box<dyn FnOnce(&mut Emulator<B>) + Send>;
+
+/// An emulator running on its own thread.
+#[derive(Debug)]
+pub struct Running<B: CanBus> {
+    stop: Arc<AtomicBool>,
+    tx: mpsc::Sender<Job<B>>,
+    thread: JoinHandle<Result<Emulator<B>, BusError>>,
+}
+
+impl<B: CanBus + Send + 'static> Running<B> {
+    /// Runs `job` on the emulator's thread between two frames (to inject a fault, move a
+    /// load); it runs within 5 ms.
+    pub fn with(&self, job: impl FnOnce(&mut Emulator<B>) + Send + 'static) {
+        // A send fails only when the thread has ended; `stop` then reports why.
+        let _ = self.tx.send(Box::new(job));
+    }
+
+    /// Stops the thread and returns the emulator, or the bus error that ended it.
+    pub fn stop(self) -> Result<Emulator<B>, BusError> {
+        self.stop.store(true, Ordering::Release);
+        // A panic on the emulator's thread is reported as an I/O error (EIO).
+        self.thread.join().unwrap_or(Err(BusError::Io(5)))
+    }
+}
+
+fn spring_rating(spring: &Spring) -> u32 {
+    spring
+        .nominal_stiffness()
+        .round()
+        .clamp(0.0, f64::from(u32::MAX)) as u32
+}
+
+fn check_fault(nodes: &[Node], spec: FaultSpec) -> Result<Scheduled, EmulatorError> {
+    if let Some(id) = spec.node
+        && !nodes.iter().any(|n| n.id().get() == id)
+    {
+        return Err(EmulatorError::UnknownNode(id));
+    }
+    Ok(Scheduled {
+        spec,
+        fired: false,
+        frames: 0,
+    })
+}
+
+/// The next time (s) a fault changes something, if it still will.
+fn next_fault_time(f: &Scheduled, now: f64) -> Option<f64> {
+    let end = f.spec.at + f.spec.duration;
+    if now < f.spec.at {
+        return Some(f.spec.at);
+    }
+    match f.spec.kind {
+        FaultKind::Garbage { rate } | FaultKind::Flood { rate, .. } if now < end => {
+            Some(f.spec.at + f.frames as f64 / rate)
+        }
+        FaultKind::DriveFault { .. } => None,
+        _ if now < end => Some(end),
+        _ => None,
+    }
+}
+
+fn shared_loads(
+    groups: &[Vec<String>],
+    actuators: &[&sea_config::Actuator],
+    nodes: &[Node],
+) -> Result<Vec<SharedLoad>, EmulatorError> {
+    let mut seen: Vec<&str> = Vec::new();
+    let mut shared = Vec::new();
+    for group in groups {
+        if group.len() < 2 {
+            return Err(EmulatorError::Coupling(format!(
+                "a group needs at least two actuators: {group:?}"
+            )));
+        }
+        let mut members = Vec::new();
+        for name in group {
+            if seen.contains(&name.as_str()) {
+                return Err(EmulatorError::Coupling(format!(
+                    "actuator {name:?} is in two groups"
+                )));
+            }
+            seen.push(name);
+            let i = nodes.iter().position(|n| n.name() == name).ok_or_else(|| {
+                EmulatorError::Coupling(format!(
+                    "no actuator {name:?} on this bus; actuators: {}",
+                    nodes.iter().map(Node::name).collect::<Vec<_>>().join(", ")
+                ))
+            })?;
+            members.push(i);
+        }
+        let first = actuators[members[0]];
+        let (mass, gravity, stop) = match first.load {
+            sea_config::Load::FreeMass { mass } => (mass, 0.0, None),
+            sea_config::Load::MassGravity {
+                mass,
+                gravity,
+                end_stop,
+            } => (mass, gravity, end_stop.map(|s| (s.position, s.restitution))),
+            _ => {
+                return Err(EmulatorError::Coupling(format!(
+                    "the shared load is {:?}'s, which must be free_mass or mass_gravity",
+                    first.name
+                )));
+            }
+        };
+        shared.push(SharedLoad {
+            members,
+            mass,
+            gravity,
+            stop,
+            position: stop.map_or(0.0, |(p, _)| p.max(0.0)),
+            velocity: 0.0,
+            force: 0.0,
+        });
+    }
+    Ok(shared)
+}
+
+fn flood_frame(id: u16, n: u64) -> Frame {
+    let id = CanId::standard(id & 0x7FF).expect("masked to 11 bits");
+    Frame::classic(id, &n.to_le_bytes()).expect("8 bytes fit a classic frame")
+}
+
+/// One garbage frame: random identifier and length, or (for a node) one of its COB-IDs with
+/// a length its strict decoder rejects.
+fn garbage_frame(rng: &mut Rng, node: Option<(NodeId, DriveKind)>) -> Frame {
+    let mut payload = [0u8; 8];
+    for b in &mut payload {
+        *b = rng.below(256) as u8;
+    }
+    let (raw, len) = match node {
+        Some((id, kind)) if rng.below(2) == 0 => {
+            let tpdo_len = kind.tpdo(PdoFormat::Classic).len() as u64;
+            match rng.below(4) {
+                0 => {
+                    // TPDO1 with any classic length but its map's.
+                    let l = rng.below(8);
+                    let l = if l >= tpdo_len { l + 1 } else { l };
+                    (Cob::Pdo(PdoChannel::tpdo(PdoNumber::One), id).raw(), l)
+                }
+                1 => (Cob::Emcy(id).raw(), rng.below(8)),
+                2 => (Cob::Heartbeat(id).raw(), 2 + rng.below(7)),
+                _ => (Cob::SdoTx(id).raw(), rng.below(8)),
+            }
+        }
+        _ => {
+            // 0x001..=0x7FF without SYNC (0x080); NMT (0x000) is never drawn.
+            let mut raw = 1 + rng.below(0x7FF) as u16;
+            if raw == 0x080 {
+                raw = 0x081;
+            }
+            (raw, rng.below(9))
+        }
+    };
+    let id = CanId::standard(raw).expect("every raw identifier drawn is 11-bit");
+    Frame::classic(id, &payload[..len as usize]).expect("at most 8 bytes")
+}

@@ -1,0 +1,331 @@
+//! The robot file's actuators as `sea-model` parameters: spring, drive, load and the
+//! emulated sensor of `[actuator.sim]`.
+
+use std::f64::consts::PI;
+use std::fmt;
+
+use sea_config as config;
+use sea_model::params::{
+    self as model, EmParams, HydraulicParams, ParamError, ValveSecondOrder, VelocitySourceParams,
+};
+use sea_protocol::reference_node::DriveKind;
+
+use crate::sensor::SensorParams;
+
+/// A prescribed load motion x_l(t) = amplitude · sin(2π · frequency · t).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sine {
+    /// Amplitude, m.
+    pub amplitude: f64,
+    /// Frequency, Hz.
+    pub frequency_hz: f64,
+}
+
+impl Sine {
+    /// The position at time `t` (s).
+    pub fn at(&self, t: f64) -> f64 {
+        self.amplitude * (2.0 * PI * self.frequency_hz * t).sin()
+    }
+}
+
+/// Everything the emulator needs to build one node from one `[[actuator]]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeModel {
+    /// The actuator's name.
+    pub name: String,
+    /// Its CANopen node id.
+    pub node_id: u8,
+    /// The drive kind (its CiA 402 mode and PDO maps).
+    pub kind: DriveKind,
+    /// The plant's actuator parameters.
+    pub actuator: model::Actuator,
+    /// The plant's load.
+    pub load: model::Load,
+    /// The motion of a prescribed load, from the file (`None` for the other loads).
+    pub prescribed: Option<Sine>,
+    /// The emulated deflection sensor.
+    pub sensor: SensorParams,
+    /// The drive's own command saturation, in its command unit: F_sat (N) for EM, the
+    /// rated valve current (A) for hydraulic, V_sat / K_m (m/s of command) for the velocity
+    /// source.
+    pub command_saturation: f64,
+    /// The drive's travel window for the motor position (m): `limits.position` of the file
+    /// widened by 10 % of its width on each side (the drive's hard end stops lie beyond the
+    /// supervisor's soft window); `None` when the file gives no window.
+    pub travel: Option<(f64, f64)>,
+}
+
+/// An actuator of the file whose parameters `sea-model` refuses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelError {
+    /// The actuator's name.
+    pub actuator: String,
+    /// What `sea-model` found wrong.
+    pub error: ParamError,
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "actuator {:?}: {}", self.actuator, self.error)
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+/// The drive kind of a config actuator kind.
+pub fn drive_kind(kind: config::ActuatorKind) -> DriveKind {
+    match kind {
+        config::ActuatorKind::Em => DriveKind::EmTorque,
+        config::ActuatorKind::VelocitySource => DriveKind::VelocitySource,
+        config::ActuatorKind::Hydraulic => DriveKind::HydraulicValve,
+    }
+}
+
+/// The series spring.
+pub fn spring(spring: &config::Spring) -> Result<model::Spring, ParamError> {
+    match spring {
+        config::Spring::Linear { stiffness } => model::Spring::linear(*stiffness),
+        config::Spring::Curve(curve) => {
+            model::SpringCurve::new(curve.points().to_vec()).map(model::Spring::Curve)
+        }
+    }
+}
+
+/// The actuator (drive and spring).
+pub fn actuator(a: &config::Actuator) -> Result<model::Actuator, ParamError> {
+    let spring = spring(&a.spring)?;
+    let actuator = match &a.drive {
+        config::Drive::Em(d) => model::Actuator::Em(EmParams {
+            spring,
+            motor_mass: d.motor_mass,
+            damping: d.damping,
+            force_limit: d.force_limit,
+            velocity_limit: d.velocity_limit,
+            coulomb_friction: d.coulomb_friction,
+            static_friction: d.static_friction,
+        }),
+        config::Drive::VelocitySource(d) => model::Actuator::VelocitySource(VelocitySourceParams {
+            spring,
+            motor_gain: d.motor_gain,
+            force_limit: d.force_limit,
+            velocity_limit: d.velocity_limit,
+        }),
+        config::Drive::Hydraulic(d) => model::Actuator::Hydraulic(HydraulicParams {
+            spring,
+            piston_area: d.piston_area,
+            piston_area_retract: Some(d.piston_area_retract),
+            valve_flow_gain: d.valve_flow_gain,
+            valve_time_constant: d.valve_time_constant,
+            valve_second_order: d.valve_resonance.map(|r| ValveSecondOrder {
+                natural_frequency: 2.0 * PI * r.frequency_hz,
+                damping_ratio: r.damping_ratio,
+            }),
+            supply_pressure: d.supply_pressure,
+            max_flow: d.max_flow,
+            flow_saturation: match d.flow_saturation {
+                config::FlowSaturation::Linear => model::FlowSaturation::Linear,
+                config::FlowSaturation::Sqrt => model::FlowSaturation::Sqrt,
+            },
+            current_limit: d.current_limit,
+            static_friction: d.static_friction,
+        }),
+    };
+    actuator.validate()?;
+    Ok(actuator)
+}
+
+/// The load, and the motion of a prescribed one.
+pub fn load(load: &config::Load) -> Result<(model::Load, Option<Sine>), ParamError> {
+    let (l, motion) = match *load {
+        config::Load::Fixed => (model::Load::Fixed, None),
+        config::Load::Prescribed {
+            amplitude,
+            frequency_hz,
+        } => (
+            model::Load::Prescribed,
+            Some(Sine {
+                amplitude,
+                frequency_hz,
+            }),
+        ),
+        config::Load::FreeMass { mass } => (model::Load::FreeMass { mass }, None),
+        config::Load::MassGravity {
+            mass,
+            gravity,
+            end_stop,
+        } => (
+            model::Load::MassGravity {
+                mass,
+                gravity,
+                end_stop: end_stop.map(|s| model::EndStop {
+                    position: s.position,
+                    restitution: s.restitution,
+                }),
+            },
+            None,
+        ),
+    };
+    l.validate()?;
+    Ok((l, motion))
+}
+
+/// The emulated sensor.
+pub fn sensor(s: &config::SimSensor) -> SensorParams {
+    SensorParams {
+        resolution: s.resolution,
+        offset: s.offset,
+        noise: s.noise,
+        seed: s.seed,
+    }
+}
+
+/// The drive's own command saturation (see [`NodeModel::command_saturation`]).
+pub fn command_saturation(drive: &config::Drive) -> f64 {
+    match drive {
+        config::Drive::Em(d) => d.force_limit,
+        config::Drive::Hydraulic(d) => d.current_limit,
+        config::Drive::VelocitySource(d) => d.velocity_limit / d.motor_gain,
+    }
+}
+
+/// Everything about one actuator the emulator needs.
+pub fn node_model(a: &config::Actuator) -> Result<NodeModel, ModelError> {
+    let err = |error| ModelError {
+        actuator: a.name.clone(),
+        error,
+    };
+    let actuator = actuator(a).map_err(err)?;
+    let (load, prescribed) = load(&a.load).map_err(err)?;
+    let travel = a.limits.position.map(|w| {
+        let margin = 0.1 * (w.max - w.min);
+        (w.min - margin, w.max + margin)
+    });
+    Ok(NodeModel {
+        name: a.name.clone(),
+        node_id: a.node_id,
+        kind: drive_kind(a.kind()),
+        actuator,
+        load,
+        prescribed,
+        sensor: sensor(&a.sim),
+        command_saturation: command_saturation(&a.drive),
+        travel,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example(name: &str) -> config::RobotConfig {
+        let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
+        config::RobotConfig::from_file(&path).unwrap()
+    }
+
+    #[test]
+    fn every_example_converts_with_its_numbers() {
+        let robot = example("sim-robot.toml");
+        let em = node_model(&robot.actuators()[0]).unwrap();
+        assert_eq!(em.kind, DriveKind::EmTorque);
+        let model::Actuator::Em(p) = &em.actuator else {
+            panic!("{:?}", em.actuator)
+        };
+        assert_eq!(
+            (p.motor_mass, p.damping, p.force_limit),
+            (128.0, 2500.0, 1350.0)
+        );
+        assert_eq!(
+            p.spring,
+            model::Spring::Linear {
+                stiffness: 286000.0
+            }
+        );
+        assert_eq!(em.load, model::Load::Fixed);
+        assert_eq!(em.command_saturation, 1350.0);
+        let hydro = node_model(&robot.actuators()[1]).unwrap();
+        let model::Actuator::Hydraulic(h) = &hydro.actuator else {
+            panic!()
+        };
+        assert_eq!(h.piston_area_retract, Some(0.97e-4));
+        assert_eq!(h.current_limit, 0.010);
+        assert_eq!(hydro.load, model::Load::FreeMass { mass: 18.0 });
+        // Defaults of [actuator.sim]: 1 µm, no offset, no noise, seed 1.
+        assert_eq!(hydro.sensor.resolution, 1e-6);
+        assert_eq!(hydro.sensor.seed, 1);
+        for file in [
+            "minimal.toml",
+            "em-prototype.toml",
+            "hydro-elastic-prototype.toml",
+        ] {
+            for a in example(file).actuators() {
+                node_model(a).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn loads_springs_and_sensor_from_a_file() {
+        let robot = config::RobotConfig::parse(
+            r#"
+[instance]
+name = "t"
+[rt]
+rate_hz = 1000.0
+[[bus]]
+name = "b"
+interface = "vcan0"
+[[actuator]]
+name = "a"
+bus = "b"
+node_id = 3
+kind = "hydraulic"
+spring = { curve = [[-0.01, -2000.0], [0.0, 0.0], [0.01, 3000.0]] }
+hydraulic = { piston_area = 1e-4, valve_flow_gain = 0.02, valve_time_constant = 0.001, valve_resonance_hz = 800.0, valve_damping_ratio = 0.5, supply_pressure = 2e7, max_flow = 2e-4, flow_saturation = "sqrt", current_limit = 0.01 }
+limits = { force = 2000.0, deflection = 0.009, position = [-0.1, 0.1] }
+control = { law = "pi", kp = 1e-5 }
+load = { kind = "mass_gravity", mass = 5.0, end_stop = -0.02, restitution = 0.3 }
+sim = { sensor_resolution = 2e-6, sensor_offset = 1e-6, sensor_noise = 3e-6, seed = 42 }
+[[actuator]]
+name = "p"
+bus = "b"
+node_id = 4
+kind = "velocity_source"
+spring = { stiffness = 50000.0 }
+velocity_source = { motor_gain = 2.0, force_limit = 500.0, velocity_limit = 0.2 }
+limits = { force = 500.0, deflection = 0.009 }
+control = { law = "p", kp = 0.001 }
+load = { kind = "prescribed", amplitude = 0.001, frequency_hz = 5.0 }
+"#,
+            "t.toml",
+        )
+        .unwrap();
+        let m = node_model(&robot.actuators()[0]).unwrap();
+        let model::Actuator::Hydraulic(h) = &m.actuator else {
+            panic!()
+        };
+        let pair = h.valve_second_order.unwrap();
+        assert!((pair.natural_frequency - 2.0 * PI * 800.0).abs() < 1e-9);
+        assert_eq!(h.flow_saturation, model::FlowSaturation::Sqrt);
+        assert!(matches!(h.spring, model::Spring::Curve(_)));
+        assert_eq!(h.spring.force(0.005), 1500.0);
+        let model::Load::MassGravity {
+            gravity, end_stop, ..
+        } = m.load
+        else {
+            panic!()
+        };
+        assert_eq!(gravity, 9.81);
+        assert_eq!(end_stop.unwrap().position, -0.02);
+        assert_eq!(m.sensor.seed, 42);
+        assert_eq!(m.sensor.noise, 3e-6);
+        let (lo, hi) = m.travel.unwrap();
+        assert!((lo + 0.12).abs() < 1e-12 && (hi - 0.12).abs() < 1e-12);
+        let v = node_model(&robot.actuators()[1]).unwrap();
+        assert_eq!(v.command_saturation, 0.1, "V_sat / K_m = 0.2 / 2");
+        let sine = v.prescribed.unwrap();
+        assert!(
+            (sine.at(0.05) - 0.001).abs() < 1e-12,
+            "quarter period of 5 Hz"
+        );
+    }
+}

@@ -1,0 +1,921 @@
+//! One emulated drive: a CANopen node (NMT, heartbeat, SDO server, PDOs, EMCY) with a CiA 402
+//! state machine in front of a `sea-model` plant and a deflection sensor.
+//!
+//! The node is sans-I/O: [`Node::handle`] takes a received frame, [`Node::on_sync`] a SYNC,
+//! [`Node::tick`] the passage of time; each pushes the frames the drive sends into an outbox.
+//! Time is the emulator's clock in seconds (simulated time in lockstep, wall time in
+//! realtime).
+//!
+//! One SYNC, in order: (1) the emulator has advanced the physics to the SYNC instant with the
+//! command applied since the previous SYNC; (2) the RPDO received since the previous SYNC is
+//! latched: its controlword drives the CiA 402 transition and its command becomes the target;
+//! the command the drive applies from now on is the target clamped to the drive's limits, or
+//! zero unless operation is enabled in the right mode; (3) the state at the SYNC instant is
+//! sampled (sensor) and sent in TPDO1. So a command sent after SYNC k acts from SYNC k+1 and
+//! shows in the TPDO of SYNC k+2 (cyclic synchronous: one period of transport delay).
+
+use std::collections::VecDeque;
+
+use sea_model::plant::{LoadInput, Outputs};
+use sea_model::sim::Simulator;
+use sea_protocol::cia402::{Controlword, DriveState, OperationMode, Statusword, drive_transition};
+use sea_protocol::cob::{NodeId, PdoChannel, PdoNumber};
+use sea_protocol::emcy::{Emcy, ErrorClass, ErrorRegister};
+use sea_protocol::frame::Frame;
+use sea_protocol::heartbeat::NmtState;
+use sea_protocol::message::{Message, encode};
+use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier};
+use sea_protocol::pdo::Pdo;
+use sea_protocol::pdo_map::{MAX_PDO_ENTRIES, PdoFormat, PdoMap};
+use sea_protocol::reference_node::{self as rn, DriveKind};
+use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoRequest, SdoResponse};
+
+use crate::from_config::Sine;
+use crate::od::{self, Access, Overrides, Stored};
+use crate::sensor::{Sensor, SensorParams};
+
+/// EMCY code of an RPDO whose length does not match its map (CiA 301: "PDO not processed
+/// due to length error"). The node keeps running.
+pub const EMCY_PDO_LENGTH: u16 = 0x8210;
+/// EMCY code of the motor leaving the drive's travel window (CiA 402 0x8612, "reference
+/// limit"): the drive faults.
+pub const EMCY_TRAVEL_LIMIT: u16 = 0x8612;
+/// EMCY code of "error reset / no error", sent when a fault is reset.
+pub const EMCY_ERROR_RESET: u16 = 0x0000;
+
+/// How a node's load boundary is driven.
+pub enum LoadDrive {
+    /// The plant's own load (fixed, free mass, mass with gravity): no boundary input but the
+    /// external force.
+    Own,
+    /// A prescribed load moved by a function of time, x_l(t) in m.
+    Motion(Box<dyn FnMut(f64) -> f64 + Send>),
+    /// A load shared with other nodes, integrated by the emulator.
+    Coupled,
+}
+
+impl std::fmt::Debug for LoadDrive {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Own => "Own",
+            Self::Motion(_) => "Motion(..)",
+            Self::Coupled => "Coupled",
+        })
+    }
+}
+
+impl LoadDrive {
+    /// A prescribed sine.
+    pub fn sine(sine: Sine) -> Self {
+        Self::Motion(Box::new(move |t| sine.at(t)))
+    }
+}
+
+/// Faults injected into one node, as active at the current time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct ActiveFaults {
+    pub(crate) drop_tpdo: bool,
+    pub(crate) delay_tpdo: Option<f64>,
+    pub(crate) freeze_sensor: bool,
+    pub(crate) sensor_out_of_range: bool,
+    pub(crate) heartbeat_stopped: bool,
+}
+
+/// A snapshot of a node, for tests and the daemon's `--sim` diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeSnapshot {
+    /// NMT state.
+    pub nmt: NmtState,
+    /// CiA 402 state.
+    pub drive_state: DriveState,
+    /// The statusword the node reports.
+    pub statusword: u16,
+    /// The last controlword received.
+    pub controlword: u16,
+    /// The target command (SI, the kind's unit) as last received.
+    pub target: f64,
+    /// The command the drive applies (after its limits, zero unless enabled).
+    pub applied_command: f64,
+    /// The plant's outputs at the last step.
+    pub outputs: Outputs,
+    /// The last measured spring deflection, m.
+    pub measured_deflection: f64,
+    /// 0x603F, the last error code.
+    pub error_code: u16,
+    /// SYNCs seen.
+    pub syncs: u64,
+}
+
+/// Frame counters of a node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct NodeCounters {
+    /// TPDOs sent.
+    pub tpdos_sent: u64,
+    /// TPDOs withheld by an injected drop.
+    pub tpdos_dropped: u64,
+    /// TPDOs held back by an injected delay.
+    pub tpdos_delayed: u64,
+    /// RPDOs accepted.
+    pub rpdos: u64,
+    /// RPDOs refused (wrong length or format).
+    pub rpdos_refused: u64,
+    /// SDO requests answered.
+    pub sdo_requests: u64,
+    /// Heartbeats sent (boot-ups not included).
+    pub heartbeats: u64,
+    /// EMCYs sent.
+    pub emcys: u64,
+}
+
+/// One emulated drive.
+#[derive(Debug)]
+pub struct Node {
+    name: String,
+    id: NodeId,
+    kind: DriveKind,
+    format: PdoFormat,
+    defaults: Stored,
+    stored: Stored,
+    nmt: NmtState,
+    state: DriveState,
+    controlword: Controlword,
+    pending: Option<(Controlword, Option<f64>)>,
+    target: f64,
+    applied: f64,
+    limit_active: bool,
+    tpdo_map: Option<PdoMap>,
+    rpdo_map: Option<PdoMap>,
+    syncs: u64,
+    sim: Simulator,
+    micro_steps: usize,
+    outputs: Outputs,
+    sensor: Sensor,
+    measured: f64,
+    load: LoadDrive,
+    load_force: f64,
+    saturation: f64,
+    travel: Option<(f64, f64)>,
+    error_code: u16,
+    error_register: u8,
+    fault_condition_until: f64,
+    next_heartbeat: Option<f64>,
+    pub(crate) faults: ActiveFaults,
+    held: VecDeque<(f64, Frame)>,
+    counters: NodeCounters,
+    now: f64,
+}
+
+/// What a node is built from.
+pub(crate) struct NodeSetup {
+    pub(crate) name: String,
+    pub(crate) id: NodeId,
+    pub(crate) kind: DriveKind,
+    pub(crate) format: PdoFormat,
+    pub(crate) sim: Simulator,
+    pub(crate) micro_steps: usize,
+    pub(crate) sensor: SensorParams,
+    pub(crate) load: LoadDrive,
+    pub(crate) saturation: f64,
+    pub(crate) travel: Option<(f64, f64)>,
+    pub(crate) overrides: Overrides,
+}
+
+impl Node {
+    pub(crate) fn new(s: NodeSetup) -> Self {
+        let defaults = Stored::defaults(s.kind, s.format, s.id, &s.overrides);
+        let outputs = s.sim.outputs();
+        Self {
+            name: s.name,
+            id: s.id,
+            kind: s.kind,
+            format: s.format,
+            stored: defaults.clone(),
+            defaults,
+            nmt: NmtState::BootUp,
+            state: DriveState::NotReadyToSwitchOn,
+            controlword: Controlword::new(0),
+            pending: None,
+            target: 0.0,
+            applied: 0.0,
+            limit_active: false,
+            tpdo_map: Some(s.kind.tpdo(s.format)),
+            rpdo_map: Some(s.kind.rpdo(s.format)),
+            syncs: 0,
+            sim: s.sim,
+            micro_steps: s.micro_steps,
+            outputs,
+            sensor: Sensor::new(s.sensor),
+            measured: 0.0,
+            load: s.load,
+            load_force: 0.0,
+            saturation: s.saturation,
+            travel: s.travel,
+            error_code: 0,
+            error_register: 0,
+            fault_condition_until: f64::NEG_INFINITY,
+            next_heartbeat: None,
+            faults: ActiveFaults::default(),
+            held: VecDeque::new(),
+            counters: NodeCounters::default(),
+            now: 0.0,
+        }
+    }
+
+    /// The actuator's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The node id.
+    pub fn id(&self) -> NodeId {
+        self.id
+    }
+
+    /// The drive kind.
+    pub fn kind(&self) -> DriveKind {
+        self.kind
+    }
+
+    /// Frame counters.
+    pub fn counters(&self) -> NodeCounters {
+        self.counters
+    }
+
+    /// The simulator of the plant (its state, its time).
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// A snapshot of the node's state.
+    pub fn snapshot(&self) -> NodeSnapshot {
+        NodeSnapshot {
+            nmt: self.nmt,
+            drive_state: self.state,
+            statusword: self.statusword().raw(),
+            controlword: self.controlword.raw(),
+            target: self.target,
+            applied_command: self.applied,
+            outputs: self.outputs,
+            measured_deflection: self.measured,
+            error_code: self.error_code,
+            syncs: self.syncs,
+        }
+    }
+
+    pub(crate) fn set_load(&mut self, load: LoadDrive) {
+        self.load = load;
+    }
+
+    pub(crate) fn set_load_force(&mut self, force: f64) {
+        self.load_force = force;
+    }
+
+    pub(crate) fn set_travel(&mut self, travel: Option<(f64, f64)>) {
+        self.travel = travel;
+    }
+
+    pub(crate) fn is_coupled(&self) -> bool {
+        matches!(self.load, LoadDrive::Coupled)
+    }
+
+    pub(crate) fn micro_steps(&self) -> usize {
+        self.micro_steps
+    }
+
+    // ----- NMT and heartbeat ---------------------------------------------------------------
+
+    /// Power-on (or NMT reset): initialisation, the boot-up message, pre-operational.
+    pub(crate) fn boot(&mut self, now: f64, out: &mut Vec<Frame>) {
+        self.now = now;
+        self.nmt = NmtState::PreOperational;
+        if matches!(self.state, DriveState::NotReadyToSwitchOn) {
+            self.state = drive_transition(self.state, self.controlword, self.controlword, false);
+        }
+        self.rebuild_maps();
+        out.push(encode(&Message::Heartbeat {
+            node: self.id,
+            state: NmtState::BootUp,
+        }));
+        self.restart_heartbeat(now);
+    }
+
+    fn restart_heartbeat(&mut self, now: f64) {
+        let ms = self.stored.get(rn::HEARTBEAT_TIME).unwrap_or(0);
+        self.next_heartbeat = (ms > 0).then(|| now + ms as f64 * 1e-3);
+    }
+
+    fn heartbeat_period(&self) -> Option<f64> {
+        let ms = self.stored.get(rn::HEARTBEAT_TIME).unwrap_or(0);
+        (ms > 0).then_some(ms as f64 * 1e-3)
+    }
+
+    /// The earliest time this node next has something to send by itself.
+    pub(crate) fn next_deadline(&self) -> Option<f64> {
+        let held = self.held.front().map(|(t, _)| *t);
+        match (self.next_heartbeat, held) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// Time has passed: due heartbeats and delayed TPDOs.
+    pub(crate) fn tick(&mut self, now: f64, out: &mut Vec<Frame>) {
+        self.now = now;
+        self.release_held(now, out);
+        if let (Some(due), Some(period)) = (self.next_heartbeat, self.heartbeat_period())
+            && now >= due
+        {
+            if !self.faults.heartbeat_stopped {
+                out.push(encode(&Message::Heartbeat {
+                    node: self.id,
+                    state: self.nmt,
+                }));
+                self.counters.heartbeats += 1;
+            }
+            // One heartbeat per tick; the schedule stays on its grid and skips missed beats.
+            let missed = ((now - due) / period).floor();
+            self.next_heartbeat = Some(due + (missed + 1.0) * period);
+        }
+    }
+
+    fn release_held(&mut self, now: f64, out: &mut Vec<Frame>) {
+        while let Some(&(due, frame)) = self.held.front() {
+            if due > now {
+                break;
+            }
+            self.held.pop_front();
+            out.push(frame);
+            self.counters.tpdos_sent += 1;
+        }
+    }
+
+    fn nmt_command(&mut self, cmd: NmtCommand, out: &mut Vec<Frame>) {
+        if !cmd.target.addresses(self.id) {
+            return;
+        }
+        let was_operational = self.nmt == NmtState::Operational;
+        match cmd.specifier {
+            NmtCommandSpecifier::Start => self.nmt = NmtState::Operational,
+            NmtCommandSpecifier::Stop => self.nmt = NmtState::Stopped,
+            NmtCommandSpecifier::EnterPreOperational => self.nmt = NmtState::PreOperational,
+            NmtCommandSpecifier::ResetNode => {
+                self.stored = self.defaults.clone();
+                self.reset_application();
+                self.boot(self.now, out);
+            }
+            NmtCommandSpecifier::ResetCommunication => {
+                self.stored.reset_communication(&self.defaults);
+                self.boot(self.now, out);
+            }
+        }
+        if was_operational && self.nmt != NmtState::Operational {
+            self.lose_connection();
+        }
+    }
+
+    /// Leaving operational while enabled: the drive disables its power stage (zero force,
+    /// zero velocity, zero valve current), CiA 402 abort-connection option "disable voltage".
+    fn lose_connection(&mut self) {
+        self.pending = None;
+        if matches!(
+            self.state,
+            DriveState::OperationEnabled
+                | DriveState::QuickStopActive
+                | DriveState::SwitchedOn
+                | DriveState::ReadyToSwitchOn
+        ) {
+            self.state = DriveState::SwitchOnDisabled;
+        }
+        self.update_applied();
+    }
+
+    fn reset_application(&mut self) {
+        self.state = DriveState::NotReadyToSwitchOn;
+        self.controlword = Controlword::new(0);
+        self.pending = None;
+        self.target = 0.0;
+        self.error_code = 0;
+        self.error_register = 0;
+        self.update_applied();
+    }
+
+    // ----- frames in -----------------------------------------------------------------------
+
+    /// A frame received from the bus.
+    pub(crate) fn handle(&mut self, message: &Message, out: &mut Vec<Frame>) {
+        match *message {
+            Message::Nmt(cmd) => self.nmt_command(cmd, out),
+            Message::SdoRequest { node, request } if node == self.id => {
+                if matches!(self.nmt, NmtState::PreOperational | NmtState::Operational)
+                    && let Some(response) = self.sdo(request, out)
+                {
+                    self.counters.sdo_requests += 1;
+                    out.push(encode(&Message::SdoResponse {
+                        node: self.id,
+                        response,
+                    }));
+                }
+            }
+            Message::Pdo(ref pdo)
+                if pdo.node() == self.id && pdo.channel() == PdoChannel::rpdo(PdoNumber::One) =>
+            {
+                self.rpdo(pdo, out);
+            }
+            _ => {}
+        }
+    }
+
+    fn rpdo(&mut self, pdo: &Pdo, out: &mut Vec<Frame>) {
+        if self.nmt != NmtState::Operational {
+            return;
+        }
+        let Some(map) = self.rpdo_map else {
+            return;
+        };
+        let values = match map.decode_pdo(pdo) {
+            Ok(v) => v,
+            Err(_) => {
+                self.counters.rpdos_refused += 1;
+                self.emcy(EMCY_PDO_LENGTH, out);
+                return;
+            }
+        };
+        let cw = values
+            .raw_of(&map, rn::CONTROLWORD)
+            .map_or(self.controlword, |raw| Controlword::new(raw as u16));
+        let command = values.si_of(&map, self.kind.command_object());
+        self.pending = Some((cw, command));
+        self.counters.rpdos += 1;
+    }
+
+    // ----- SYNC ----------------------------------------------------------------------------
+
+    /// A SYNC at time `now`, the physics already advanced to it.
+    pub(crate) fn on_sync(&mut self, now: f64, out: &mut Vec<Frame>) {
+        self.now = now;
+        self.syncs += 1;
+        self.release_held(now, out);
+        self.check_travel(out);
+        match self.pending.take() {
+            Some((cw, command)) => {
+                if let Some(c) = command {
+                    self.target = c;
+                }
+                self.apply_controlword(cw, out);
+            }
+            None => self.transition(self.controlword, out),
+        }
+        self.update_applied();
+        self.sample();
+        if self.nmt == NmtState::Operational {
+            self.send_tpdo(now, out);
+        }
+    }
+
+    fn sample(&mut self) {
+        if !self.faults.freeze_sensor {
+            self.measured = self.sensor.measure(self.outputs.spring_deflection);
+        }
+    }
+
+    fn send_tpdo(&mut self, now: f64, out: &mut Vec<Frame>) {
+        let Some(map) = self.tpdo_map else {
+            return;
+        };
+        let every = self
+            .stored
+            .get(ObjectAddr::new(0x1800, 2))
+            .unwrap_or(1)
+            .max(1) as u64;
+        if self.stored.get(ObjectAddr::new(0x1800, 1)).unwrap_or(0) & (1 << 31) != 0
+            || !(self.syncs - 1).is_multiple_of(every)
+        {
+            return;
+        }
+        let mut values = [0.0; MAX_PDO_ENTRIES];
+        for (slot, e) in values.iter_mut().zip(map.entries()) {
+            let (lo, hi) = e.si_range();
+            let v = if e.object == rn::SPRING_DEFLECTION && self.faults.sensor_out_of_range {
+                hi
+            } else {
+                self.live_si(e.object)
+            };
+            *slot = v.clamp(lo, hi);
+        }
+        let brs = true;
+        let Ok(pdo) = map.encode_pdo(
+            PdoChannel::tpdo(PdoNumber::One),
+            self.id,
+            brs,
+            &values[..map.entries().len()],
+        ) else {
+            return;
+        };
+        let frame = encode(&Message::Pdo(pdo));
+        if self.faults.drop_tpdo {
+            self.counters.tpdos_dropped += 1;
+        } else if let Some(delay) = self.faults.delay_tpdo {
+            self.counters.tpdos_delayed += 1;
+            self.held.push_back((now + delay, frame));
+        } else {
+            out.push(frame);
+            self.counters.tpdos_sent += 1;
+        }
+    }
+
+    // ----- physics -------------------------------------------------------------------------
+
+    /// The load input of the node's own load for the micro-step starting at `t`, length `h`.
+    pub(crate) fn own_load_input(&mut self, t: f64, h: f64) -> LoadInput {
+        match &mut self.load {
+            LoadDrive::Motion(f) => {
+                let x0 = f(t);
+                let x1 = f(t + h);
+                LoadInput {
+                    position: x0,
+                    velocity: (x1 - x0) / h,
+                    force: 0.0,
+                }
+            }
+            LoadDrive::Own | LoadDrive::Coupled => LoadInput {
+                force: self.load_force,
+                ..LoadInput::default()
+            },
+        }
+    }
+
+    /// One micro-step of the plant with the applied command and `input`.
+    pub(crate) fn micro_step(&mut self, input: &LoadInput) -> Outputs {
+        if let Ok(o) = self.sim.step(self.applied, input) {
+            self.outputs = o;
+        }
+        self.outputs
+    }
+
+    /// Advances the plant (not coupled) by one period.
+    pub(crate) fn advance_period(&mut self) {
+        let h = self.sim.period();
+        for _ in 0..self.micro_steps {
+            let input = self.own_load_input(self.sim.time(), h);
+            self.micro_step(&input);
+        }
+    }
+
+    fn check_travel(&mut self, out: &mut Vec<Frame>) {
+        if let Some((lo, hi)) = self.travel {
+            let x = self.outputs.motor_position;
+            if (x < lo || x > hi) && !matches!(self.state, DriveState::Fault) {
+                self.raise_fault(EMCY_TRAVEL_LIMIT, self.now, out);
+            }
+        }
+    }
+
+    // ----- CiA 402 -------------------------------------------------------------------------
+
+    fn fault_present(&self) -> bool {
+        self.now < self.fault_condition_until
+            || self.travel.is_some_and(|(lo, hi)| {
+                let x = self.outputs.motor_position;
+                x < lo || x > hi
+            })
+    }
+
+    fn apply_controlword(&mut self, cw: Controlword, out: &mut Vec<Frame>) {
+        let previous = self.controlword;
+        self.controlword = cw;
+        self.transition(previous, out);
+    }
+
+    fn transition(&mut self, previous: Controlword, out: &mut Vec<Frame>) {
+        let was = self.state;
+        self.state = drive_transition(was, self.controlword, previous, self.fault_present());
+        if self.state == DriveState::FaultReactionActive {
+            // The reaction (disable the power stage) takes no time here.
+            self.state = drive_transition(self.state, self.controlword, previous, true);
+        }
+        if was == DriveState::Fault && self.state != DriveState::Fault {
+            self.error_code = 0;
+            self.error_register = 0;
+            self.emcy(EMCY_ERROR_RESET, out);
+        }
+        self.update_applied();
+    }
+
+    /// A drive fault with EMCY `code`; the condition persists until `until` (a fault reset
+    /// before then is refused).
+    pub(crate) fn raise_fault(&mut self, code: u16, until: f64, out: &mut Vec<Frame>) {
+        self.fault_condition_until = self.fault_condition_until.max(until);
+        self.error_code = code;
+        self.error_register = error_register_for(code);
+        if !matches!(
+            self.state,
+            DriveState::Fault | DriveState::FaultReactionActive
+        ) {
+            self.state = DriveState::Fault;
+        }
+        self.emcy(code, out);
+        self.update_applied();
+    }
+
+    fn emcy(&mut self, code: u16, out: &mut Vec<Frame>) {
+        let register = if code == EMCY_PDO_LENGTH {
+            ErrorRegister::GENERIC | ErrorRegister::COMMUNICATION
+        } else {
+            self.error_register
+        };
+        let vendor = [0; 5];
+        out.push(encode(&Message::Emcy {
+            node: self.id,
+            emcy: Emcy {
+                error_code: code,
+                error_register: ErrorRegister::new(register).unwrap_or_default(),
+                vendor,
+            },
+        }));
+        self.counters.emcys += 1;
+    }
+
+    fn mode(&self) -> OperationMode {
+        let raw = self.stored.get(rn::MODES_OF_OPERATION).unwrap_or(0);
+        OperationMode::from_raw(raw as i8)
+    }
+
+    /// The drive's clamp on the command, in the kind's unit.
+    fn command_limit(&self) -> f64 {
+        match self.kind {
+            DriveKind::EmTorque => {
+                let max = self.stored.get(rn::MAX_TORQUE).unwrap_or(0) as f64 * rn::FORCE_SCALE;
+                self.saturation.min(max)
+            }
+            DriveKind::HydraulicValve => {
+                let rated = self.stored.get(rn::RATED_VALVE_CURRENT).unwrap_or(0) as f64
+                    * rn::VALVE_CURRENT_SCALE;
+                self.saturation.min(rated)
+            }
+            DriveKind::VelocitySource => self.saturation,
+        }
+    }
+
+    fn update_applied(&mut self) {
+        let follows = self.state == DriveState::OperationEnabled
+            && self.mode() == self.kind.mode()
+            && !self.controlword.halt();
+        let limit = self.command_limit();
+        self.limit_active = follows && self.target.abs() > limit;
+        self.applied = if follows {
+            self.target.clamp(-limit, limit)
+        } else {
+            0.0
+        };
+    }
+
+    fn statusword(&self) -> Statusword {
+        let mut flags = Statusword::REMOTE;
+        if matches!(
+            self.state,
+            DriveState::ReadyToSwitchOn
+                | DriveState::SwitchedOn
+                | DriveState::OperationEnabled
+                | DriveState::QuickStopActive
+        ) {
+            flags |= Statusword::VOLTAGE_ENABLED;
+        }
+        if self.limit_active {
+            flags |= Statusword::INTERNAL_LIMIT_ACTIVE;
+        }
+        Statusword::for_state(self.state, flags)
+    }
+
+    // ----- live values ---------------------------------------------------------------------
+
+    /// The SI value of a live object.
+    fn live_si(&self, addr: ObjectAddr) -> f64 {
+        let o = &self.outputs;
+        match addr {
+            rn::STATUSWORD => f64::from(self.statusword().raw()),
+            rn::CONTROLWORD => f64::from(self.controlword.raw()),
+            rn::SPRING_DEFLECTION => self.measured,
+            rn::POSITION_ACTUAL => o.motor_position,
+            rn::VELOCITY_ACTUAL => o.motor_velocity,
+            rn::LOAD_POSITION => o.load_position,
+            rn::LOAD_VELOCITY => o.load_velocity,
+            rn::TORQUE_ACTUAL => match self.kind {
+                DriveKind::EmTorque => o.drive,
+                // A massless velocity source pushes exactly the spring force.
+                _ => o.spring_force,
+            },
+            rn::VALVE_CURRENT_ACTUAL => self.applied,
+            rn::TARGET_TORQUE | rn::TARGET_VELOCITY | rn::TARGET_VALVE_CURRENT => self.target,
+            rn::ERROR_CODE => f64::from(self.error_code),
+            rn::ERROR_REGISTER => f64::from(self.error_register),
+            rn::MODES_DISPLAY => f64::from(self.mode().raw()),
+            _ => 0.0,
+        }
+    }
+
+    /// The raw value of a live object, rounded to its counts.
+    fn live_raw(&self, addr: ObjectAddr, data_type: rn::DataType) -> i64 {
+        if addr == rn::SPRING_DEFLECTION && self.faults.sensor_out_of_range {
+            return od::type_range(data_type).1;
+        }
+        let counts = (self.live_si(addr) / od::object_scale(addr)).round();
+        let (lo, hi) = od::type_range(data_type);
+        (counts.clamp(lo as f64, hi as f64)) as i64
+    }
+
+    // ----- SDO server ----------------------------------------------------------------------
+
+    /// The answer to an SDO request (`None` for a client's abort, which is not answered).
+    fn sdo(&mut self, request: SdoRequest, out: &mut Vec<Frame>) -> Option<SdoResponse> {
+        let addr = request.addr();
+        let result = match request {
+            SdoRequest::Upload { addr } => self
+                .upload(addr)
+                .map(|data| SdoResponse::Upload { addr, data }),
+            SdoRequest::Download { addr, data } => self
+                .download(addr, &data, out)
+                .map(|()| SdoResponse::Download { addr }),
+            SdoRequest::Abort { .. } => return None,
+        };
+        Some(result.unwrap_or_else(|code| SdoResponse::Abort { addr, code }))
+    }
+
+    fn upload(&self, addr: ObjectAddr) -> Result<sea_protocol::sdo::SdoData, SdoAbortCode> {
+        let info = od::lookup(self.kind, self.format, addr)?;
+        if info.access == Access::WriteOnly {
+            return Err(SdoAbortCode::WriteOnly);
+        }
+        let raw = if info.live {
+            self.live_raw(addr, info.data_type)
+        } else {
+            self.stored.get(addr).ok_or(SdoAbortCode::NoDataAvailable)?
+        };
+        Ok(od::data_of(info.data_type, raw))
+    }
+
+    fn download(
+        &mut self,
+        addr: ObjectAddr,
+        data: &sea_protocol::sdo::SdoData,
+        out: &mut Vec<Frame>,
+    ) -> Result<(), SdoAbortCode> {
+        let info = od::lookup(self.kind, self.format, addr)?;
+        if info.access == Access::ReadOnly {
+            return Err(SdoAbortCode::ReadOnly);
+        }
+        let value = od::value_of(info.data_type, data)?;
+        match addr.index {
+            0x1600 | 0x1A00 => return self.write_mapping(addr, value),
+            _ => self.check_value(addr, value)?,
+        }
+        match addr {
+            od::INJECT_FAULT => self.raise_fault(value as u16, self.now, out),
+            rn::CONTROLWORD => self.apply_controlword(Controlword::new(value as u16), out),
+            rn::TARGET_TORQUE | rn::TARGET_VELOCITY | rn::TARGET_VALVE_CURRENT => {
+                // Like an RPDO: applied at the next SYNC.
+                let command = value as f64 * od::object_scale(addr);
+                let cw = self.pending.map_or(self.controlword, |(cw, _)| cw);
+                self.pending = Some((cw, Some(command)));
+            }
+            _ => {
+                self.stored.set(addr, value);
+                if addr == rn::HEARTBEAT_TIME {
+                    self.restart_heartbeat(self.now);
+                }
+                self.update_applied();
+            }
+        }
+        Ok(())
+    }
+
+    /// The value checks of writable parameters (CiA 301 `0x0609_0030/31/32`).
+    fn check_value(&self, addr: ObjectAddr, value: i64) -> Result<(), SdoAbortCode> {
+        let range = |lo: i64, hi: i64| {
+            if value < lo {
+                Err(SdoAbortCode::ValueTooLow)
+            } else if value > hi {
+                Err(SdoAbortCode::ValueTooHigh)
+            } else {
+                Ok(())
+            }
+        };
+        match addr {
+            rn::MODES_OF_OPERATION => {
+                if value == 0 || value == i64::from(self.kind.mode().raw()) {
+                    Ok(())
+                } else {
+                    Err(SdoAbortCode::InvalidValue)
+                }
+            }
+            rn::COB_ID_SYNC => {
+                if value == 0x80 {
+                    Ok(())
+                } else {
+                    Err(SdoAbortCode::InvalidValue)
+                }
+            }
+            rn::CYCLE_PERIOD => range(100, 1_000_000),
+            // The drive's rating (the default) is the most it accepts.
+            rn::MAX_TORQUE | rn::RATED_VALVE_CURRENT => {
+                range(1, self.defaults.get(addr).unwrap_or(0))
+            }
+            rn::QUICK_STOP_OPTION => {
+                if value == 6 {
+                    Ok(())
+                } else {
+                    Err(SdoAbortCode::InvalidValue)
+                }
+            }
+            od::INJECT_FAULT => range(1, i64::from(u16::MAX)),
+            _ if addr == ObjectAddr::new(0x1400, 1) || addr == ObjectAddr::new(0x1800, 1) => {
+                // Only the valid bit (31) may change: the COB-ID is the predefined one.
+                let default = self.defaults.get(addr).unwrap_or(0);
+                if value & 0x7FFF_FFFF == default {
+                    Ok(())
+                } else {
+                    Err(SdoAbortCode::InvalidValue)
+                }
+            }
+            _ if addr == ObjectAddr::new(0x1400, 2) => range(0, 240),
+            _ if addr == ObjectAddr::new(0x1800, 2) => range(1, 240),
+            _ => Ok(()),
+        }
+    }
+
+    /// A write to a PDO mapping object (CiA 301 §7.4.8.1 procedure): only in
+    /// pre-operational; entries only while sub-index 0 is 0; writing sub-index 0 = n builds
+    /// the map of the first n entries.
+    fn write_mapping(&mut self, addr: ObjectAddr, value: i64) -> Result<(), SdoAbortCode> {
+        if self.nmt != NmtState::PreOperational {
+            return Err(SdoAbortCode::CannotTransferDeviceState);
+        }
+        let receive = addr.index == 0x1600;
+        let count_addr = ObjectAddr::new(addr.index, 0);
+        if addr.subindex == 0 {
+            let n = value as usize;
+            let mut mappings = Vec::with_capacity(n);
+            for sub in 1..=n {
+                let entry = ObjectAddr::new(addr.index, sub as u8);
+                if od::lookup(self.kind, self.format, entry).is_err() {
+                    return Err(SdoAbortCode::ValueTooHigh);
+                }
+                mappings.push(self.stored.get(entry).unwrap_or(0) as u32);
+            }
+            let map = if n == 0 {
+                None
+            } else {
+                Some(od::build_map(self.kind, self.format, &mappings, receive)?)
+            };
+            if receive {
+                self.rpdo_map = map;
+            } else {
+                self.tpdo_map = map;
+            }
+            self.stored.set(count_addr, value);
+            return Ok(());
+        }
+        if self.stored.get(count_addr).unwrap_or(0) != 0 {
+            return Err(SdoAbortCode::CannotTransferDeviceState);
+        }
+        od::mapping_entry(self.kind, self.format, value as u32, 0, receive)?;
+        self.stored.set(addr, value);
+        Ok(())
+    }
+
+    /// The active maps from the stored mapping objects (after a reset).
+    fn rebuild_maps(&mut self) {
+        let build = |stored: &Stored, index: u16, receive: bool| {
+            let n = stored.get(ObjectAddr::new(index, 0)).unwrap_or(0) as u8;
+            let mappings: Vec<u32> = (1..=n)
+                .map(|s| stored.get(ObjectAddr::new(index, s)).unwrap_or(0) as u32)
+                .collect();
+            if n == 0 {
+                None
+            } else {
+                od::build_map(self.kind, self.format, &mappings, receive).ok()
+            }
+        };
+        self.rpdo_map = build(&self.stored, 0x1600, true);
+        self.tpdo_map = build(&self.stored, 0x1A00, false);
+    }
+}
+
+/// The error register for an EMCY code: generic plus the bit of its class.
+fn error_register_for(code: u16) -> u8 {
+    let probe = Emcy {
+        error_code: code,
+        error_register: ErrorRegister::default(),
+        vendor: [0; 5],
+    };
+    let class_bit = match probe.class() {
+        ErrorClass::Current => ErrorRegister::CURRENT,
+        ErrorClass::Voltage => ErrorRegister::VOLTAGE,
+        ErrorClass::Temperature => ErrorRegister::TEMPERATURE,
+        ErrorClass::Monitoring if code & 0xFF00 == 0x8100 || code & 0xFF00 == 0x8200 => {
+            ErrorRegister::COMMUNICATION
+        }
+        ErrorClass::Monitoring | ErrorClass::Software => ErrorRegister::PROFILE,
+        _ => ErrorRegister::MANUFACTURER,
+    };
+    ErrorRegister::GENERIC | class_bit
+}
