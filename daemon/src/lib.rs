@@ -7,5 +7,7 @@
 //! **Allowed dependencies:** `sea-protocol`, `sea-control`, `sea-bus`, `sea-config`,
 //! `sea-sim` (for `--sim`), `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`.
 
+pub mod budget;
 pub mod ipc;
 pub mod ports;
+pub mod rtconfig;

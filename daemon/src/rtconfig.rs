@@ -1,0 +1,789 @@
+//! The robot file → the validated, immutable RT configuration ([`RtPlan`]), built once before
+//! any thread starts.
+//!
+//! sea-config has checked the file on its own terms (types, ranges, cross-references); this
+//! module makes the checks only the daemon can make, each reported through
+//! [`RobotConfig::error_at`] so it names file, line, field, what is wrong and what would be
+//! valid:
+//!
+//! - at most [`MAX_ACTUATORS`] actuators (the width of the shared-memory contract);
+//! - the bus budget of DESIGN.md §3 per bus ([`crate::budget`]): SYNC and every TPDO inside
+//!   the sync window, every frame of the cycle inside the period, worst case; a bus that does
+//!   not fit is refused with what would (fewer actuators on it, CAN FD, a lower rate);
+//! - the reference node's PDO ranges: the command limit and the deflection limit must be
+//!   representable in the default PDO maps of the actuator's kind;
+//! - the heartbeat: the drive's producer time (0x1017, whole ms) is a third of the consumer
+//!   timeout, so the timeout must be at least 3 ms;
+//! - sea-control's own construction checks (estimator, law, supervisor, gain schedule);
+//! - design targets (`control.design`) are refused until the config → model conversion
+//!   (`config/src/to_model.rs`) exists: gains must be given directly.
+
+use sea_bus::BusMode;
+use sea_config::{self as config, ConfigError, ConfigErrors, Pacing, RobotConfig};
+use sea_control::{
+    AntiWindup, Calibration, CurvePoint, DerivativeSource, Dither, ForceEstimator, ForceLaw,
+    GainSchedule, Interval, Limits, LowPass, MAX_CURVE_POINTS, PConfig, PGains, PLaw, PdConfig,
+    PdGains, PdLaw, PiConfig, PiGains, PiLaw, Reaction, Spring, SpringCurve, Supervisor,
+    SupervisorConfig,
+};
+use sea_protocol::cob::NodeId;
+use sea_protocol::frame::FrameKind;
+use sea_protocol::pdo_map::{PdoFormat, PdoMap};
+use sea_protocol::reference_node::{self as rn, DriveKind};
+use sea_protocol::sdo::ObjectAddr;
+use sea_protocol::shm::control::GainBounds;
+use sea_protocol::shm::setpoint::SetpointBounds;
+use sea_protocol::shm::{FixedName, MAX_ACTUATORS};
+
+use crate::budget::{self, BusTiming, CycleLoad};
+use crate::ports::{ActuatorDescription, DaemonDescription};
+
+/// Runtime gain changes may set each gain from 0 up to this multiple of its configured value
+/// (the configured gains are the designed, checked ones; the factor bounds what a client can
+/// do without editing the file).
+pub const GAIN_HEADROOM: f64 = 4.0;
+
+/// The largest impedance damping a setpoint may ask, as a multiple of its largest stiffness,
+/// s: the damper's force at 1 m/s may not exceed the spring's at 0.05 m. The robot file has no
+/// impedance bounds; this derived rule stands in for them (see the crate README).
+pub const IMPEDANCE_DAMPING_PER_STIFFNESS_S: f64 = 0.05;
+
+/// The consumer heartbeat timeout covers this many producer periods.
+pub const HEARTBEAT_PERIODS_PER_TIMEOUT: f64 = 3.0;
+
+/// What the daemon expects in the drive's identity object 0x1018.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Identity {
+    /// 0x1018:01.
+    pub vendor_id: u32,
+    /// 0x1018:02 (the drive kind's code).
+    pub product_code: u32,
+    /// 0x1018:03, major revision (high 16 bits) must match.
+    pub revision_major: u16,
+}
+
+/// One actuator, ready for the RT loop: every sea-control object constructed and checked.
+#[derive(Clone, Debug)]
+pub struct ActuatorPlan {
+    /// Its name.
+    pub name: String,
+    /// Its name as the shared-memory contract carries it.
+    pub fixed_name: FixedName,
+    /// Index of its bus in [`RtPlan::buses`].
+    pub bus: usize,
+    /// Its CANopen node id.
+    pub node: NodeId,
+    /// Its drive kind (mode of operation, command object, PDO maps).
+    pub kind: DriveKind,
+    /// Classic or FD PDOs.
+    pub format: PdoFormat,
+    /// The frame kind its PDOs travel in.
+    pub frame_kind: FrameKind,
+    /// TPDO1 map (drive → daemon).
+    pub tpdo: PdoMap,
+    /// RPDO1 map (daemon → drive).
+    pub rpdo: PdoMap,
+    /// Deflection → force.
+    pub estimator: ForceEstimator,
+    /// The force law.
+    pub law: ForceLaw,
+    /// The gain schedule of a curve spring, when enabled.
+    pub schedule: Option<GainSchedule>,
+    /// The supervisor, in `Off`.
+    pub supervisor: Supervisor,
+    /// The command limit, in the kind's unit.
+    pub command_limit: f64,
+    /// What the drive's 0x1018 must say.
+    pub identity: Identity,
+    /// Heartbeat producer time written to the drive's 0x1017, ms.
+    pub heartbeat_producer_ms: u16,
+    /// Consumer heartbeat timeout, s.
+    pub heartbeat_timeout: f64,
+    /// Setpoints it accepts.
+    pub setpoint_bounds: SetpointBounds,
+    /// Gains `SetGains` may set (contract form).
+    pub gain_bounds: GainBounds,
+    /// Whether its PD law feeds F_d forward (the contract's `feedforward` must match: 1 or 0).
+    pub feedforward: bool,
+}
+
+/// One bus, with the actuators on it and its budget.
+#[derive(Clone, Debug)]
+pub struct BusPlan {
+    /// Its name.
+    pub name: String,
+    /// Its SocketCAN interface.
+    pub interface: String,
+    /// Classic or FD endpoint.
+    pub mode: BusMode,
+    /// Bit timing.
+    pub timing: BusTiming,
+    /// Indices into [`RtPlan::actuators`], in file order.
+    pub actuators: Vec<usize>,
+    /// One cycle's frames on it.
+    pub load: CycleLoad,
+}
+
+/// The validated, immutable RT configuration.
+#[derive(Clone, Debug)]
+pub struct RtPlan {
+    /// The instance name.
+    pub instance: FixedName,
+    /// The period, ns.
+    pub period_ns: u64,
+    /// The period, s.
+    pub period_s: f64,
+    /// The sync window, ns.
+    pub sync_window_ns: u64,
+    /// SCHED_FIFO priority.
+    pub priority: u8,
+    /// CPU to pin the RT thread to.
+    pub cpu: Option<u16>,
+    /// Pacing.
+    pub pacing: Pacing,
+    /// The buses.
+    pub buses: Vec<BusPlan>,
+    /// The actuators, in file order (their index is the contract's actuator index).
+    pub actuators: Vec<ActuatorPlan>,
+}
+
+impl RtPlan {
+    /// Validates `config` into a plan, or every daemon-level error found.
+    pub fn from_config(config: &RobotConfig) -> Result<Self, ConfigErrors> {
+        let mut errors = Vec::new();
+        let rt = config.rt();
+        let instance = FixedName::new(&config.instance().name).map_err(|e| {
+            ConfigErrors::from(config.error_at(
+                "instance.name",
+                format!("not usable as a service name ({e:?}); use 1–32 of [a-z0-9_-]"),
+            ))
+        })?;
+        if config.actuators().len() > MAX_ACTUATORS {
+            errors.push(config.error_at(
+                &format!("actuator[{MAX_ACTUATORS}]"),
+                format!(
+                    "{} actuators: one daemon serves at most {MAX_ACTUATORS} (the shared-memory \
+                     contract's width); run a second instance for the rest",
+                    config.actuators().len()
+                ),
+            ));
+        }
+        let mut actuators = Vec::with_capacity(config.actuators().len());
+        for (i, a) in config.actuators().iter().enumerate() {
+            match actuator_plan(config, i, a) {
+                Ok(plan) => actuators.push(plan),
+                Err(mut e) => errors.append(&mut e),
+            }
+        }
+        let mut buses = Vec::with_capacity(config.buses().len());
+        for (b, bus) in config.buses().iter().enumerate() {
+            let on_bus: Vec<usize> = config
+                .actuators()
+                .iter()
+                .enumerate()
+                .filter(|(_, a)| a.bus.0 == b)
+                .map(|(i, _)| i)
+                .collect();
+            let plan = bus_plan(bus, on_bus, config);
+            if let Err(e) = check_budget(config, b, &plan, rt.period_s, rt.sync_window_s) {
+                errors.push(e);
+            }
+            buses.push(plan);
+        }
+        if let Some(e) = ConfigErrors::from_errors(errors) {
+            return Err(e);
+        }
+        Ok(Self {
+            instance,
+            period_ns: (rt.period_s * 1e9).round() as u64,
+            period_s: rt.period_s,
+            sync_window_ns: (rt.sync_window_s * 1e9).round() as u64,
+            priority: rt.priority,
+            cpu: rt.cpu,
+            pacing: rt.pacing,
+            buses,
+            actuators,
+        })
+    }
+
+    /// What the IPC layer needs to know about this daemon.
+    pub fn description(&self) -> DaemonDescription {
+        DaemonDescription {
+            instance: self.instance,
+            period_ns: self.period_ns,
+            actuators: self
+                .actuators
+                .iter()
+                .map(|a| ActuatorDescription {
+                    name: a.fixed_name,
+                    kind: a.kind,
+                    gain_bounds: a.gain_bounds,
+                    setpoint_bounds: a.setpoint_bounds,
+                })
+                .collect(),
+        }
+    }
+}
+
+fn pdo_format(bus: &config::Bus) -> PdoFormat {
+    if bus.fd.is_some() {
+        PdoFormat::Fd
+    } else {
+        PdoFormat::Classic
+    }
+}
+
+fn bus_plan(bus: &config::Bus, actuators: Vec<usize>, config: &RobotConfig) -> BusPlan {
+    let timing = BusTiming {
+        bitrate: bus.bitrate,
+        data_bitrate: bus.fd.map(|fd| fd.data_bitrate),
+    };
+    let format = pdo_format(bus);
+    let lengths: Vec<(usize, usize)> = actuators
+        .iter()
+        .filter_map(|&i| config.actuators().get(i))
+        .map(|a| {
+            let kind = sea_kind(a.kind());
+            (kind.tpdo(format).len(), kind.rpdo(format).len())
+        })
+        .collect();
+    BusPlan {
+        name: bus.name.clone(),
+        interface: bus.interface.clone(),
+        mode: if bus.fd.is_some() {
+            BusMode::Fd
+        } else {
+            BusMode::Classic
+        },
+        timing,
+        load: budget::cycle_load(&timing, &lengths),
+        actuators,
+    }
+}
+
+fn us(s: f64) -> String {
+    format!("{:.0} µs", s * 1e6)
+}
+
+fn rate_text(bitrate: u32) -> String {
+    if bitrate % 1_000_000 == 0 {
+        format!("{} Mbit/s", bitrate / 1_000_000)
+    } else {
+        format!("{} kbit/s", bitrate / 1000)
+    }
+}
+
+/// The bus budget check of one bus, with what would fit.
+fn check_budget(
+    config: &RobotConfig,
+    b: usize,
+    plan: &BusPlan,
+    period: f64,
+    window: f64,
+) -> Result<(), ConfigError> {
+    let load = &plan.load;
+    if budget::fits(load, period, window) {
+        return Ok(());
+    }
+    let n = plan.actuators.len();
+    let kinds: Vec<DriveKind> = plan
+        .actuators
+        .iter()
+        .filter_map(|&i| config.actuators().get(i))
+        .map(|a| sea_kind(a.kind()))
+        .collect();
+    let lengths = |format: PdoFormat, count: usize| -> Vec<(usize, usize)> {
+        kinds
+            .iter()
+            .take(count)
+            .map(|k| (k.tpdo(format).len(), k.rpdo(format).len()))
+            .collect()
+    };
+    let format = if plan.timing.data_bitrate.is_some() {
+        PdoFormat::Fd
+    } else {
+        PdoFormat::Classic
+    };
+    let bus_kind = match plan.timing.data_bitrate {
+        Some(d) => format!(
+            "CAN FD at {} / {}",
+            rate_text(plan.timing.bitrate),
+            rate_text(d)
+        ),
+        None => format!("classic CAN at {}", rate_text(plan.timing.bitrate)),
+    };
+    let mut problems = Vec::new();
+    if load.window.worst > window {
+        problems.push(format!(
+            "SYNC + {n} TPDOs take {} worst case but the sync window is {}",
+            us(load.window.worst),
+            us(window)
+        ));
+    }
+    if load.cycle.worst > period {
+        problems.push(format!(
+            "the cycle's {} frames take {} worst case but the period is {}",
+            load.frames,
+            us(load.cycle.worst),
+            us(period)
+        ));
+    }
+    let mut options = Vec::new();
+    let fitting = (0..n)
+        .rev()
+        .find(|&m| {
+            budget::fits(
+                &budget::cycle_load(&plan.timing, &lengths(format, m)),
+                period,
+                window,
+            )
+        })
+        .unwrap_or(0);
+    if fitting > 0 {
+        options.push(format!(
+            "at most {fitting} of these actuators on this bus (move {} to another bus)",
+            n - fitting
+        ));
+    } else {
+        options.push("each actuator on a bus of its own".to_string());
+    }
+    let faster = match plan.timing.data_bitrate {
+        None => Some((5_000_000, "fd = true, data_bitrate = 5000000")),
+        Some(d) if d < 8_000_000 => Some((8_000_000, "data_bitrate = 8000000")),
+        Some(_) => None,
+    };
+    if let Some((data_bitrate, setting)) = faster {
+        let timing = BusTiming {
+            bitrate: plan.timing.bitrate,
+            data_bitrate: Some(data_bitrate),
+        };
+        let fd = budget::cycle_load(&timing, &lengths(PdoFormat::Fd, n));
+        if budget::fits(&fd, period, window) {
+            options.push(format!(
+                "CAN FD at {} / {} ({setting}: {} window, {} cycle)",
+                rate_text(plan.timing.bitrate),
+                rate_text(data_bitrate),
+                us(fd.window.worst),
+                us(fd.cycle.worst)
+            ));
+        }
+    }
+    // A lower rate, keeping the sync window the same fraction of the period.
+    let fraction = window / period;
+    let max_rate = (1.0 / load.cycle.worst).min(fraction / load.window.worst);
+    if max_rate >= 100.0 {
+        options.push(format!(
+            "rate_hz ≤ {:.0} (sync window {:.0} % of the period)",
+            max_rate.floor(),
+            fraction * 100.0
+        ));
+    }
+    Err(config.error_at(
+        &format!("bus[{b}]"),
+        format!(
+            "{n} actuators at {:.0} Hz do not fit {bus_kind}: {}; would fit: {}",
+            1.0 / period,
+            problems.join(", and "),
+            options.join(", or ")
+        ),
+    ))
+}
+
+/// The protocol's drive kind of a config kind.
+pub fn sea_kind(kind: config::ActuatorKind) -> DriveKind {
+    match kind {
+        config::ActuatorKind::Em => DriveKind::EmTorque,
+        config::ActuatorKind::VelocitySource => DriveKind::VelocitySource,
+        config::ActuatorKind::Hydraulic => DriveKind::HydraulicValve,
+    }
+}
+
+/// The SI range an object of `map` can carry, if mapped.
+fn map_range(map: &PdoMap, object: ObjectAddr) -> Option<(f64, f64)> {
+    map.entries()
+        .iter()
+        .find(|e| e.object == object)
+        .map(|e| e.si_range())
+}
+
+/// Builds one actuator's plan, collecting every error.
+fn actuator_plan(
+    config: &RobotConfig,
+    i: usize,
+    a: &config::Actuator,
+) -> Result<ActuatorPlan, Vec<ConfigError>> {
+    let mut errors = Vec::new();
+    let at = |field: &str| format!("actuator[{i}].{field}");
+    let rt = config.rt();
+    let period = rt.period_s;
+    let kind = sea_kind(a.kind());
+    let Some(bus) = config.bus(a.bus) else {
+        return Err(vec![config.error_at(&at("bus"), "no such bus")]);
+    };
+    let format = pdo_format(bus);
+    let tpdo = kind.tpdo(format);
+    let rpdo = kind.rpdo(format);
+    let frame_kind = match bus.fd {
+        Some(fd) => FrameKind::Fd {
+            brs: fd.data_bitrate > bus.bitrate,
+        },
+        None => FrameKind::Classic,
+    };
+    let control_err = |field: &str, e: sea_control::ConfigError| {
+        config.error_at(&at(field), format!("refused by the force loop: {e}"))
+    };
+
+    // The command and the deflection must be representable in the PDOs.
+    let command_limit = a.limits.command;
+    if let Some((lo, hi)) = map_range(&rpdo, kind.command_object()) {
+        let max = hi.min(-lo);
+        if command_limit > max {
+            errors.push(config.error_at(
+                &at("limits.command"),
+                format!(
+                    "{command_limit} {unit} cannot be sent: the RPDO carries at most ±{max} {unit} \
+                     ({:#06x}); use limits.command ≤ {max}",
+                    kind.command_object().index,
+                    unit = kind.command_unit(),
+                ),
+            ));
+        }
+    }
+    let deflection_range = map_range(&tpdo, rn::SPRING_DEFLECTION);
+    if let Some((lo, hi)) = deflection_range {
+        let max = hi.min(-lo);
+        if a.limits.deflection > max {
+            errors.push(config.error_at(
+                &at("limits.deflection"),
+                format!(
+                    "{} m cannot be measured: the TPDO's spring deflection (0x2000) spans ±{max} m; \
+                     use limits.deflection ≤ {max}",
+                    a.limits.deflection
+                ),
+            ));
+        }
+    }
+    // Heartbeat producer time, whole ms.
+    let producer_ms = (a.timeouts.heartbeat_s * 1000.0 / HEARTBEAT_PERIODS_PER_TIMEOUT).floor();
+    if producer_ms < 1.0 {
+        errors.push(config.error_at(
+            &at("timeouts.heartbeat_s"),
+            format!(
+                "{} s is too short: the drive's heartbeat producer time (0x1017) is whole \
+                 milliseconds and the timeout covers {HEARTBEAT_PERIODS_PER_TIMEOUT} of them; use \
+                 heartbeat_s ≥ 0.003",
+                a.timeouts.heartbeat_s
+            ),
+        ));
+    }
+    let heartbeat_producer_ms = producer_ms.clamp(1.0, f64::from(u16::MAX)) as u16;
+
+    // Estimator.
+    let calibration = Calibration::new(a.sensor.offset, a.sensor.scale)
+        .map_err(|e| control_err("sensor.scale", e));
+    let spring = match &a.spring {
+        config::Spring::Linear { stiffness } => {
+            Spring::linear(*stiffness).map_err(|e| control_err("spring.stiffness", e))
+        }
+        config::Spring::Curve(curve) => {
+            let points: Vec<CurvePoint> = curve
+                .points()
+                .iter()
+                .map(|&(deflection, force)| CurvePoint { deflection, force })
+                .collect();
+            if points.len() > MAX_CURVE_POINTS {
+                Err(config.error_at(
+                    &at("spring.curve"),
+                    format!(
+                        "{} points: the force loop holds at most {MAX_CURVE_POINTS}; resample the curve",
+                        points.len()
+                    ),
+                ))
+            } else {
+                SpringCurve::new(&points)
+                    .map(Spring::Curve)
+                    .map_err(|e| control_err("spring.curve", e))
+            }
+        }
+    };
+    let filter = match a.sensor.lowpass_hz {
+        Some(hz) => LowPass::from_cutoff(hz, period)
+            .map(Some)
+            .map_err(|e| control_err("sensor.lowpass_hz", e)),
+        None => Ok(None),
+    };
+
+    // Law.
+    let limits = Interval::symmetric("command_limits", command_limit)
+        .map_err(|e| control_err("limits.command", e));
+    let bounds = |field: &'static str, g: f64| Interval::new(field, 0.0, g * GAIN_HEADROOM);
+    let mut feedforward = false;
+    let design_refusal = || {
+        config.error_at(
+            &at("control.design"),
+            "design targets need the model's design rules (sea-config's conversion to sea-model, \
+             config/src/to_model.rs), which this build of sead does not have yet; give the gains \
+             directly (kp, and ki or kd for the law)",
+        )
+    };
+    let law: Result<ForceLaw, ConfigError> = match (&a.control.law, limits) {
+        (_, Err(e)) => Err(e),
+        (config::ControlLaw::P { tuning }, Ok(command_limits)) => match tuning {
+            config::Tuning::Design(_) => Err(design_refusal()),
+            config::Tuning::Gains(g) => bounds("k_bounds", g.kp)
+                .and_then(|k_bounds| {
+                    PLaw::new(PConfig {
+                        gains: PGains { k: g.kp },
+                        k_bounds,
+                        command_limits,
+                    })
+                })
+                .map(ForceLaw::P)
+                .map_err(|e| control_err("control.kp", e)),
+        },
+        (config::ControlLaw::Pi { tuning, dither }, Ok(command_limits)) => match tuning {
+            config::Tuning::Design(_) => Err(design_refusal()),
+            config::Tuning::Gains(g) => bounds("k_bounds", g.kp)
+                .and_then(|k_bounds| Ok((k_bounds, bounds("ki_bounds", g.ki)?)))
+                .and_then(|(k_bounds, ki_bounds)| {
+                    PiLaw::new(PiConfig {
+                        gains: PiGains { k: g.kp, ki: g.ki },
+                        k_bounds,
+                        ki_bounds,
+                        command_limits,
+                        anti_windup: AntiWindup::Clamp,
+                        dither: dither.map(|d| Dither {
+                            amplitude: d.amplitude,
+                            frequency: d.frequency_hz,
+                        }),
+                    })
+                })
+                .map(ForceLaw::Pi)
+                .map_err(|e| control_err("control", e)),
+        },
+        (
+            config::ControlLaw::Pd {
+                tuning,
+                feedforward: ff,
+                derivative_filter_hz,
+            },
+            Ok(command_limits),
+        ) => match tuning {
+            config::Tuning::Design(_) => Err(design_refusal()),
+            config::Tuning::Gains(g) => {
+                feedforward = *ff;
+                let tau = derivative_filter_hz.map_or(0.0, |hz| 1.0 / (std::f64::consts::TAU * hz));
+                bounds("kp_bounds", g.kp)
+                    .and_then(|kp_bounds| Ok((kp_bounds, bounds("kd_bounds", g.kd)?)))
+                    .and_then(|(kp_bounds, kd_bounds)| {
+                        PdLaw::new(PdConfig {
+                            gains: PdGains { kp: g.kp, kd: g.kd },
+                            kp_bounds,
+                            kd_bounds,
+                            derivative_time_constant: tau,
+                            derivative_source: DerivativeSource::Error,
+                            feedforward,
+                            command_limits,
+                        })
+                    })
+                    .map(ForceLaw::Pd)
+                    .map_err(|e| control_err("control", e))
+            }
+        },
+    };
+    let law = law.and_then(|l| {
+        l.check_period(period)
+            .map(|()| l)
+            .map_err(|e| control_err("control", e))
+    });
+
+    // Supervisor.
+    let position_range = map_range(&tpdo, rn::POSITION_ACTUAL).unwrap_or((-1.0, 1.0));
+    let motor_position = match a.limits.position {
+        Some(w) => Interval::new("motor_position", w.min, w.max),
+        None => Interval::new("motor_position", position_range.0, position_range.1),
+    };
+    let supervisor = motor_position
+        .and_then(|motor_position| {
+            Ok(Limits {
+                max_force: a.limits.force,
+                deflection: Interval::symmetric("deflection", a.limits.deflection)?,
+                motor_position,
+            })
+        })
+        .and_then(|limits| {
+            Supervisor::new(SupervisorConfig {
+                period,
+                sensor_missing_cycles: a.timeouts.sensor_missing_cycles,
+                heartbeat_timeout: a.timeouts.heartbeat_s,
+                setpoint_timeout: a.timeouts.setpoint_stale_s,
+                stale_reaction: match a.timeouts.stale_reaction {
+                    config::StaleReaction::ZeroForceThenDisable => Reaction::ZeroForceThenDisable,
+                    config::StaleReaction::Disable => Reaction::Disable,
+                },
+                limit_reaction: Reaction::ZeroForceThenDisable,
+                safe_stop_time: a.timeouts.stale_zero_force_s,
+                limits,
+            })
+        })
+        .map_err(|e| control_err("limits", e));
+
+    let (calibration, spring, filter, law, supervisor) =
+        match (calibration, spring, filter, law, supervisor) {
+            (Ok(c), Ok(s), Ok(f), Ok(l), Ok(v)) => (c, s, f, l, v),
+            (c, s, f, l, v) => {
+                errors.extend(c.err());
+                errors.extend(s.err());
+                errors.extend(f.err());
+                errors.extend(l.err());
+                errors.extend(v.err());
+                return Err(errors);
+            }
+        };
+
+    // Gain schedule over the curve's own stiffness range, so it never clamps in the table.
+    let schedule = if a.control.gain_scheduling {
+        let nominal = spring.stiffness_at_zero();
+        let (soft, stiff) = match &spring {
+            Spring::Curve(c) => c
+                .points()
+                .windows(2)
+                .fold((f64::MAX, 0.0f64), |(lo, hi), w| {
+                    let k = (w[1].force - w[0].force) / (w[1].deflection - w[0].deflection);
+                    (lo.min(k), hi.max(k))
+                }),
+            Spring::Linear { stiffness } => (*stiffness, *stiffness),
+        };
+        match Interval::new("scale_bounds", nominal / stiff, nominal / soft)
+            .and_then(|b| GainSchedule::new(nominal, b))
+        {
+            Ok(s) => Some(s),
+            Err(e) => {
+                errors.push(control_err("control.gain_scheduling", e));
+                None
+            }
+        }
+    } else {
+        None
+    };
+
+    let fixed_name = match FixedName::new(&a.name) {
+        Ok(n) => n,
+        Err(e) => {
+            errors.push(config.error_at(&at("name"), format!("not usable in telemetry: {e:?}")));
+            FixedName::EMPTY
+        }
+    };
+    let node = match NodeId::new(a.node_id) {
+        Ok(n) => n,
+        Err(_) => {
+            errors.push(config.error_at(&at("node_id"), "must be 1–127"));
+            return Err(errors);
+        }
+    };
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+
+    let stiffness_max = match &spring {
+        Spring::Linear { stiffness } => *stiffness,
+        Spring::Curve(c) => c.points().windows(2).fold(0.0f64, |hi, w| {
+            hi.max((w[1].force - w[0].force) / (w[1].deflection - w[0].deflection))
+        }),
+    };
+    let velocity_max = match &a.drive {
+        config::Drive::Em(d) => d.velocity_limit,
+        config::Drive::VelocitySource(d) => d.velocity_limit,
+        config::Drive::Hydraulic(d) => d.max_flow / d.piston_area,
+    };
+    let (position_min, position_max) = match a.limits.position {
+        Some(w) => (w.min, w.max),
+        None => position_range,
+    };
+    let setpoint_bounds = SetpointBounds {
+        force_max: a.limits.force,
+        kp_max: stiffness_max,
+        kd_max: stiffness_max * IMPEDANCE_DAMPING_PER_STIFFNESS_S,
+        position_min,
+        position_max,
+        velocity_max,
+    };
+    let gain_bounds = match law.gains() {
+        sea_control::Gains::P(g) => GainBounds {
+            kp_max: g.k * GAIN_HEADROOM,
+            ki_max: 0.0,
+            kd_max: 0.0,
+            feedforward_max: 0.0,
+        },
+        sea_control::Gains::Pi(g) => GainBounds {
+            kp_max: g.k * GAIN_HEADROOM,
+            ki_max: g.ki * GAIN_HEADROOM,
+            kd_max: 0.0,
+            feedforward_max: 0.0,
+        },
+        sea_control::Gains::Pd(g) => GainBounds {
+            kp_max: g.kp * GAIN_HEADROOM,
+            ki_max: 0.0,
+            kd_max: g.kd * GAIN_HEADROOM,
+            feedforward_max: if feedforward { 1.0 } else { 0.0 },
+        },
+    };
+    Ok(ActuatorPlan {
+        name: a.name.clone(),
+        fixed_name,
+        bus: a.bus.0,
+        node,
+        kind,
+        format,
+        frame_kind,
+        tpdo,
+        rpdo,
+        estimator: ForceEstimator::new(calibration, spring, filter),
+        law,
+        schedule,
+        supervisor,
+        command_limit,
+        identity: Identity {
+            vendor_id: rn::REFERENCE_VENDOR_ID,
+            product_code: u32::from(kind.raw()),
+            revision_major: (rn::REFERENCE_REVISION >> 16) as u16,
+        },
+        heartbeat_producer_ms,
+        heartbeat_timeout: a.timeouts.heartbeat_s,
+        setpoint_bounds,
+        gain_bounds,
+        feedforward,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example(name: &str) -> RobotConfig {
+        let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
+        RobotConfig::from_file(&path).unwrap()
+    }
+
+    #[test]
+    fn sim_robot_plans() {
+        let plan = RtPlan::from_config(&example("sim-robot.toml")).unwrap();
+        assert_eq!(plan.period_ns, 1_000_000);
+        assert_eq!(plan.sync_window_ns, 500_000);
+        assert_eq!(plan.actuators.len(), 2);
+        let em = &plan.actuators[0];
+        assert_eq!(em.kind, DriveKind::EmTorque);
+        assert_eq!(em.format, PdoFormat::Classic);
+        assert_eq!(em.tpdo.len(), 8);
+        // Default heartbeat timeout 0.1 s → producer 33 ms.
+        assert_eq!(em.heartbeat_producer_ms, 33);
+        assert!(em.feedforward);
+        assert_eq!(em.gain_bounds.kp_max, 64.0);
+        let hydro = &plan.actuators[1];
+        assert_eq!(hydro.format, PdoFormat::Fd);
+        assert_eq!(hydro.frame_kind, FrameKind::Fd { brs: true });
+        assert_eq!(hydro.tpdo.len(), 24);
+        assert_eq!(plan.buses[1].mode, BusMode::Fd);
+        assert_eq!(plan.description().actuators[1].name.as_str(), Ok("hydro"));
+    }
+}
