@@ -266,7 +266,7 @@ fn us(s: f64) -> String {
 }
 
 fn rate_text(bitrate: u32) -> String {
-    if bitrate % 1_000_000 == 0 {
+    if bitrate.is_multiple_of(1_000_000) {
         format!("{} Mbit/s", bitrate / 1_000_000)
     } else {
         format!("{} kbit/s", bitrate / 1000)

@@ -301,7 +301,7 @@ impl Node {
 
     fn restart_heartbeat(&mut self, now: f64) {
         let ms = self.stored.get(rn::HEARTBEAT_TIME).unwrap_or(0);
-        self.next_heartbeat = (ms > 0).then(|| now + ms as f64 * 1e-3);
+        self.next_heartbeat = (ms > 0).then_some(now + ms as f64 * 1e-3);
     }
 
     fn heartbeat_period(&self) -> Option<f64> {
