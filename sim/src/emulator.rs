@@ -11,9 +11,9 @@ use std::time::{Duration, Instant};
 
 use sea_bus::{BusError, BusMode, CanBus};
 pub use sea_config::Pacing;
-use sea_config::RobotConfig;
+use sea_config::{ConfigError, RobotConfig};
 use sea_model::params::{self as model, Spring};
-use sea_model::plant::LoadInput;
+use sea_model::plant::{LoadInput, Outputs};
 use sea_model::sim::{SimError, Simulator};
 use sea_protocol::cob::{Cob, NodeId, PdoChannel, PdoNumber};
 use sea_protocol::frame::{CanId, Frame};
@@ -22,7 +22,7 @@ use sea_protocol::pdo_map::PdoFormat;
 use sea_protocol::reference_node::{self as rn, DriveKind};
 
 use crate::fault::{FaultKind, FaultSpec};
-use crate::from_config::{ModelError, node_model};
+use crate::from_config::{NodeModel, node_model};
 use crate::node::{LoadDrive, Node, NodeSetup};
 use crate::od::Overrides;
 use crate::rng::Rng;
@@ -34,11 +34,13 @@ pub struct Options {
     /// SYNCs).
     pub pacing: Pacing,
     /// Groups of actuator names (of this bus) that share one load: the first member's load
-    /// (a `free_mass` or `mass_gravity`) carries the sum of the members' spring forces.
+    /// (a `free_mass` or `mass_gravity`) carries the sum of the members' spring forces,
+    /// simulated by one `sea-model` [`Simulator::coupled`].
     pub coupled: Vec<Vec<String>>,
     /// Faults to inject, by emulator time.
     pub faults: Vec<FaultSpec>,
-    /// Longest physics step, s: each period is split into ⌈T / this⌉ steps (default 50 µs).
+    /// Longest integration step, s: each period is one `sea-model` step of ⌈T / this⌉ RK4
+    /// sub-steps (default 50 µs: 20 sub-steps at 1 kHz).
     pub max_step_s: f64,
     /// Most periods one SYNC advances in realtime pacing (the bound on a late SYNC; default
     /// 100). Time beyond it is dropped.
@@ -81,8 +83,8 @@ pub enum EmulatorError {
         /// The bus.
         bus: String,
     },
-    /// An actuator's parameters were refused by `sea-model`.
-    Model(ModelError),
+    /// An actuator's parameters were refused by `sea-model` (located in the robot file).
+    Config(ConfigError),
     /// The simulator of an actuator could not be built.
     Sim {
         /// The actuator.
@@ -113,7 +115,7 @@ impl fmt::Display for EmulatorError {
                 f,
                 "bus {bus:?} is CAN FD in the robot file but the interface was opened classic"
             ),
-            Self::Model(e) => write!(f, "{e}"),
+            Self::Config(e) => write!(f, "{e}"),
             Self::Sim { actuator, error } => write!(f, "actuator {actuator:?}: {error}"),
             Self::Coupling(m) => write!(f, "coupling: {m}"),
             Self::UnknownNode(n) => write!(f, "no node {n} on this bus"),
@@ -143,15 +145,16 @@ pub struct Counters {
     pub flood: u64,
 }
 
+/// Nodes that push one load: their plants in one coupled simulator.
 #[derive(Debug)]
 struct SharedLoad {
+    /// Indices into the emulator's nodes, in the simulator's actuator order.
     members: Vec<usize>,
-    mass: f64,
-    gravity: f64,
-    stop: Option<(f64, f64)>,
-    position: f64,
-    velocity: f64,
+    sim: Simulator,
+    /// External force on the load, N towards +x.
     force: f64,
+    commands: Vec<f64>,
+    outputs: Vec<Outputs>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -229,11 +232,12 @@ impl<B: CanBus> Emulator<B> {
             PdoFormat::Classic
         };
         let period = config.rt().period_s;
-        let micro_steps = ((period / options.max_step_s).ceil() as usize).max(1);
+        let substeps = ((period / options.max_step_s).ceil() as usize).max(1);
         let actuators: Vec<_> = config
             .actuators()
             .iter()
-            .filter(|a| a.bus.0 == bus_index)
+            .enumerate()
+            .filter(|(_, a)| a.bus.0 == bus_index)
             .collect();
         if actuators.is_empty() {
             return Err(EmulatorError::NoActuators {
@@ -247,24 +251,22 @@ impl<B: CanBus> Emulator<B> {
                 .position(|g| g.iter().any(|n| n == name))
         };
         let mut nodes = Vec::new();
-        for a in &actuators {
-            let m = node_model(a).map_err(EmulatorError::Model)?;
+        let mut models = Vec::new();
+        for &(index, a) in &actuators {
+            let m = node_model(config, index).map_err(EmulatorError::Config)?;
             let coupled = group_of(&m.name).is_some();
-            let plant_load = if coupled {
-                model::Load::Prescribed
+            let sim = if coupled {
+                None
             } else {
-                m.load
+                Some(
+                    Simulator::new(m.actuator.clone(), m.load, period, substeps).map_err(
+                        |error| EmulatorError::Sim {
+                            actuator: m.name.clone(),
+                            error,
+                        },
+                    )?,
+                )
             };
-            let sim = Simulator::new(
-                m.actuator.clone(),
-                plant_load,
-                period / micro_steps as f64,
-                1,
-            )
-            .map_err(|error| EmulatorError::Sim {
-                actuator: m.name.clone(),
-                error,
-            })?;
             let load = match (coupled, m.prescribed) {
                 (true, _) => LoadDrive::Coupled,
                 (false, Some(sine)) => LoadDrive::sine(sine),
@@ -285,22 +287,24 @@ impl<B: CanBus> Emulator<B> {
                     .min(f64::from(u16::MAX)) as u16,
                 serial: fnv1a(&m.name),
             };
-            let id = NodeId::new(m.node_id).map_err(|_| EmulatorError::UnknownNode(m.node_id))?;
+            let id = NodeId::new(a.node_id).map_err(|_| EmulatorError::UnknownNode(a.node_id))?;
+            let outputs = sim.as_ref().map(Simulator::outputs).unwrap_or_default();
             nodes.push(Node::new(NodeSetup {
                 name: m.name.clone(),
                 id,
                 kind: m.kind,
                 format,
                 sim,
-                micro_steps,
+                outputs,
                 sensor: m.sensor,
                 load,
                 saturation: m.command_saturation,
                 travel: m.travel,
                 overrides,
             }));
+            models.push(m);
         }
-        let shared = shared_loads(&options.coupled, &actuators, &nodes)?;
+        let shared = shared_loads(&options.coupled, &models, &mut nodes, period, substeps)?;
         let faults = options
             .faults
             .iter()
@@ -391,13 +395,10 @@ impl<B: CanBus> Emulator<B> {
         motion: impl FnMut(f64) -> f64 + Send + 'static,
     ) -> Result<(), EmulatorError> {
         let i = self.index_of(node_id)?;
-        if !self.nodes[i]
+        let prescribed = self.nodes[i]
             .simulator()
-            .plant()
-            .load()
-            .eq(&model::Load::Prescribed)
-            || self.nodes[i].is_coupled()
-        {
+            .is_some_and(|s| s.plant().load() == &model::Load::Prescribed);
+        if !prescribed {
             return Err(EmulatorError::NotPrescribed(node_id));
         }
         self.nodes[i].set_load(LoadDrive::Motion(Box::new(motion)));
@@ -426,13 +427,20 @@ impl<B: CanBus> Emulator<B> {
         Ok(())
     }
 
-    /// The shared load's position and velocity of the group node `node_id` is in.
+    /// The shared load's position (m) and velocity (m/s) of the group node `node_id` is in.
     pub fn shared_load(&self, node_id: u8) -> Option<(f64, f64)> {
+        let o = self.shared_simulator(node_id)?.outputs();
+        Some((o.load_position, o.load_velocity))
+    }
+
+    /// The coupled simulator of the shared load node `node_id` pushes (its actuators in the
+    /// group's order); `None` for a node with a load of its own.
+    pub fn shared_simulator(&self, node_id: u8) -> Option<&Simulator> {
         let i = self.index_of(node_id).ok()?;
         self.shared
             .iter()
             .find(|g| g.members.contains(&i))
-            .map(|g| (g.position, g.velocity))
+            .map(|g| &g.sim)
     }
 
     // ----- running -------------------------------------------------------------------------
@@ -561,43 +569,26 @@ impl<B: CanBus> Emulator<B> {
         }
     }
 
+    /// One period of physics for every plant, each command held from the previous SYNC.
     fn advance_period(&mut self) {
         for node in &mut self.nodes {
-            if !node.is_coupled() {
-                node.advance_period();
-            }
+            node.advance_period();
         }
         for g in &mut self.shared {
-            let Some(&first) = g.members.first() else {
-                continue;
+            for (c, &i) in g.commands.iter_mut().zip(&g.members) {
+                *c = self.nodes[i].applied();
+            }
+            let input = LoadInput {
+                force: g.force,
+                ..LoadInput::default()
             };
-            let steps = self.nodes[first].micro_steps();
-            let h = self.nodes[first].simulator().period();
-            for _ in 0..steps {
-                let input = LoadInput {
-                    position: g.position,
-                    velocity: g.velocity,
-                    force: 0.0,
-                };
-                let spring: f64 = g
-                    .members
-                    .iter()
-                    .map(|&i| self.nodes[i].micro_step(&input).spring_force)
-                    .sum();
-                // Semi-implicit Euler on the shared mass (stable for ω h < 2; here ω h ≈
-                // √(Σk/m)·50 µs ≪ 1).
-                g.velocity += ((spring + g.force) / g.mass - g.gravity) * h;
-                g.position += g.velocity * h;
-                if let Some((stop, restitution)) = g.stop
-                    && g.position < stop
-                {
-                    g.position = stop;
-                    let rebound = -restitution * g.velocity.min(0.0);
-                    g.velocity = if rebound > g.gravity * h {
-                        rebound
-                    } else {
-                        0.0
-                    };
+            // Refused only for a non-finite input (a force set to NaN): nothing moves.
+            if g.sim
+                .step_coupled(&g.commands, &input, &mut g.outputs)
+                .is_ok()
+            {
+                for (o, &i) in g.outputs.iter().zip(&g.members) {
+                    self.nodes[i].set_outputs(*o);
                 }
             }
         }
@@ -784,8 +775,10 @@ fn next_fault_time(f: &Scheduled, now: f64) -> Option<f64> {
 
 fn shared_loads(
     groups: &[Vec<String>],
-    actuators: &[&sea_config::Actuator],
-    nodes: &[Node],
+    models: &[NodeModel],
+    nodes: &mut [Node],
+    period: f64,
+    substeps: usize,
 ) -> Result<Vec<SharedLoad>, EmulatorError> {
     let mut seen: Vec<&str> = Vec::new();
     let mut shared = Vec::new();
@@ -803,36 +796,46 @@ fn shared_loads(
                 )));
             }
             seen.push(name);
-            let i = nodes.iter().position(|n| n.name() == name).ok_or_else(|| {
+            let i = models.iter().position(|m| &m.name == name).ok_or_else(|| {
                 EmulatorError::Coupling(format!(
                     "no actuator {name:?} on this bus; actuators: {}",
-                    nodes.iter().map(Node::name).collect::<Vec<_>>().join(", ")
+                    models
+                        .iter()
+                        .map(|m| m.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ))
             })?;
             members.push(i);
         }
-        let first = actuators[members[0]];
-        let (mass, gravity, stop) = match first.load {
-            sea_config::Load::FreeMass { mass } => (mass, 0.0, None),
-            sea_config::Load::MassGravity {
-                mass,
-                gravity,
-                end_stop,
-            } => (mass, gravity, end_stop.map(|s| (s.position, s.restitution))),
-            _ => {
-                return Err(EmulatorError::Coupling(format!(
-                    "the shared load is {:?}'s, which must be free_mass or mass_gravity",
-                    first.name
-                )));
+        let first = &models[members[0]];
+        if !matches!(
+            first.load,
+            model::Load::FreeMass { .. } | model::Load::MassGravity { .. }
+        ) {
+            return Err(EmulatorError::Coupling(format!(
+                "the shared load is {:?}'s, which must be free_mass or mass_gravity",
+                first.name
+            )));
+        }
+        let actuators = members
+            .iter()
+            .map(|&i| models[i].actuator.clone())
+            .collect();
+        let sim = Simulator::coupled(actuators, first.load, period, substeps).map_err(|error| {
+            EmulatorError::Sim {
+                actuator: first.name.clone(),
+                error,
             }
-        };
+        })?;
+        for (k, &i) in members.iter().enumerate() {
+            nodes[i].set_outputs(sim.outputs_of(k).unwrap_or_default());
+        }
         shared.push(SharedLoad {
+            commands: vec![0.0; members.len()],
+            outputs: vec![Outputs::default(); members.len()],
             members,
-            mass,
-            gravity,
-            stop,
-            position: stop.map_or(0.0, |(p, _)| p.max(0.0)),
-            velocity: 0.0,
+            sim,
             force: 0.0,
         });
     }

@@ -1,13 +1,11 @@
-//! The robot file's actuators as `sea-model` parameters: spring, drive, load and the
-//! emulated sensor of `[actuator.sim]`.
+//! The robot file's actuators as the emulator's nodes: `sea-model` parameters (through
+//! `sea-config`'s `to_model`), the drive's own limits and the emulated sensor of
+//! `[actuator.sim]`.
 
 use std::f64::consts::PI;
-use std::fmt;
 
-use sea_config as config;
-use sea_model::params::{
-    self as model, EmParams, HydraulicParams, ParamError, ValveSecondOrder, VelocitySourceParams,
-};
+use sea_config::{self as config, ConfigError, to_model};
+use sea_model::params as model;
 use sea_protocol::reference_node::DriveKind;
 
 use crate::sensor::SensorParams;
@@ -55,23 +53,6 @@ pub struct NodeModel {
     pub travel: Option<(f64, f64)>,
 }
 
-/// An actuator of the file whose parameters `sea-model` refuses.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ModelError {
-    /// The actuator's name.
-    pub actuator: String,
-    /// What `sea-model` found wrong.
-    pub error: ParamError,
-}
-
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "actuator {:?}: {}", self.actuator, self.error)
-    }
-}
-
-impl std::error::Error for ModelError {}
-
 /// The drive kind of a config actuator kind.
 pub fn drive_kind(kind: config::ActuatorKind) -> DriveKind {
     match kind {
@@ -79,94 +60,6 @@ pub fn drive_kind(kind: config::ActuatorKind) -> DriveKind {
         config::ActuatorKind::VelocitySource => DriveKind::VelocitySource,
         config::ActuatorKind::Hydraulic => DriveKind::HydraulicValve,
     }
-}
-
-/// The series spring.
-pub fn spring(spring: &config::Spring) -> Result<model::Spring, ParamError> {
-    match spring {
-        config::Spring::Linear { stiffness } => model::Spring::linear(*stiffness),
-        config::Spring::Curve(curve) => {
-            model::SpringCurve::new(curve.points().to_vec()).map(model::Spring::Curve)
-        }
-    }
-}
-
-/// The actuator (drive and spring).
-pub fn actuator(a: &config::Actuator) -> Result<model::Actuator, ParamError> {
-    let spring = spring(&a.spring)?;
-    let actuator = match &a.drive {
-        config::Drive::Em(d) => model::Actuator::Em(EmParams {
-            spring,
-            motor_mass: d.motor_mass,
-            damping: d.damping,
-            force_limit: d.force_limit,
-            velocity_limit: d.velocity_limit,
-            coulomb_friction: d.coulomb_friction,
-            static_friction: d.static_friction,
-        }),
-        config::Drive::VelocitySource(d) => model::Actuator::VelocitySource(VelocitySourceParams {
-            spring,
-            motor_gain: d.motor_gain,
-            force_limit: d.force_limit,
-            velocity_limit: d.velocity_limit,
-        }),
-        config::Drive::Hydraulic(d) => model::Actuator::Hydraulic(HydraulicParams {
-            spring,
-            piston_area: d.piston_area,
-            piston_area_retract: Some(d.piston_area_retract),
-            valve_flow_gain: d.valve_flow_gain,
-            valve_time_constant: d.valve_time_constant,
-            valve_second_order: d.valve_resonance.map(|r| ValveSecondOrder {
-                natural_frequency: 2.0 * PI * r.frequency_hz,
-                damping_ratio: r.damping_ratio,
-            }),
-            supply_pressure: d.supply_pressure,
-            max_flow: d.max_flow,
-            flow_saturation: match d.flow_saturation {
-                config::FlowSaturation::Linear => model::FlowSaturation::Linear,
-                config::FlowSaturation::Sqrt => model::FlowSaturation::Sqrt,
-            },
-            current_limit: d.current_limit,
-            static_friction: d.static_friction,
-        }),
-    };
-    actuator.validate()?;
-    Ok(actuator)
-}
-
-/// The load, and the motion of a prescribed one.
-pub fn load(load: &config::Load) -> Result<(model::Load, Option<Sine>), ParamError> {
-    let (l, motion) = match *load {
-        config::Load::Fixed => (model::Load::Fixed, None),
-        config::Load::Prescribed {
-            amplitude,
-            frequency_hz,
-        } => (
-            model::Load::Prescribed,
-            Some(Sine {
-                amplitude,
-                frequency_hz,
-            }),
-        ),
-        config::Load::FreeMass { mass } => (model::Load::FreeMass { mass }, None),
-        config::Load::MassGravity {
-            mass,
-            gravity,
-            end_stop,
-        } => (
-            model::Load::MassGravity {
-                mass,
-                gravity,
-                end_stop: end_stop.map(|s| model::EndStop {
-                    position: s.position,
-                    restitution: s.restitution,
-                }),
-            },
-            None,
-        ),
-    };
-    l.validate()?;
-    Ok((l, motion))
 }
 
 /// The emulated sensor.
@@ -188,14 +81,13 @@ pub fn command_saturation(drive: &config::Drive) -> f64 {
     }
 }
 
-/// Everything about one actuator the emulator needs.
-pub fn node_model(a: &config::Actuator) -> Result<NodeModel, ModelError> {
-    let err = |error| ModelError {
-        actuator: a.name.clone(),
-        error,
-    };
-    let actuator = actuator(a).map_err(err)?;
-    let (load, prescribed) = load(&a.load).map_err(err)?;
+/// Everything about `actuator[index]` of `config` the emulator needs. The drive, spring
+/// and load come from `sea-config`'s [`to_model`] (as for the design tool and the daemon),
+/// so a refused parameter is reported at its place in the robot file.
+pub fn node_model(config: &config::RobotConfig, index: usize) -> Result<NodeModel, ConfigError> {
+    let actuator = to_model::actuator_params(config, index)?;
+    let (load, motion) = to_model::load(config, index)?;
+    let a = &config.actuators()[index];
     let travel = a.limits.position.map(|w| {
         let margin = 0.1 * (w.max - w.min);
         (w.min - margin, w.max + margin)
@@ -206,7 +98,10 @@ pub fn node_model(a: &config::Actuator) -> Result<NodeModel, ModelError> {
         kind: drive_kind(a.kind()),
         actuator,
         load,
-        prescribed,
+        prescribed: motion.map(|m| Sine {
+            amplitude: m.amplitude,
+            frequency_hz: m.frequency_hz,
+        }),
         sensor: sensor(&a.sim),
         command_saturation: command_saturation(&a.drive),
         travel,
@@ -225,7 +120,7 @@ mod tests {
     #[test]
     fn every_example_converts_with_its_numbers() {
         let robot = example("sim-robot.toml");
-        let em = node_model(&robot.actuators()[0]).unwrap();
+        let em = node_model(&robot, 0).unwrap();
         assert_eq!(em.kind, DriveKind::EmTorque);
         let model::Actuator::Em(p) = &em.actuator else {
             panic!("{:?}", em.actuator)
@@ -242,7 +137,7 @@ mod tests {
         );
         assert_eq!(em.load, model::Load::Fixed);
         assert_eq!(em.command_saturation, 1350.0);
-        let hydro = node_model(&robot.actuators()[1]).unwrap();
+        let hydro = node_model(&robot, 1).unwrap();
         let model::Actuator::Hydraulic(h) = &hydro.actuator else {
             panic!()
         };
@@ -257,8 +152,9 @@ mod tests {
             "em-prototype.toml",
             "hydro-elastic-prototype.toml",
         ] {
-            for a in example(file).actuators() {
-                node_model(a).unwrap();
+            let robot = example(file);
+            for i in 0..robot.actuators().len() {
+                node_model(&robot, i).unwrap();
             }
         }
     }
@@ -299,7 +195,7 @@ load = { kind = "prescribed", amplitude = 0.001, frequency_hz = 5.0 }
             "t.toml",
         )
         .unwrap();
-        let m = node_model(&robot.actuators()[0]).unwrap();
+        let m = node_model(&robot, 0).unwrap();
         let model::Actuator::Hydraulic(h) = &m.actuator else {
             panic!()
         };
@@ -320,7 +216,7 @@ load = { kind = "prescribed", amplitude = 0.001, frequency_hz = 5.0 }
         assert_eq!(m.sensor.noise, 3e-6);
         let (lo, hi) = m.travel.unwrap();
         assert!((lo + 0.12).abs() < 1e-12 && (hi - 0.12).abs() < 1e-12);
-        let v = node_model(&robot.actuators()[1]).unwrap();
+        let v = node_model(&robot, 1).unwrap();
         assert_eq!(v.command_saturation, 0.1, "V_sat / K_m = 0.2 / 2");
         let sine = v.prescribed.unwrap();
         assert!(

@@ -146,8 +146,7 @@ pub struct Node {
     tpdo_map: Option<PdoMap>,
     rpdo_map: Option<PdoMap>,
     syncs: u64,
-    sim: Simulator,
-    micro_steps: usize,
+    sim: Option<Simulator>,
     outputs: Outputs,
     sensor: Sensor,
     measured: f64,
@@ -155,6 +154,7 @@ pub struct Node {
     load_force: f64,
     saturation: f64,
     travel: Option<(f64, f64)>,
+    beyond_travel: bool,
     error_code: u16,
     error_register: u8,
     fault_condition_until: f64,
@@ -171,8 +171,11 @@ pub(crate) struct NodeSetup {
     pub(crate) id: NodeId,
     pub(crate) kind: DriveKind,
     pub(crate) format: PdoFormat,
-    pub(crate) sim: Simulator,
-    pub(crate) micro_steps: usize,
+    /// The node's own plant; `None` for a node on a coupled load (its plant is in the
+    /// emulator's shared simulator).
+    pub(crate) sim: Option<Simulator>,
+    /// The outputs at rest (from the simulator the plant is in).
+    pub(crate) outputs: Outputs,
     pub(crate) sensor: SensorParams,
     pub(crate) load: LoadDrive,
     pub(crate) saturation: f64,
@@ -183,7 +186,6 @@ pub(crate) struct NodeSetup {
 impl Node {
     pub(crate) fn new(s: NodeSetup) -> Self {
         let defaults = Stored::defaults(s.kind, s.format, s.id, &s.overrides);
-        let outputs = s.sim.outputs();
         Self {
             name: s.name,
             id: s.id,
@@ -202,14 +204,14 @@ impl Node {
             rpdo_map: Some(s.kind.rpdo(s.format)),
             syncs: 0,
             sim: s.sim,
-            micro_steps: s.micro_steps,
-            outputs,
+            outputs: s.outputs,
             sensor: Sensor::new(s.sensor),
             measured: 0.0,
             load: s.load,
             load_force: 0.0,
             saturation: s.saturation,
             travel: s.travel,
+            beyond_travel: false,
             error_code: 0,
             error_register: 0,
             fault_condition_until: f64::NEG_INFINITY,
@@ -241,9 +243,10 @@ impl Node {
         self.counters
     }
 
-    /// The simulator of the plant (its state, its time).
-    pub fn simulator(&self) -> &Simulator {
-        &self.sim
+    /// The simulator of the node's own plant (its state, its time); `None` for a node on a
+    /// coupled load, whose plant is in [`crate::Emulator::shared_simulator`].
+    pub fn simulator(&self) -> Option<&Simulator> {
+        self.sim.as_ref()
     }
 
     /// A snapshot of the node's state.
@@ -272,14 +275,6 @@ impl Node {
 
     pub(crate) fn set_travel(&mut self, travel: Option<(f64, f64)>) {
         self.travel = travel;
-    }
-
-    pub(crate) fn is_coupled(&self) -> bool {
-        matches!(self.load, LoadDrive::Coupled)
-    }
-
-    pub(crate) fn micro_steps(&self) -> usize {
-        self.micro_steps
     }
 
     // ----- NMT and heartbeat ---------------------------------------------------------------
@@ -426,7 +421,8 @@ impl Node {
     }
 
     fn rpdo(&mut self, pdo: &Pdo, out: &mut Vec<Frame>) {
-        if self.nmt != NmtState::Operational {
+        let invalid = self.stored.get(ObjectAddr::new(0x1400, 1)).unwrap_or(0) & (1 << 31) != 0;
+        if self.nmt != NmtState::Operational || invalid {
             return;
         }
         let Some(map) = self.rpdo_map else {
@@ -525,59 +521,78 @@ impl Node {
 
     // ----- physics -------------------------------------------------------------------------
 
-    /// The load input of the node's own load for the micro-step starting at `t`, length `h`.
-    pub(crate) fn own_load_input(&mut self, t: f64, h: f64) -> LoadInput {
-        match &mut self.load {
+    /// The load boundary for the period starting at plant time `t`, length `period`: a
+    /// prescribed motion as the chord from x_l(t) to x_l(t + T) (what `sea-model`'s
+    /// [`LoadInput`] asks for a continuous path), else the external force.
+    fn own_load_input(load: &mut LoadDrive, force: f64, t: f64, period: f64) -> LoadInput {
+        match load {
             LoadDrive::Motion(f) => {
                 let x0 = f(t);
-                let x1 = f(t + h);
+                let x1 = f(t + period);
                 LoadInput {
                     position: x0,
-                    velocity: (x1 - x0) / h,
+                    velocity: (x1 - x0) / period,
                     force: 0.0,
                 }
             }
             LoadDrive::Own | LoadDrive::Coupled => LoadInput {
-                force: self.load_force,
+                force,
                 ..LoadInput::default()
             },
         }
     }
 
-    /// One micro-step of the plant with the applied command and `input`.
-    pub(crate) fn micro_step(&mut self, input: &LoadInput) -> Outputs {
-        if let Ok(o) = self.sim.step(self.applied, input) {
+    /// Advances the node's own plant (not a coupled one) by exactly one period with the
+    /// applied command held (zero-order hold, as a drive applies a cyclic setpoint).
+    pub(crate) fn advance_period(&mut self) {
+        let Some(sim) = self.sim.as_mut() else {
+            return;
+        };
+        let input = Self::own_load_input(&mut self.load, self.load_force, sim.time(), sim.period());
+        // The command is the drive's clamped, finite value and the load input is finite for
+        // any finite motion; a refused step (a non-finite prescribed motion) leaves the
+        // plant where it was.
+        if let Ok(o) = sim.step(self.applied, &input) {
             self.outputs = o;
         }
-        self.outputs
     }
 
-    /// Advances the plant (not coupled) by one period.
-    pub(crate) fn advance_period(&mut self) {
-        let h = self.sim.period();
-        for _ in 0..self.micro_steps {
-            let input = self.own_load_input(self.sim.time(), h);
-            self.micro_step(&input);
+    /// The command the drive applies now (for the shared simulator of a coupled load).
+    pub(crate) fn applied(&self) -> f64 {
+        self.applied
+    }
+
+    /// The plant's outputs after a step of the shared simulator of a coupled load.
+    pub(crate) fn set_outputs(&mut self, outputs: Outputs) {
+        self.outputs = outputs;
+    }
+
+    /// Which side of the travel window the motor is beyond: −1 below, +1 above, 0 inside
+    /// (or no window).
+    fn travel_side(&self) -> i8 {
+        let x = self.outputs.motor_position;
+        match self.travel {
+            Some((lo, _)) if x < lo => -1,
+            Some((_, hi)) if x > hi => 1,
+            _ => 0,
         }
     }
 
+    /// Leaving the travel window is a drive fault (EMCY 0x8612), raised once per excursion;
+    /// after a fault reset the drive refuses any command pushing further out (see
+    /// [`Node::update_applied`]) until the motor is back inside.
     fn check_travel(&mut self, out: &mut Vec<Frame>) {
-        if let Some((lo, hi)) = self.travel {
-            let x = self.outputs.motor_position;
-            if (x < lo || x > hi) && !matches!(self.state, DriveState::Fault) {
-                self.raise_fault(EMCY_TRAVEL_LIMIT, self.now, out);
-            }
+        let side = self.travel_side();
+        if side != 0 && !self.beyond_travel {
+            self.raise_fault(EMCY_TRAVEL_LIMIT, self.now, out);
         }
+        self.beyond_travel = side != 0;
     }
 
     // ----- CiA 402 -------------------------------------------------------------------------
 
     fn fault_present(&self) -> bool {
         self.now < self.fault_condition_until
-            || self.travel.is_some_and(|(lo, hi)| {
-                let x = self.outputs.motor_position;
-                x < lo || x > hi
-            })
     }
 
     fn apply_controlword(&mut self, cw: Controlword, out: &mut Vec<Frame>) {
@@ -661,12 +676,13 @@ impl Node {
             && self.mode() == self.kind.mode()
             && !self.controlword.halt();
         let limit = self.command_limit();
-        self.limit_active = follows && self.target.abs() > limit;
-        self.applied = if follows {
-            self.target.clamp(-limit, limit)
-        } else {
-            0.0
-        };
+        let clamped = self.target.clamp(-limit, limit);
+        // Beyond a travel end, a command pushing further out is refused (a positive command
+        // moves the motor towards +x for every kind).
+        let side = self.travel_side();
+        let outward = (side < 0 && clamped < 0.0) || (side > 0 && clamped > 0.0);
+        self.limit_active = follows && (self.target.abs() > limit || outward);
+        self.applied = if follows && !outward { clamped } else { 0.0 };
     }
 
     fn statusword(&self) -> Statusword {
