@@ -5,3 +5,25 @@
 //! interfaces; `tests/run` provides them natively or inside a QEMU guest.
 //!
 //! **Allowed dependencies:** every sead crate (it tests the real stack end to end).
+
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+/// The classic-MTU vcan interface the scenarios use: `SEA_VCAN_CLASSIC`, default `vcan0`.
+pub fn vcan_classic() -> String {
+    std::env::var("SEA_VCAN_CLASSIC").unwrap_or_else(|_| "vcan0".to_owned())
+}
+
+/// The CAN FD vcan interface (MTU 72) the scenarios use: `SEA_VCAN_FD`, default `vcan3`.
+pub fn vcan_fd() -> String {
+    std::env::var("SEA_VCAN_FD").unwrap_or_else(|_| "vcan3".to_owned())
+}
+
+static VCAN: Mutex<()> = Mutex::new(());
+
+/// Exclusive use of the vcan interfaces within this test binary: every socket on an
+/// interface hears every frame sent on it, so two scenarios running at once (the default
+/// when the binary is run without `--test-threads=1`) would see each other's traffic.
+/// Hold the guard for the whole scenario. A scenario that panicked does not poison it.
+pub fn exclusive_vcan() -> MutexGuard<'static, ()> {
+    VCAN.lock().unwrap_or_else(PoisonError::into_inner)
+}
