@@ -43,6 +43,10 @@ pub const EMCY_TRAVEL_LIMIT: u16 = 0x8612;
 /// EMCY code of "error reset / no error", sent when a fault is reset.
 pub const EMCY_ERROR_RESET: u16 = 0x0000;
 
+/// Events due within this of the current time are due, s: lockstep times are products and
+/// sums of floating-point periods, and a beat due "at" a SYNC must not slip to the next.
+const TIME_EPSILON: f64 = 1e-9;
+
 /// How a node's load boundary is driven.
 pub enum LoadDrive {
     /// The plant's own load (fixed, free mass, mass with gravity): no boundary input but the
@@ -158,7 +162,10 @@ pub struct Node {
     error_code: u16,
     error_register: u8,
     fault_condition_until: f64,
-    next_heartbeat: Option<f64>,
+    /// The heartbeat grid: beat n is due at origin + n·period (computed, not accumulated,
+    /// so lockstep beats land exactly on their SYNCs).
+    heartbeat_origin: f64,
+    heartbeat_n: u64,
     pub(crate) faults: ActiveFaults,
     held: VecDeque<(f64, Frame)>,
     counters: NodeCounters,
@@ -215,7 +222,8 @@ impl Node {
             error_code: 0,
             error_register: 0,
             fault_condition_until: f64::NEG_INFINITY,
-            next_heartbeat: None,
+            heartbeat_origin: 0.0,
+            heartbeat_n: 1,
             faults: ActiveFaults::default(),
             held: VecDeque::new(),
             counters: NodeCounters::default(),
@@ -295,8 +303,14 @@ impl Node {
     }
 
     fn restart_heartbeat(&mut self, now: f64) {
-        let ms = self.stored.get(rn::HEARTBEAT_TIME).unwrap_or(0);
-        self.next_heartbeat = (ms > 0).then_some(now + ms as f64 * 1e-3);
+        self.heartbeat_origin = now;
+        self.heartbeat_n = 1;
+    }
+
+    /// When the next heartbeat is due (none with a producer time of 0).
+    fn next_heartbeat(&self) -> Option<f64> {
+        self.heartbeat_period()
+            .map(|p| self.heartbeat_origin + self.heartbeat_n as f64 * p)
     }
 
     fn heartbeat_period(&self) -> Option<f64> {
@@ -307,7 +321,7 @@ impl Node {
     /// The earliest time this node next has something to send by itself.
     pub(crate) fn next_deadline(&self) -> Option<f64> {
         let held = self.held.front().map(|(t, _)| *t);
-        match (self.next_heartbeat, held) {
+        match (self.next_heartbeat(), held) {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
         }
@@ -317,8 +331,8 @@ impl Node {
     pub(crate) fn tick(&mut self, now: f64, out: &mut Vec<Frame>) {
         self.now = now;
         self.release_held(now, out);
-        if let (Some(due), Some(period)) = (self.next_heartbeat, self.heartbeat_period())
-            && now >= due
+        if let (Some(due), Some(period)) = (self.next_heartbeat(), self.heartbeat_period())
+            && now + TIME_EPSILON >= due
         {
             if !self.faults.heartbeat_stopped {
                 out.push(encode(&Message::Heartbeat {
@@ -328,14 +342,14 @@ impl Node {
                 self.counters.heartbeats += 1;
             }
             // One heartbeat per tick; the schedule stays on its grid and skips missed beats.
-            let missed = ((now - due) / period).floor();
-            self.next_heartbeat = Some(due + (missed + 1.0) * period);
+            let missed = ((now + TIME_EPSILON - due) / period).floor().max(0.0) as u64;
+            self.heartbeat_n += missed + 1;
         }
     }
 
     fn release_held(&mut self, now: f64, out: &mut Vec<Frame>) {
         while let Some(&(due, frame)) = self.held.front() {
-            if due > now {
+            if due > now + TIME_EPSILON {
                 break;
             }
             self.held.pop_front();
