@@ -1,0 +1,282 @@
+//! Loads (prescribed, free mass with an external force, mass on gravity and an end stop, a
+//! load shared by two drives), realtime pacing and the emulator on its own thread — all
+//! seen through the wire protocol.
+
+mod common;
+
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use common::Rig;
+use sea_bus::{BusMode, CanBus, LoopbackHub};
+use sea_config::RobotConfig;
+use sea_model::params::Load;
+use sea_model::plant::LoadInput;
+use sea_model::sim::Simulator;
+use sea_protocol::reference_node::{self as rn, DriveKind};
+use sea_sim::{Emulator, EmulatorError, FaultSpec, Options, Pacing};
+
+const EM: DriveKind = DriveKind::EmTorque;
+const VEL: DriveKind = DriveKind::VelocitySource;
+
+/// Two EM drives (nodes 1, 2) and a velocity source (node 3) on a CAN FD bus (whose TPDO
+/// carries the load's position), loads as given.
+fn robot(load1: &str, load2: &str, load3: &str) -> RobotConfig {
+    let em = |name: &str, id: u8, load: &str| {
+        format!(
+            r#"
+[[actuator]]
+name = "{name}"
+bus = "b"
+node_id = {id}
+kind = "em"
+spring = {{ stiffness = 100000.0 }}
+em = {{ motor_mass = 20.0, damping = 400.0, force_limit = 1000.0, velocity_limit = 1.0 }}
+limits = {{ force = 1000.0, deflection = 0.01, command = 1000.0 }}
+control = {{ law = "pd", kp = 4.0, kd = 0.01 }}
+load = {load}
+sim = {{ sensor_resolution = 0.5e-6 }}
+"#
+        )
+    };
+    let text = format!(
+        r#"
+[instance]
+name = "t"
+[rt]
+rate_hz = 1000.0
+pacing = "lockstep"
+[[bus]]
+name = "b"
+interface = "vcan3"
+fd = true
+data_bitrate = 5000000
+{}{}
+[[actuator]]
+name = "vel"
+bus = "b"
+node_id = 3
+kind = "velocity_source"
+spring = {{ stiffness = 50000.0 }}
+velocity_source = {{ motor_gain = 1.0, force_limit = 500.0, velocity_limit = 0.2 }}
+limits = {{ force = 500.0, deflection = 0.011 }}
+control = {{ law = "p", kp = 2.513e-3 }}
+load = {load3}
+sim = {{ sensor_resolution = 0.5e-6 }}
+"#,
+        em("a", 1, load1),
+        em("b", 2, load2)
+    );
+    RobotConfig::parse(&text, "loads.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+const FIXED: &str = r#"{ kind = "fixed" }"#;
+
+/// Half a count of the FD TPDO's position and deflection entries (the PDO's rounding).
+const HALF_POSITION: f64 = 0.5 * rn::POSITION_SCALE * (1.0 + 1e-9);
+const HALF_DEFLECTION: f64 = 0.5 * rn::DEFLECTION_SCALE * (1.0 + 1e-9);
+
+#[test]
+fn a_prescribed_load_follows_its_motion_and_can_be_replaced() {
+    // 1 mm at 5 Hz on the velocity source; with zero command the motor stays at 0, so the
+    // deflection is −x_l(t).
+    let config = robot(
+        FIXED,
+        FIXED,
+        r#"{ kind = "prescribed", amplitude = 0.001, frequency_hz = 5.0 }"#,
+    );
+    let mut rig = Rig::lockstep(&config);
+    rig.boot();
+    rig.nmt(sea_protocol::nmt::NmtCommandSpecifier::Start, 3);
+    for k in 0..100 {
+        let fb = rig.sync_feedback(3, VEL).unwrap();
+        // At SYNC k the plant has run k periods; the chord input ends exactly on x_l(kT).
+        let t = f64::from(k) * 1e-3;
+        let x_l = 0.001 * (std::f64::consts::TAU * 5.0 * t).sin();
+        assert!(
+            (fb.load_position.unwrap() - x_l).abs() <= HALF_POSITION,
+            "k {k}"
+        );
+        assert!(
+            (fb.spring_deflection + x_l).abs() <= HALF_DEFLECTION,
+            "k {k}"
+        );
+    }
+    // A ramp of 1 mm/s from the plant's present time instead.
+    rig.emulator
+        .set_load_motion(3, |t| 1e-3 * (t - 0.099))
+        .unwrap();
+    rig.sync();
+    let fb = rig.sync_feedback(3, VEL).unwrap();
+    assert!(
+        (fb.load_position.unwrap() - 2e-6).abs() <= HALF_POSITION,
+        "{fb:?}"
+    );
+    // Only a prescribed load takes a motion.
+    assert_eq!(
+        rig.emulator.set_load_motion(1, |_| 0.0).unwrap_err(),
+        EmulatorError::NotPrescribed(1)
+    );
+}
+
+#[test]
+fn a_free_mass_pushed_by_a_hand_moves_as_the_model_says() {
+    let config = robot(r#"{ kind = "free_mass", mass = 5.0 }"#, FIXED, FIXED);
+    let actuator = sea_config::to_model::actuator_params(&config, 0).unwrap();
+    let mut reference = Simulator::new(actuator, Load::FreeMass { mass: 5.0 }, 1e-3, 20).unwrap();
+    let mut rig = Rig::lockstep(&config);
+    rig.boot();
+    rig.nmt(sea_protocol::nmt::NmtCommandSpecifier::Start, 1);
+    rig.sync(); // SYNC 0: the start of time
+    rig.emulator.set_load_force(1, 20.0).unwrap();
+    let hand = LoadInput {
+        force: 20.0,
+        ..LoadInput::default()
+    };
+    for _ in 0..400 {
+        let fb = rig.sync_feedback(1, EM).unwrap();
+        let o = reference.step(0.0, &hand).unwrap();
+        assert!((fb.load_position.unwrap() - o.load_position).abs() <= HALF_POSITION);
+        assert!((fb.spring_deflection - o.spring_deflection).abs() <= HALF_DEFLECTION);
+    }
+    assert!(
+        reference.outputs().load_position > 0.01,
+        "the pair was pushed 1 cm or more"
+    );
+}
+
+#[test]
+fn a_mass_on_gravity_falls_to_its_end_stop_and_stays() {
+    let config = robot(
+        r#"{ kind = "mass_gravity", mass = 5.0, end_stop = -0.002, restitution = 0.0 }"#,
+        FIXED,
+        FIXED,
+    );
+    let mut rig = Rig::lockstep(&config);
+    rig.boot();
+    rig.nmt(sea_protocol::nmt::NmtCommandSpecifier::Start, 1);
+    let mut lowest = f64::INFINITY;
+    let mut last = 0.0;
+    for _ in 0..1500 {
+        let fb = rig.sync_feedback(1, EM).unwrap();
+        last = fb.load_position.unwrap();
+        lowest = lowest.min(last);
+    }
+    // Starts at rest on x = 0 under gravity: the motor (unpowered, free) and the load sink
+    // together until the load sits on the stop at −2 mm (the stop never lets it below).
+    assert!(lowest >= -0.002 - HALF_POSITION, "{lowest}");
+    assert!(
+        (last + 0.002).abs() <= HALF_POSITION,
+        "resting on the stop: {last}"
+    );
+}
+
+#[test]
+fn two_drives_on_a_shared_load_move_it_as_the_coupled_model_says() {
+    let mass = r#"{ kind = "free_mass", mass = 8.0 }"#;
+    let config = robot(mass, FIXED, FIXED);
+    let mut options = Options::new(Pacing::Lockstep);
+    options.coupled = vec![vec!["a".into(), "b".into()]];
+    let mut rig = Rig::new(&config, options);
+    let actuators = (0..2)
+        .map(|i| sea_config::to_model::actuator_params(&config, i).unwrap())
+        .collect();
+    let mut reference =
+        Simulator::coupled(actuators, Load::FreeMass { mass: 8.0 }, 1e-3, 20).unwrap();
+    rig.boot();
+    rig.bring_up(1, EM);
+    rig.bring_up(2, EM);
+    // Node 1 has done its bring-up SYNCs alone (3) and node 2's (3): the shared plant has
+    // run 5 periods at zero command.
+    assert_eq!(rig.emulator.shared_simulator(1).unwrap().steps(), 5);
+    assert!(rig.emulator.node(1).unwrap().simulator().is_none());
+    let mut out = [Default::default(); 2];
+    for _ in 0..5 {
+        reference
+            .step_coupled(&[0.0, 0.0], &LoadInput::default(), &mut out)
+            .unwrap();
+    }
+    // 150 N and 50 N: the load and both motors accelerate together, the springs share.
+    let mut applied = [0.0, 0.0];
+    for _ in 0..300 {
+        let f = rig.rpdo(1, EM, 0x0F, 150.0);
+        rig.exchange(f);
+        let frames = rig.cycle(2, EM, 0x0F, 50.0);
+        reference
+            .step_coupled(&applied, &LoadInput::default(), &mut out)
+            .unwrap();
+        applied = [150.0, 50.0];
+        for (i, id) in [(0, 1), (1, 2)] {
+            let fb = rig.feedback(&frames, id, EM).unwrap();
+            let o = out[i];
+            assert!((fb.load_position.unwrap() - o.load_position).abs() <= HALF_POSITION);
+            assert!((fb.motor_position - o.motor_position).abs() <= HALF_POSITION);
+            assert!((fb.spring_deflection - o.spring_deflection).abs() <= HALF_DEFLECTION);
+        }
+    }
+    let (x, v) = rig.emulator.shared_load(2).unwrap();
+    assert!(x > 0.01 && v > 0.0, "the shared load moved: {x} m, {v} m/s");
+    // The group is checked.
+    let mut bad = Options::new(Pacing::Lockstep);
+    bad.coupled = vec![vec!["vel".into(), "a".into()]];
+    let hub = LoopbackHub::default();
+    let e = Emulator::with_options(&config, "b", hub.port(BusMode::Fd), bad).unwrap_err();
+    assert!(
+        e.to_string().contains("must be free_mass or mass_gravity"),
+        "{e}"
+    );
+}
+
+#[test]
+fn realtime_pacing_advances_the_physics_by_the_wall_clock() {
+    let config = robot(FIXED, FIXED, FIXED);
+    let mut rig = Rig::new(&config, Options::new(Pacing::Realtime));
+    rig.boot();
+    // The first SYNC starts the clock; the second advances by the whole periods between
+    // the two as the emulator saw them, which lie between these bounds.
+    let a0 = Instant::now();
+    rig.sync();
+    let a1 = Instant::now();
+    // Wall time has to pass for there to be anything to measure (not a synchronisation).
+    std::thread::sleep(Duration::from_millis(30));
+    let b0 = Instant::now();
+    rig.sync();
+    let b1 = Instant::now();
+    let steps = rig.emulator.node(1).unwrap().simulator().unwrap().steps() as f64;
+    let lo = ((b0 - a1).as_secs_f64() / 1e-3).floor();
+    let hi = ((b1 - a0).as_secs_f64() / 1e-3).floor();
+    assert!(
+        lo >= 30.0 && steps >= lo && steps <= hi,
+        "{lo} ≤ {steps} ≤ {hi}"
+    );
+}
+
+#[test]
+fn a_spawned_emulator_answers_on_its_thread_and_takes_jobs() {
+    let config = robot(FIXED, FIXED, FIXED);
+    let hub = LoopbackHub::default();
+    let mut master = hub.port(BusMode::Fd);
+    let emulator = Emulator::new(&config, "b", hub.port(BusMode::Fd), Pacing::Lockstep).unwrap();
+    let running = emulator.spawn();
+    let deadline = || Instant::now() + Duration::from_secs(10);
+    let boot: Vec<u32> = (0..3)
+        .map(|_| master.recv_until(deadline()).unwrap().id().raw())
+        .collect();
+    assert_eq!(boot, vec![0x701, 0x702, 0x703]);
+    // A job: drop node 1's TPDOs from t = 0 for 1 s, acknowledged through a channel.
+    let (tx, rx) = mpsc::channel();
+    running.with(move |e| {
+        let spec = FaultSpec::parse("node=1,at=0s,for=1s,kind=drop-tpdo").unwrap();
+        tx.send(e.inject(spec)).unwrap();
+    });
+    rx.recv_timeout(Duration::from_secs(10)).unwrap().unwrap();
+    master.send(&common::frame(0x000, &[0x01, 0x00])).unwrap();
+    master.send(&common::frame(0x080, &[])).unwrap();
+    let got: Vec<u32> = (0..2)
+        .map(|_| master.recv_until(deadline()).unwrap().id().raw())
+        .collect();
+    assert_eq!(got, vec![0x182, 0x183], "node 1's TPDO is dropped");
+    let emulator = running.stop().unwrap();
+    assert_eq!(emulator.counters().syncs, 1);
+    assert_eq!(emulator.node(1).unwrap().counters().tpdos_dropped, 1);
+}
