@@ -98,6 +98,9 @@ pub enum EmulatorError {
     UnknownNode(u8),
     /// The operation needs a prescribed load and the node has another.
     NotPrescribed(u8),
+    /// A fault that cannot be scheduled (no node for a node's fault, a time or rate that is
+    /// negative or not finite).
+    BadFault(String),
 }
 
 impl fmt::Display for EmulatorError {
@@ -120,6 +123,7 @@ impl fmt::Display for EmulatorError {
             Self::Coupling(m) => write!(f, "coupling: {m}"),
             Self::UnknownNode(n) => write!(f, "no node {n} on this bus"),
             Self::NotPrescribed(n) => write!(f, "node {n} has no prescribed load"),
+            Self::BadFault(m) => write!(f, "fault: {m}"),
         }
     }
 }
@@ -749,6 +753,26 @@ fn check_fault(nodes: &[Node], spec: FaultSpec) -> Result<Scheduled, EmulatorErr
         && !nodes.iter().any(|n| n.id().get() == id)
     {
         return Err(EmulatorError::UnknownNode(id));
+    }
+    let kind = spec.kind.name();
+    if spec.kind.needs_node() && spec.node.is_none() {
+        return Err(EmulatorError::BadFault(format!("{kind} needs a node")));
+    }
+    let number = |what: &str, v: f64, positive: bool| {
+        if v.is_finite() && (v > 0.0 || (!positive && v == 0.0)) {
+            Ok(())
+        } else {
+            Err(EmulatorError::BadFault(format!(
+                "{kind}: {what} {v} is not valid"
+            )))
+        }
+    };
+    number("start time", spec.at, false)?;
+    number("duration", spec.duration, false)?;
+    match spec.kind {
+        FaultKind::DelayTpdo { delay } => number("delay", delay, false)?,
+        FaultKind::Garbage { rate } | FaultKind::Flood { rate, .. } => number("rate", rate, true)?,
+        _ => {}
     }
     Ok(Scheduled {
         spec,

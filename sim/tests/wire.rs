@@ -778,4 +778,24 @@ fn faults_injected_while_running_take_effect() {
         rig.emulator.inject(unknown).unwrap_err().to_string(),
         "no node 9 on this bus"
     );
+    let nodeless = FaultSpec {
+        node: None,
+        ..unknown
+    };
+    assert_eq!(
+        rig.emulator.inject(nodeless).unwrap_err().to_string(),
+        "fault: drop-tpdo needs a node"
+    );
+    let flood = FaultSpec {
+        node: None,
+        kind: FaultKind::Flood {
+            rate: f64::NAN,
+            id: 1,
+        },
+        ..unknown
+    };
+    assert_eq!(
+        rig.emulator.inject(flood).unwrap_err().to_string(),
+        "fault: flood: rate NaN is not valid"
+    );
 }
