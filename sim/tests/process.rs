@@ -298,3 +298,65 @@ fn vcan_sea_sim_process_serves_a_can_fd_bus() {
     let (code, err) = sim.terminate();
     assert_eq!(code, Some(0), "{err}");
 }
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_sea_sim_process_runs_realtime_with_a_command_line_fault() {
+    let ifname = interface("SEA_VCAN_CLASSIC", "vcan0");
+    let mut m = Master {
+        bus: SocketCanBus::open(&ifname, BusMode::Classic).unwrap(),
+    };
+    // minimal.toml paces realtime: heartbeats every 100 ms of wall time (0x1017 default).
+    let config = example("minimal.toml");
+    let sim = Sim::spawn(&[
+        "--bus",
+        &ifname,
+        "--config",
+        &config,
+        "--fault",
+        "node=1,at=0s,kind=drive-fault,code=0x2310",
+    ]);
+    assert_eq!(
+        m.next(Duration::from_secs(60)),
+        classic(0x701, &[0x00]),
+        "boot-up"
+    );
+    m.expect(
+        &classic(0x081, &[0x10, 0x23, 0x03, 0, 0, 0, 0, 0]),
+        "EMCY 0x2310 (generic + current) at t = 0",
+    );
+    let first = m.next(Duration::from_secs(10));
+    let t1 = Instant::now();
+    let second = m.next(Duration::from_secs(10));
+    let t2 = Instant::now();
+    assert_eq!(first, classic(0x701, &[0x7F]), "heartbeat, pre-operational");
+    assert_eq!(
+        second,
+        classic(0x701, &[0x7F]),
+        "heartbeat, pre-operational"
+    );
+    // 100 ms apart by the emulator's clock; the guest is emulated, so only loosely here.
+    let gap = t2 - t1;
+    assert!(
+        gap > Duration::from_millis(30) && gap < Duration::from_secs(2),
+        "{gap:?}"
+    );
+    // The error code over SDO (heartbeats may come in between).
+    m.bus
+        .send(&classic(0x601, &[0x40, 0x3F, 0x60, 0x00, 0, 0, 0, 0]))
+        .unwrap();
+    let answer = loop {
+        let f = m.next(Duration::from_secs(10));
+        if f.id().raw() != 0x701 {
+            break f;
+        }
+    };
+    assert_eq!(
+        answer,
+        classic(0x581, &[0x4B, 0x3F, 0x60, 0x00, 0x10, 0x23, 0, 0]),
+        "0x603F = 0x2310"
+    );
+    let (code, err) = sim.terminate();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("Realtime"), "{err}");
+}
