@@ -280,3 +280,42 @@ fn a_spawned_emulator_answers_on_its_thread_and_takes_jobs() {
     assert_eq!(emulator.counters().syncs, 1);
     assert_eq!(emulator.node(1).unwrap().counters().tpdos_dropped, 1);
 }
+
+#[test]
+fn an_emulator_that_cannot_be_built_says_why() {
+    let config = robot(r#"{ kind = "free_mass", mass = 8.0 }"#, FIXED, FIXED);
+    let hub = LoopbackHub::default();
+    let build = |bus: &str, mode: BusMode, options: Options| {
+        Emulator::with_options(&config, bus, hub.port(mode), options)
+            .unwrap_err()
+            .to_string()
+    };
+    let lockstep = || Options::new(Pacing::Lockstep);
+    assert_eq!(
+        build("x", BusMode::Fd, lockstep()),
+        "no bus \"x\" in the robot file; buses: b"
+    );
+    assert_eq!(
+        build("b", BusMode::Classic, lockstep()),
+        "bus \"b\" is CAN FD in the robot file but the interface was opened classic"
+    );
+    let group = |names: &[&str]| {
+        let mut o = lockstep();
+        o.coupled = vec![names.iter().map(|n| n.to_string()).collect()];
+        o
+    };
+    assert_eq!(
+        build("b", BusMode::Fd, group(&["a"])),
+        "coupling: a group needs at least two actuators: [\"a\"]"
+    );
+    assert_eq!(
+        build("b", BusMode::Fd, group(&["a", "zz"])),
+        "coupling: no actuator \"zz\" on this bus; actuators: a, b, vel"
+    );
+    let mut twice = group(&["a", "b"]);
+    twice.coupled.push(vec!["b".into(), "vel".into()]);
+    assert_eq!(
+        build("b", BusMode::Fd, twice),
+        "coupling: actuator \"b\" is in two groups"
+    );
+}
