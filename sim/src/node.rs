@@ -1,8 +1,8 @@
 //! One emulated drive: a CANopen node (NMT, heartbeat, SDO server, PDOs, EMCY) with a CiA 402
 //! state machine in front of a `sea-model` plant and a deflection sensor.
 //!
-//! The node is sans-I/O: [`Node::handle`] takes a received frame, [`Node::on_sync`] a SYNC,
-//! [`Node::tick`] the passage of time; each pushes the frames the drive sends into an outbox.
+//! The node is sans-I/O: `Node::handle` takes a received frame, `Node::on_sync` a SYNC,
+//! `Node::tick` the passage of time; each pushes the frames the drive sends into an outbox.
 //! Time is the emulator's clock in seconds (simulated time in lockstep, wall time in
 //! realtime).
 //!
