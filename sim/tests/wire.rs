@@ -799,3 +799,37 @@ fn faults_injected_while_running_take_effect() {
         "fault: flood: rate NaN is not valid"
     );
 }
+
+#[test]
+fn tpdo_transmission_type_and_valid_bit_are_obeyed() {
+    let mut rig = Rig::lockstep(&robot(false, PDO_SENSOR));
+    rig.boot();
+    // Transmission type 2: every second SYNC (the first SYNC after start counts as 1).
+    assert_eq!(rig.write(1, 0x1800, 2, SdoData::u8(2)), ok(0x1800, 2));
+    assert_eq!(
+        rig.write(1, 0x1800, 2, SdoData::u8(0)),
+        abort(0x1800, 2, SdoAbortCode::ValueTooLow),
+        "acyclic is not offered"
+    );
+    rig.nmt(Nmt::Start, 1);
+    let sent: Vec<bool> = (0..6).map(|_| has(&rig.sync(), 0x181)).collect();
+    assert_eq!(sent, vec![true, false, true, false, true, false]);
+    // COB-ID bit 31: the TPDO is not valid, nothing is sent; the RPDO likewise ignored.
+    rig.nmt(Nmt::EnterPreOperational, 1);
+    assert_eq!(
+        rig.write(1, 0x1800, 1, SdoData::u32(0x8000_0181)),
+        ok(0x1800, 1)
+    );
+    assert_eq!(
+        rig.write(1, 0x1400, 1, SdoData::u32(0x8000_0201)),
+        ok(0x1400, 1)
+    );
+    rig.nmt(Nmt::Start, 1);
+    assert!((0..4).all(|_| !has(&rig.sync(), 0x181)));
+    rig.cycle(1, EM, 0x06, 0.0);
+    assert_eq!(
+        rig.emulator.node(1).unwrap().snapshot().drive_state,
+        DriveState::SwitchOnDisabled,
+        "an invalid RPDO is not taken"
+    );
+}
