@@ -403,8 +403,11 @@ fn model_agreement(id: u8, kind: DriveKind, command: f64, syncs: usize) -> [f64;
     worst
 }
 
-/// The PDO resolutions: the TPDO rounds each value to its count, so the drive's report
-/// and the model agree to half a count (a hair more for the float division).
+/// The tolerance is the PDO quantisation. The emulator's plant is the same `Simulator`
+/// (same parameters, same period and sub-steps, same held commands), so the physics agree
+/// bit for bit; what the wire adds is rounding each value to its entry's count (half a count
+/// at most; a hair more for the float division), and the sensor's own quantisation, set here
+/// to the deflection's count of 0.5 µm, rounds onto the same grid.
 const HALF: [f64; 5] = [
     0.5 * rn::DEFLECTION_SCALE,
     0.5 * rn::POSITION_SCALE,
