@@ -9,5 +9,8 @@
 
 pub mod budget;
 pub mod ipc;
+pub mod os;
 pub mod ports;
+pub mod rt;
 pub mod rtconfig;
+pub mod sim_mode;

@@ -15,8 +15,9 @@
 //! - the heartbeat: the drive's producer time (0x1017, whole ms) is a third of the consumer
 //!   timeout, so the timeout must be at least 3 ms;
 //! - sea-control's own construction checks (estimator, law, supervisor, gain schedule);
-//! - design targets (`control.design`) are refused until the config → model conversion
-//!   (`config/src/to_model.rs`) exists: gains must be given directly.
+//! - design targets (`control.design`) are turned into gains by `sea-model`'s design rules
+//!   through sea-config's conversion ([`sea_config::to_model::ModelActuator`], eqs. 5.22–5.23
+//!   and their P/PI equivalents), which also refuses targets whose loop is unstable.
 
 use sea_bus::BusMode;
 use sea_config::{self as config, ConfigError, ConfigErrors, Pacing, RobotConfig};
@@ -261,6 +262,13 @@ fn bus_plan(bus: &config::Bus, actuators: Vec<usize>, config: &RobotConfig) -> B
     }
 }
 
+/// A limit for a message: at most 6 decimals, trailing zeros dropped (3276.7, 0.0163835).
+fn num(x: f64) -> String {
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
+
 fn us(s: f64) -> String {
     format!("{:.0} µs", s * 1e6)
 }
@@ -329,6 +337,12 @@ fn check_budget(
         ));
     }
     let mut options = Vec::new();
+    if load.window.worst > window && load.window.worst < period && load.cycle.worst <= period {
+        options.push(format!(
+            "a longer sync window (rt.sync_window_s ≥ {:.6})",
+            (load.window.worst * 1e6).ceil() * 1e-6
+        ));
+    }
     let fitting = (0..n)
         .rev()
         .find(|&m| {
@@ -344,7 +358,7 @@ fn check_budget(
             "at most {fitting} of these actuators on this bus (move {} to another bus)",
             n - fitting
         ));
-    } else {
+    } else if n > 1 {
         options.push("each actuator on a bus of its own".to_string());
     }
     let faster = match plan.timing.data_bitrate {
@@ -381,8 +395,10 @@ fn check_budget(
     Err(config.error_at(
         &format!("bus[{b}]"),
         format!(
-            "{n} actuators at {:.0} Hz do not fit {bus_kind}: {}; would fit: {}",
+            "{n} actuator{} at {:.0} Hz do{} not fit {bus_kind}: {}; would fit: {}",
+            if n == 1 { "" } else { "s" },
             1.0 / period,
+            if n == 1 { "es" } else { "" },
             problems.join(", and "),
             options.join(", or ")
         ),
@@ -444,6 +460,7 @@ fn actuator_plan(
                     "{command_limit} {unit} cannot be sent: the RPDO carries at most ±{max} {unit} \
                      ({:#06x}); use limits.command ≤ {max}",
                     kind.command_object().index,
+                    max = num(max),
                     unit = kind.command_unit(),
                 ),
             ));
@@ -458,7 +475,8 @@ fn actuator_plan(
                 format!(
                     "{} m cannot be measured: the TPDO's spring deflection (0x2000) spans ±{max} m; \
                      use limits.deflection ≤ {max}",
-                    a.limits.deflection
+                    a.limits.deflection,
+                    max = num(max),
                 ),
             ));
         }
@@ -518,36 +536,50 @@ fn actuator_plan(
         .map_err(|e| control_err("limits.command", e));
     let bounds = |field: &'static str, g: f64| Interval::new(field, 0.0, g * GAIN_HEADROOM);
     let mut feedforward = false;
-    let design_refusal = || {
+    // Design targets → gains by the model's design rules (errors already name the field).
+    let designed = || -> Result<sea_model::params::Controller, ConfigError> {
+        sea_config::to_model::ModelActuator::from_config(config, i).map(|m| m.controller)
+    };
+    let wrong_design = |c: &sea_model::params::Controller| {
         config.error_at(
             &at("control.design"),
-            "design targets need the model's design rules (sea-config's conversion to sea-model, \
-             config/src/to_model.rs), which this build of sead does not have yet; give the gains \
-             directly (kp, and ki or kd for the law)",
+            format!("the design rules produced {c:?}, which is not this law's controller"),
         )
     };
     let law: Result<ForceLaw, ConfigError> = match (&a.control.law, limits) {
         (_, Err(e)) => Err(e),
         (config::ControlLaw::P { tuning }, Ok(command_limits)) => match tuning {
-            config::Tuning::Design(_) => Err(design_refusal()),
-            config::Tuning::Gains(g) => bounds("k_bounds", g.kp)
+            config::Tuning::Design(_) => designed().and_then(|c| match c {
+                sea_model::params::Controller::P { k } => Ok(k),
+                other => Err(wrong_design(&other)),
+            }),
+            config::Tuning::Gains(g) => Ok(g.kp),
+        }
+        .and_then(|kp| {
+            bounds("k_bounds", kp)
                 .and_then(|k_bounds| {
                     PLaw::new(PConfig {
-                        gains: PGains { k: g.kp },
+                        gains: PGains { k: kp },
                         k_bounds,
                         command_limits,
                     })
                 })
                 .map(ForceLaw::P)
-                .map_err(|e| control_err("control.kp", e)),
-        },
+                .map_err(|e| control_err("control.kp", e))
+        }),
         (config::ControlLaw::Pi { tuning, dither }, Ok(command_limits)) => match tuning {
-            config::Tuning::Design(_) => Err(design_refusal()),
-            config::Tuning::Gains(g) => bounds("k_bounds", g.kp)
-                .and_then(|k_bounds| Ok((k_bounds, bounds("ki_bounds", g.ki)?)))
+            config::Tuning::Design(_) => designed().and_then(|c| match c {
+                sea_model::params::Controller::PI { k, ki } => Ok((k, ki)),
+                other => Err(wrong_design(&other)),
+            }),
+            config::Tuning::Gains(g) => Ok((g.kp, g.ki)),
+        }
+        .and_then(|(kp, ki)| {
+            bounds("k_bounds", kp)
+                .and_then(|k_bounds| Ok((k_bounds, bounds("ki_bounds", ki)?)))
                 .and_then(|(k_bounds, ki_bounds)| {
                     PiLaw::new(PiConfig {
-                        gains: PiGains { k: g.kp, ki: g.ki },
+                        gains: PiGains { k: kp, ki },
                         k_bounds,
                         ki_bounds,
                         command_limits,
@@ -559,8 +591,8 @@ fn actuator_plan(
                     })
                 })
                 .map(ForceLaw::Pi)
-                .map_err(|e| control_err("control", e)),
-        },
+                .map_err(|e| control_err("control", e))
+        }),
         (
             config::ControlLaw::Pd {
                 tuning,
@@ -569,27 +601,31 @@ fn actuator_plan(
             },
             Ok(command_limits),
         ) => match tuning {
-            config::Tuning::Design(_) => Err(design_refusal()),
-            config::Tuning::Gains(g) => {
-                feedforward = *ff;
-                let tau = derivative_filter_hz.map_or(0.0, |hz| 1.0 / (std::f64::consts::TAU * hz));
-                bounds("kp_bounds", g.kp)
-                    .and_then(|kp_bounds| Ok((kp_bounds, bounds("kd_bounds", g.kd)?)))
-                    .and_then(|(kp_bounds, kd_bounds)| {
-                        PdLaw::new(PdConfig {
-                            gains: PdGains { kp: g.kp, kd: g.kd },
-                            kp_bounds,
-                            kd_bounds,
-                            derivative_time_constant: tau,
-                            derivative_source: DerivativeSource::Error,
-                            feedforward,
-                            command_limits,
-                        })
+            config::Tuning::Design(_) => designed().and_then(|c| match c {
+                sea_model::params::Controller::PD { kp, kd, .. } => Ok((kp, kd)),
+                other => Err(wrong_design(&other)),
+            }),
+            config::Tuning::Gains(g) => Ok((g.kp, g.kd)),
+        }
+        .and_then(|(kp, kd)| {
+            feedforward = *ff;
+            let tau = derivative_filter_hz.map_or(0.0, |hz| 1.0 / (std::f64::consts::TAU * hz));
+            bounds("kp_bounds", kp)
+                .and_then(|kp_bounds| Ok((kp_bounds, bounds("kd_bounds", kd)?)))
+                .and_then(|(kp_bounds, kd_bounds)| {
+                    PdLaw::new(PdConfig {
+                        gains: PdGains { kp, kd },
+                        kp_bounds,
+                        kd_bounds,
+                        derivative_time_constant: tau,
+                        derivative_source: DerivativeSource::Error,
+                        feedforward,
+                        command_limits,
                     })
-                    .map(ForceLaw::Pd)
-                    .map_err(|e| control_err("control", e))
-            }
-        },
+                })
+                .map(ForceLaw::Pd)
+                .map_err(|e| control_err("control", e))
+        }),
     };
     let law = law.and_then(|l| {
         l.check_period(period)

@@ -1,0 +1,305 @@
+//! `sead`: the real-time daemon.
+//!
+//! ```text
+//! sead --config ROBOT.toml [--require-rt] [--lockstep]
+//! sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep]
+//! ```
+//!
+//! Start-up, in order: the robot file → the validated RT plan (every error with file, line
+//! and field; exit 2); SIGTERM/SIGINT handlers; `mlockall`; the buses (SocketCAN, or with
+//! `--sim` in-process loopback hubs with the emulated drives of `sea-sim`, by default for
+//! `examples/sim-robot.toml`); the RT thread (SCHED_FIFO, affinity, stack prefault, then the
+//! loop). Without the privileges for RT it warns, continues and shows the degraded flags in
+//! telemetry and status; `--require-rt` makes that fatal (exit 1). `--lockstep` overrides
+//! the file's pacing. On SIGTERM/SIGINT the RT thread runs the shutdown sequence (zero force,
+//! disable, NMT stop) and the process exits 0. A status line goes to stderr every second
+//! from the main thread (never from the RT thread).
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
+
+use sea_bus::{CanBus, SocketCanBus};
+use sea_config::{Pacing, RobotConfig};
+use sead::os;
+use sead::ports::{self, LoopStatus, SetpointSource, TelemetrySink};
+use sead::rt::{CoreOptions, RtCore};
+use sead::rtconfig::RtPlan;
+use sead::sim_mode;
+
+const USAGE: &str = "usage: sead --config ROBOT.toml [--require-rt] [--lockstep]\n       \
+                     sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep]";
+
+/// The robot `--sim` runs without `--config`.
+const SIM_ROBOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/sim-robot.toml");
+
+struct Args {
+    config: Option<String>,
+    sim: bool,
+    require_rt: bool,
+    lockstep: bool,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut args = Args {
+        config: None,
+        sim: false,
+        require_rt: false,
+        lockstep: false,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--config" => {
+                args.config = Some(it.next().ok_or("--config needs a file")?);
+            }
+            "--sim" => args.sim = true,
+            "--require-rt" => args.require_rt = true,
+            "--lockstep" => args.lockstep = true,
+            "-h" | "--help" => return Err(String::new()),
+            other => return Err(format!("unknown argument {other:?}")),
+        }
+    }
+    if args.config.is_none() && !args.sim {
+        return Err("give --config ROBOT.toml, or --sim".into());
+    }
+    Ok(args)
+}
+
+fn epoch() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_nanos() as u64)
+        .max(1)
+}
+
+fn main() -> ExitCode {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) => {
+            if !e.is_empty() {
+                eprintln!("sead: {e}");
+            }
+            eprintln!("{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    let path = args.config.clone().unwrap_or_else(|| SIM_ROBOT.to_string());
+    let config = match RobotConfig::from_file(&path) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut plan = match RtPlan::from_config(&config) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    if args.lockstep {
+        plan.pacing = Pacing::Lockstep;
+    }
+    let stop = match os::signals::install_stop_handlers() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("sead: cannot install SIGTERM/SIGINT handlers: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let locked = match os::rt::lock_memory(args.require_rt) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("sead: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    for w in &locked.warnings {
+        eprintln!("sead: warning: {w}");
+    }
+    let names: Vec<String> = plan.actuators.iter().map(|a| a.name.clone()).collect();
+    eprintln!(
+        "sead: {} ({}): {} actuators on {} buses at {:.0} Hz, {:?} pacing{}",
+        plan.instance.as_str().unwrap_or("?"),
+        path,
+        plan.actuators.len(),
+        plan.buses.len(),
+        1.0 / plan.period_s,
+        plan.pacing,
+        if args.sim { ", simulated drives" } else { "" }
+    );
+    if args.sim {
+        let mut sim = match sim_mode::start(&config, &plan) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("sead: --sim: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        let ports = std::mem::take(&mut sim.ports);
+        let code = run(&plan, ports, &names, locked, args.require_rt, stop);
+        let failed = sim.stop();
+        if failed > 0 {
+            eprintln!("sead: {failed} emulator(s) ended with a bus error");
+        }
+        code
+    } else {
+        let mut buses = Vec::with_capacity(plan.buses.len());
+        for b in &plan.buses {
+            match SocketCanBus::open(&b.interface, b.mode) {
+                Ok(bus) => buses.push(bus),
+                Err(e) => {
+                    eprintln!(
+                        "sead: bus {:?}: cannot open CAN interface {:?}: {e} (is it up? try \
+                         `sead --sim` to run without hardware)",
+                        b.name, b.interface
+                    );
+                    return ExitCode::from(1);
+                }
+            }
+        }
+        run(&plan, buses, &names, locked, args.require_rt, stop)
+    }
+}
+
+/// Runs the RT thread over `buses` until a stop signal and its shutdown sequence end.
+fn run<B: CanBus + Send + 'static>(
+    plan: &RtPlan,
+    buses: Vec<B>,
+    names: &[String],
+    locked: os::rt::RtBringUp,
+    require_rt: bool,
+    stop: os::signals::StopFlag,
+) -> ExitCode {
+    // Until the IPC layer is wired here, setpoints come from an in-memory channel (nothing
+    // writes it: the drives stay Ready at zero force) and telemetry goes to the status view.
+    let (ipc_ports, rt_ports) = ports::ports(plan.description());
+    let (_writer, setpoints) = ports::memory_setpoints();
+    let (sink, view) = sim_mode::status_telemetry();
+    let status: Arc<LoopStatus> = Arc::clone(&ipc_ports.status);
+    let notifier = match os::notify::Notifier::from_env() {
+        Ok(n) => Some(Arc::new(n)),
+        Err(e) => {
+            eprintln!("sead: warning: sd_notify unavailable: {e}");
+            None
+        }
+    };
+    let notify = |f: &dyn Fn(&os::notify::Notifier) -> std::io::Result<()>| {
+        if let Some(n) = &notifier {
+            // systemd notices a missing notification itself; nothing to do here.
+            let _ = f(n);
+        }
+    };
+    let watchdog = notifier.as_ref().map(|n| {
+        os::notify::spawn_watchdog(
+            Arc::clone(n),
+            Arc::clone(&status),
+            os::notify::watchdog_interval_from_env(),
+            stop,
+        )
+    });
+    let plan_rt = plan.clone();
+    let memory_locked =
+        locked.degraded & sea_protocol::shm::telemetry::DegradedFlags::NO_MLOCK == 0;
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<Vec<String>, String>>();
+    let rt = std::thread::Builder::new()
+        .name("sead-rt".into())
+        .stack_size(os::rt::RT_STACK_BYTES)
+        .spawn(move || {
+            let mut bring_up = locked;
+            match os::rt::bring_up_rt_thread(
+                plan_rt.priority,
+                plan_rt.cpu,
+                memory_locked,
+                require_rt,
+            ) {
+                Ok(b) => bring_up.merge(b),
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e.to_string()));
+                    return;
+                }
+            }
+            let mut core = match RtCore::new(
+                &plan_rt,
+                buses,
+                setpoints,
+                sink,
+                rt_ports,
+                CoreOptions {
+                    daemon_epoch: epoch(),
+                    degraded: bring_up.degraded,
+                },
+            ) {
+                Ok(c) => c,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e.to_string()));
+                    return;
+                }
+            };
+            let _ = ready_tx.send(Ok(bring_up.warnings));
+            run_core(&mut core, stop);
+        });
+    let rt = match rt {
+        Ok(h) => h,
+        Err(e) => {
+            eprintln!("sead: cannot start the RT thread: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    match ready_rx.recv() {
+        Ok(Ok(warnings)) => {
+            for w in warnings {
+                eprintln!("sead: warning: {w}");
+            }
+        }
+        Ok(Err(e)) => {
+            eprintln!("sead: {e}");
+            let _ = rt.join();
+            return ExitCode::from(1);
+        }
+        Err(_) => {
+            eprintln!("sead: the RT thread ended during start-up");
+            return ExitCode::from(1);
+        }
+    }
+    let degraded = status.degraded();
+    if degraded != 0 {
+        eprintln!("sead: running DEGRADED (flags {degraded:#x}): not hard real time");
+    }
+    let mut announced = false;
+    while !stop.is_set() && !rt.is_finished() {
+        // Pacing of the status line, not synchronisation.
+        std::thread::sleep(Duration::from_secs(1));
+        if !announced && status.is_ready() {
+            announced = true;
+            notify(&|n| n.ready("drives up"));
+        }
+        let line = view.line(names);
+        eprintln!(
+            "sead: {line}{}",
+            if degraded != 0 { " [degraded]" } else { "" }
+        );
+        notify(&|n| n.status(&line));
+    }
+    notify(&|n| n.stopping("shutting down: zero force, disable, NMT stop"));
+    eprintln!("sead: stopping: zero force, disable, NMT stop");
+    if rt.join().is_err() {
+        eprintln!("sead: the RT thread panicked");
+        return ExitCode::from(1);
+    }
+    if let Some(Ok(Some(w))) = watchdog {
+        let _ = w.join();
+    }
+    eprintln!("sead: {}", view.line(names));
+    eprintln!("sead: stopped");
+    ExitCode::SUCCESS
+}
+
+fn run_core<B: CanBus, S: SetpointSource, T: TelemetrySink>(
+    core: &mut RtCore<B, S, T>,
+    stop: os::signals::StopFlag,
+) {
+    core.run(&|| stop.is_set());
+}

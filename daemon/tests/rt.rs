@@ -1,0 +1,673 @@
+//! The RT core against the emulator, in-process and lockstep: bring-up on the wire, every
+//! supervisor path, commands, and the shutdown sequence as frames.
+
+mod common;
+
+use common::{CLIENT, Harness, refused};
+use sea_bus::CanBus;
+use sea_control::State;
+use sea_protocol::cia402::DriveState;
+use sea_protocol::frame::{CanId, Frame};
+use sea_protocol::reference_node as rn;
+use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::control::{ControlResult, Gains};
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
+use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags};
+use sea_sim::{FaultKind, FaultSpec};
+use sead::ports::{ReleaseReason, RtCommand, RtReply};
+use sead::rt::drive::{BringUpError, Phase};
+
+/// (COB-ID, payload) of the frames on `bus` that are not SYNC, TPDO1, RPDO1 or heartbeats
+/// other than boot-up: the bring-up conversation.
+fn conversation(h: &Harness, bus: usize) -> Vec<(u32, Vec<u8>)> {
+    h.frames_since(bus, 0)
+        .iter()
+        .filter(|f| {
+            let id = f.id().raw();
+            let heartbeat = (0x701..=0x77F).contains(&id) && f.data() != [0x00];
+            !(id == 0x080
+                || (0x181..=0x1FF).contains(&id)
+                || (0x201..=0x27F).contains(&id)
+                || heartbeat)
+        })
+        .map(|f| (f.id().raw(), f.data().to_vec()))
+        .collect()
+}
+
+fn em() -> ActuatorMask {
+    ActuatorMask::single(0).unwrap()
+}
+
+#[test]
+fn bring_up_on_the_wire_nmt_sdo_cia402() {
+    let mut h = Harness::example("sim-robot.toml");
+    let cycles = h.bring_up();
+    // Reset + 5 SDO round trips + start + TPDO + 2 controlword transitions: a handful of
+    // cycles in lockstep (each answer arrives in the next cycle).
+    assert!(cycles < 20, "bring-up took {cycles} cycles");
+    let vendor = rn::REFERENCE_VENDOR_ID.to_le_bytes();
+    let product = u32::from(rn::DriveKind::EmTorque.raw()).to_le_bytes();
+    let expected: Vec<(u32, Vec<u8>)> = vec![
+        (0x000, vec![0x81, 0x01]),                         // NMT reset node 1
+        (0x701, vec![0x00]),                               // boot-up
+        (0x601, vec![0x40, 0x18, 0x10, 0x01, 0, 0, 0, 0]), // upload 0x1018:1
+        (
+            0x581,
+            [vec![0x43, 0x18, 0x10, 0x01], vendor.to_vec()].concat(),
+        ),
+        (0x601, vec![0x40, 0x18, 0x10, 0x02, 0, 0, 0, 0]), // upload 0x1018:2
+        (
+            0x581,
+            [vec![0x43, 0x18, 0x10, 0x02], product.to_vec()].concat(),
+        ),
+        (0x601, vec![0x40, 0x18, 0x10, 0x03, 0, 0, 0, 0]), // upload 0x1018:3
+    ];
+    let seen = conversation(&h, 0);
+    // The emulator's own boot-up at power-on comes first; the daemon's reset follows.
+    let start = seen
+        .iter()
+        .position(|f| f.0 == 0x000)
+        .expect("an NMT reset on the wire");
+    assert_eq!(seen[start..start + expected.len()], expected[..]);
+    let rest = &seen[start + expected.len()..];
+    // Revision answer, then heartbeat producer 33 ms (0x1017 = 0x0021), mode 10 (0x6060).
+    assert_eq!(rest[0].0, 0x581);
+    assert_eq!(rest[0].1[..4], [0x43, 0x18, 0x10, 0x03]);
+    assert_eq!(rest[1], (0x601, vec![0x2B, 0x17, 0x10, 0x00, 33, 0, 0, 0]));
+    assert_eq!(rest[2], (0x581, vec![0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0]));
+    assert_eq!(rest[3], (0x601, vec![0x2F, 0x60, 0x60, 0x00, 10, 0, 0, 0]));
+    assert_eq!(rest[4], (0x581, vec![0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0]));
+    assert_eq!(rest[5], (0x000, vec![0x01, 0x01]), "NMT start node 1");
+    // Then CiA 402 through the RPDO: shutdown (0x0006), switch on (0x0007), and no enable
+    // operation (0x000F) until a client enables.
+    let controlwords: Vec<u16> = h
+        .frames_since(0, 0)
+        .iter()
+        .filter(|f| f.id().raw() == 0x201)
+        .map(|f| u16::from_le_bytes([f.data()[0], f.data()[1]]))
+        .collect();
+    assert!(controlwords.contains(&0x0006) && controlwords.contains(&0x0007));
+    assert!(!controlwords.contains(&0x000F), "{controlwords:x?}");
+    h.run(20);
+    let t = h.tele(0);
+    assert_eq!(t.state(), Some(ActuatorState::Ready));
+    assert_eq!(t.drive_state(), Some(DriveState::SwitchedOn));
+    assert_eq!(t.command, 0.0, "ready: zero command");
+    assert_eq!(
+        h.tele(1).state(),
+        Some(ActuatorState::Ready),
+        "hydro on the FD bus"
+    );
+    assert!(h.ipc.status.is_ready());
+    assert_eq!(t.missed_frames, 0);
+}
+
+#[test]
+fn identity_mismatch_fails_bring_up_with_the_flag() {
+    let config =
+        sea_config::RobotConfig::from_file(common::example_path("sim-robot.toml")).unwrap();
+    let mut h = Harness::with(
+        config,
+        |plan| plan.actuators[0].identity.product_code = 99,
+        |_, _| {},
+    );
+    h.run_until(100, |h| {
+        matches!(h.core.bring_up_phase(0), Some(Phase::Failed(_)))
+    });
+    assert_eq!(
+        h.core.bring_up_phase(0),
+        Some(Phase::Failed(BringUpError::IdentityMismatch {
+            addr: rn::PRODUCT_CODE,
+            expected: 99,
+            got: u32::from(rn::DriveKind::EmTorque.raw()),
+        }))
+    );
+    assert!(h.faults(0).contains(FaultFlags::BRING_UP_FAILED));
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
+    // The drive was never started, so it gets no RPDO.
+    assert!(h.frames_since(0, 0).iter().all(|f| f.id().raw() != 0x201));
+    // The other actuator is unaffected.
+    h.run_until(100, |h| h.core.supervisor_state(1) == Some(State::Ready));
+}
+
+#[test]
+fn sensor_timeout_disables_only_that_actuator() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    h.enable(1);
+    let at = h.emulators[0].time() + 0.002;
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at,
+            duration: 1.0,
+            kind: FaultKind::DropTpdo,
+        })
+        .unwrap();
+    for _ in 0..20 {
+        h.send_setpoints(
+            CLIENT,
+            &[
+                (0, ActuatorSetpoint::force(10.0)),
+                (1, ActuatorSetpoint::force(10.0)),
+            ],
+        );
+        h.cycle();
+    }
+    let t = h.tele(0);
+    assert_eq!(t.state(), Some(ActuatorState::Fault));
+    assert!(
+        h.faults(0).contains(FaultFlags::SENSOR_TIMEOUT),
+        "{:#x}",
+        t.faults
+    );
+    assert!(
+        t.missed_frames >= 3,
+        "3 missing cycles make the fault (default)"
+    );
+    // Disabled at once (no trustworthy force): disable voltage on the wire.
+    let last_cw = h
+        .frames_since(0, h.cycles - 2)
+        .iter()
+        .filter(|f| f.id().raw() == 0x201)
+        .map(|f| u16::from_le_bytes([f.data()[0], f.data()[1]]))
+        .next_back();
+    assert_eq!(last_cw, Some(0x0000));
+    // The hydraulic actuator on the other bus keeps tracking.
+    let hyd = h.tele(1);
+    assert_eq!(hyd.state(), Some(ActuatorState::Enabled));
+    assert_eq!(hyd.faults, 0);
+    assert_eq!(hyd.desired_force, 10.0);
+}
+
+#[test]
+fn heartbeat_loss_latches() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    let at = h.emulators[0].time() + 0.001;
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at,
+            duration: 10.0,
+            kind: FaultKind::HeartbeatStop,
+        })
+        .unwrap();
+    // Timeout 0.1 s (default) after the last beat; beats every 33 ms: by 0.15 s at most.
+    let n = h.run_until(200, |h| h.faults(0).contains(FaultFlags::HEARTBEAT_LOST));
+    assert!(n >= 60, "not before the timeout: {n} cycles");
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
+    assert_eq!(h.tele(1).state(), Some(ActuatorState::Ready));
+}
+
+#[test]
+fn stale_setpoint_zero_force_then_disable() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..100 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(200.0))]);
+        h.cycle();
+    }
+    assert_eq!(h.tele(0).desired_force, 200.0);
+    // No more setpoints: stale after 50 ms (default), then zero force 0.5 s, then disable.
+    let n = h.run_until(100, |h| h.faults(0).contains(FaultFlags::SETPOINT_STALE));
+    assert!(
+        (49..=52).contains(&n),
+        "stale after {n} cycles (50 ms at 1 kHz)"
+    );
+    h.run(100);
+    let t = h.tele(0);
+    assert_eq!(t.desired_force, 0.0, "zero force phase");
+    assert_eq!(
+        t.drive_state(),
+        Some(DriveState::OperationEnabled),
+        "still enabled"
+    );
+    assert!(
+        t.measured_force.abs() < 50.0,
+        "the spring unloads: {} N",
+        t.measured_force
+    );
+    h.run(420);
+    assert_eq!(
+        h.tele(0).drive_state(),
+        Some(DriveState::SwitchOnDisabled),
+        "then disabled"
+    );
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
+}
+
+fn limit_robot(extra_limits: &str, load: &str) -> String {
+    format!(
+        r#"
+[instance]
+name = "limits"
+[rt]
+rate_hz = 1000.0
+[[bus]]
+name = "b"
+interface = "vcan0"
+[[actuator]]
+name = "em"
+bus = "b"
+node_id = 1
+kind = "em"
+spring = {{ stiffness = 286000.0 }}
+em = {{ motor_mass = 128.0, damping = 2500.0, force_limit = 1350.0, velocity_limit = 0.25 }}
+limits = {{ force = 1350.0, deflection = 0.005, command = 1350.0{extra_limits} }}
+control = {{ law = "pd", kp = 16.0, kd = 0.16, feedforward = true, derivative_filter_hz = 200.0 }}
+load = {load}
+"#
+    )
+}
+
+#[test]
+fn force_limit() {
+    // A free 1 kg load pushed with 2 kN while the loop is only Ready (limits are watched).
+    let mut h = Harness::parse(&limit_robot("", r#"{ kind = "free_mass", mass = 1.0 }"#));
+    h.bring_up();
+    h.emulators[0].set_load_force(1, -2000.0).unwrap();
+    h.run_until(200, |h| h.tele(0).state() == Some(ActuatorState::Fault));
+    assert!(
+        h.faults(0).contains(FaultFlags::FORCE_LIMIT),
+        "{:#x}",
+        h.tele(0).faults
+    );
+}
+
+#[test]
+fn deflection_limit() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    let at = h.emulators[0].time() + 0.001;
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at,
+            duration: 1.0,
+            kind: FaultKind::SensorOutOfRange,
+        })
+        .unwrap();
+    h.run(5);
+    assert!(
+        h.faults(0).contains(FaultFlags::DEFLECTION_LIMIT),
+        "{:#x}",
+        h.tele(0).faults
+    );
+}
+
+#[test]
+fn position_limit() {
+    // 100 N on a fixed load moves the motor by F/k_s = 0.35 mm, beyond a ±0.2 mm window.
+    let mut h = Harness::parse(&limit_robot(
+        ", position = [-0.0002, 0.0002]",
+        r#"{ kind = "fixed" }"#,
+    ));
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..300 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(100.0))]);
+        h.cycle();
+        if h.tele(0).state() == Some(ActuatorState::Fault) {
+            break;
+        }
+    }
+    assert!(
+        h.faults(0).contains(FaultFlags::POSITION_LIMIT),
+        "{:#x}",
+        h.tele(0).faults
+    );
+}
+
+#[test]
+fn command_limit_clamps_never_exceeds() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    let mut peak: f64 = 0.0;
+    for _ in 0..200 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(1300.0))]);
+        h.cycle();
+        peak = peak.max(h.tele(0).command.abs());
+    }
+    // K_p·e + F_d = 16·1300 + 1300 N at the step: clamped to limits.command = 1350 N.
+    assert_eq!(peak, 1350.0);
+}
+
+#[test]
+fn drive_fault_and_emcy_latch_then_clear_brings_up_again() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    let at = h.emulators[0].time() + 0.001;
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at,
+            duration: 0.0,
+            kind: FaultKind::DriveFault { code: 0x2310 },
+        })
+        .unwrap();
+    for _ in 0..5 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(10.0))]);
+        h.cycle();
+    }
+    let t = h.tele(0);
+    assert_eq!(t.state(), Some(ActuatorState::Fault));
+    assert!(
+        h.faults(0)
+            .contains(FaultFlags::DRIVE_FAULT | FaultFlags::EMCY)
+    );
+    assert_eq!(t.last_emcy_code, 0x2310);
+    assert_eq!(t.drive_state(), Some(DriveState::Fault));
+    // Enable refused while latched.
+    let r = h.command(RtCommand::Enable {
+        request_id: 5,
+        actuators: em(),
+    });
+    assert_eq!(refused(r), Some(ControlResult::Faulted));
+    // Clear: fault reset (0x0080) on the wire, EMCY 0x0000 back, bring-up again, Ready.
+    let from = h.cycles;
+    let r = h.command(RtCommand::ClearFaults {
+        request_id: 6,
+        actuators: em(),
+    });
+    assert_eq!(r, RtReply::Done { request_id: 6 });
+    h.run_until(100, |h| h.core.supervisor_state(0) == Some(State::Ready));
+    let frames = h.frames_since(0, from);
+    assert!(
+        frames
+            .iter()
+            .any(|f| f.id().raw() == 0x201 && f.data()[..2] == [0x80, 0x00])
+    );
+    assert!(
+        frames
+            .iter()
+            .any(|f| f.id().raw() == 0x081 && f.data()[..2] == [0x00, 0x00])
+    );
+    assert!(
+        frames
+            .iter()
+            .any(|f| f.id().raw() == 0x000 && f.data() == [0x81, 0x01])
+    );
+    assert_eq!(h.tele(0).faults, 0);
+}
+
+#[test]
+fn emcy_alone_latches_with_its_code() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    // An EMCY (0x4210, temperature) from node 1 without a drive fault.
+    let emcy = Frame::classic(
+        CanId::standard(0x081).unwrap(),
+        &[0x10, 0x42, 0x09, 0, 0, 0, 0, 0],
+    )
+    .unwrap();
+    h.sniffers[0].send(&emcy).unwrap();
+    h.run(2);
+    let t = h.tele(0);
+    assert_eq!(t.state(), Some(ActuatorState::Fault));
+    assert!(h.faults(0).contains(FaultFlags::EMCY));
+    assert!(!h.faults(0).contains(FaultFlags::DRIVE_FAULT));
+    assert_eq!(t.last_emcy_code, 0x4210);
+}
+
+#[test]
+fn bad_and_unowned_setpoints_are_rejected_and_counted() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..5 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(50.0))]);
+        h.cycle();
+    }
+    assert_eq!(h.tele(0).rejected_setpoints, 0);
+    let cases = [
+        ActuatorSetpoint::force(f64::NAN),
+        ActuatorSetpoint::force(f64::INFINITY),
+        ActuatorSetpoint::force(1e6), // beyond limits.force
+        ActuatorSetpoint {
+            mode: 9,
+            ..ActuatorSetpoint::force(1.0)
+        },
+    ];
+    for (n, bad) in cases.into_iter().enumerate() {
+        h.send_setpoints(CLIENT, &[(0, bad)]);
+        h.cycle();
+        let t = h.tele(0);
+        assert_eq!(t.rejected_setpoints, n as u64 + 1, "case {n}: {bad:?}");
+        assert_eq!(t.desired_force, 50.0, "case {n}: never applied");
+    }
+    // Another client's setpoint for an owned actuator, and one for an unowned actuator.
+    h.send_setpoints(9, &[(0, ActuatorSetpoint::force(-50.0))]);
+    h.send_setpoints(CLIENT, &[(1, ActuatorSetpoint::force(5.0))]);
+    h.cycle();
+    assert_eq!(h.tele(0).rejected_setpoints, 5);
+    assert_eq!(h.tele(0).desired_force, 50.0);
+    assert_eq!(h.tele(1).rejected_setpoints, 1, "actuator 1 is unowned");
+    // A frame of another contract version is rejected for every actuator it names.
+    let mut f = SetpointFrame::new(CLIENT);
+    f.set(0, ActuatorSetpoint::force(1.0));
+    f.version = 99;
+    h.send_frame(f);
+    h.cycle();
+    assert_eq!(h.tele(0).rejected_setpoints, 6);
+}
+
+#[test]
+fn client_death_goes_to_the_safe_state_and_latches() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..50 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(300.0))]);
+        h.cycle();
+    }
+    let r = h.command(RtCommand::ReleaseToSafe {
+        request_id: 0,
+        actuators: em(),
+        reason: ReleaseReason::ClientLost,
+    });
+    assert_eq!(r, RtReply::Done { request_id: 0 });
+    h.run(5);
+    let t = h.tele(0);
+    assert_eq!(t.state(), Some(ActuatorState::Fault));
+    assert!(h.faults(0).contains(FaultFlags::CLIENT_LOST));
+    assert_eq!(t.command, 0.0);
+    assert_eq!(t.desired_force, 0.0);
+    assert_eq!(
+        t.drive_state(),
+        Some(DriveState::SwitchOnDisabled),
+        "drive disabled"
+    );
+    let r = h.command(RtCommand::Enable {
+        request_id: 2,
+        actuators: em(),
+    });
+    assert_eq!(refused(r), Some(ControlResult::Faulted));
+    let r = h.command(RtCommand::ClearFaults {
+        request_id: 3,
+        actuators: em(),
+    });
+    assert_eq!(r, RtReply::Done { request_id: 3 });
+    // Telemetry of the cycle that applied the command was published before it.
+    h.run(3);
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Ready));
+    assert_eq!(h.tele(0).faults, 0);
+    assert_eq!(
+        h.tele(0).drive_state(),
+        Some(DriveState::SwitchedOn),
+        "back to switched on"
+    );
+}
+
+#[test]
+fn commands_all_or_none_and_gains() {
+    let mut h = Harness::example("sim-robot.toml");
+    // Before bring-up: not ready.
+    let r = h.command(RtCommand::Enable {
+        request_id: 1,
+        actuators: em(),
+    });
+    assert_eq!(refused(r), Some(ControlResult::NotReady));
+    h.bring_up();
+    let r = h.command(RtCommand::Enable {
+        request_id: 1,
+        actuators: ActuatorMask::single(5).unwrap(),
+    });
+    assert_eq!(refused(r), Some(ControlResult::NoSuchActuator));
+    // Enable without a fresh setpoint: a stale setpoint is a present condition.
+    let r = h.command(RtCommand::Enable {
+        request_id: 1,
+        actuators: em(),
+    });
+    assert_eq!(refused(r), Some(ControlResult::Faulted));
+    assert_eq!(h.core.supervisor_state(0), Some(State::Ready));
+    // Gains: PD on the EM actuator (feedforward must stay 1), PI gains refused for it.
+    let pd = Gains {
+        kp: 8.0,
+        ki: 0.0,
+        kd: 0.1,
+        feedforward: 1.0,
+    };
+    let r = h.command(RtCommand::SetGains {
+        request_id: 3,
+        actuators: em(),
+        gains: pd,
+    });
+    assert_eq!(r, RtReply::Done { request_id: 3 });
+    assert_eq!(
+        h.core.law_gains(0),
+        Some(sea_control::Gains::Pd(sea_control::PdGains {
+            kp: 8.0,
+            kd: 0.1
+        }))
+    );
+    // Both actuators at once with PD gains: the hydraulic PI refuses, so neither changes.
+    let r = h.command(RtCommand::SetGains {
+        request_id: 4,
+        actuators: ActuatorMask::first(2),
+        gains: Gains { kp: 4.0, ..pd },
+    });
+    assert_eq!(refused(r), Some(ControlResult::InvalidGains));
+    assert_eq!(
+        h.core.law_gains(0),
+        Some(sea_control::Gains::Pd(sea_control::PdGains {
+            kp: 8.0,
+            kd: 0.1
+        }))
+    );
+    // Beyond the headroom (4 × 16).
+    let r = h.command(RtCommand::SetGains {
+        request_id: 5,
+        actuators: em(),
+        gains: Gains { kp: 65.0, ..pd },
+    });
+    assert_eq!(refused(r), Some(ControlResult::InvalidGains));
+}
+
+#[test]
+fn garbage_frames_are_counted_never_fatal() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    // A TPDO1 of node 1 one byte short: rejected by the strict decoder.
+    let short = Frame::classic(CanId::standard(0x181).unwrap(), &[0; 7]).unwrap();
+    h.sniffers[0].send(&short).unwrap();
+    // An unknown node's heartbeat: not ours.
+    let other = Frame::classic(CanId::standard(0x705).unwrap(), &[0x05]).unwrap();
+    h.sniffers[0].send(&other).unwrap();
+    h.run(3);
+    assert_eq!(h.tele(0).rejected_frames, 1);
+    assert!(h.core.bus_counters(0).unwrap().rejected >= 1);
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Ready));
+}
+
+#[test]
+fn shutdown_sequence_on_the_wire() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..100 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(300.0))]);
+        h.cycle();
+    }
+    let from = h.cycles;
+    h.core.request_shutdown();
+    let n = h.run_until(200, |h| {
+        h.core.is_finished() && h.core.bring_up_phase(0) == Some(Phase::Idle)
+    });
+    assert!(n < 80, "bounded: {n} cycles");
+    // RPDOs of node 1: enable operation with a zero-force command first, then disable
+    // voltage (0x0000), then NMT stop 02 01, and nothing from the daemon after it.
+    let frames = h.frames_since(0, from);
+    let cws: Vec<u16> = frames
+        .iter()
+        .filter(|f| f.id().raw() == 0x201)
+        .map(|f| u16::from_le_bytes([f.data()[0], f.data()[1]]))
+        .collect();
+    let first_disable = cws
+        .iter()
+        .position(|&c| c == 0x0000)
+        .expect("disable voltage");
+    assert!(
+        first_disable >= 40,
+        "zero force held 50 ms first: {first_disable}"
+    );
+    assert!(cws[..first_disable].iter().all(|&c| c == 0x000F));
+    let stop = frames
+        .iter()
+        .position(|f| f.id().raw() == 0x000 && f.data() == [0x02, 0x01])
+        .expect("NMT stop node 1");
+    assert!(
+        frames[stop + 1..].iter().all(|f| f.id().raw() != 0x201),
+        "no RPDO after stop"
+    );
+    assert!(
+        frames
+            .iter()
+            .any(|f| f.id().raw() == 0x000 && f.data() == [0x02, 0x01]),
+        "NMT stop"
+    );
+    // The FD bus's node gets its stop too.
+    assert!(
+        h.frames_since(1, from)
+            .iter()
+            .any(|f| f.id().raw() == 0x000 && f.data() == [0x02, 0x01])
+    );
+    // The drive has it once it handles its frames.
+    h.emulators[0].poll().unwrap();
+    assert_eq!(
+        h.emulators[0].node(1).unwrap().snapshot().nmt,
+        sea_protocol::heartbeat::NmtState::Stopped
+    );
+}
+
+#[test]
+fn bring_up_failure_is_typed_and_latched() {
+    // A drive that never answers: the robot file's node 1, but the emulator has node 2.
+    let text = std::fs::read_to_string(common::example_path("minimal.toml")).unwrap();
+    let mut h = Harness::parse(&text);
+    // Drop every frame the emulator would see by replacing its endpoint's hub: simplest is
+    // to stop polling it, which the harness cannot; instead silence the node's answers by
+    // running the core alone.
+    h.emulators.clear();
+    // Three attempts of 2 s each (BOOT_TIMEOUT_S) at 1 kHz.
+    h.run_until(7000, |h| {
+        matches!(h.core.bring_up_phase(0), Some(Phase::Failed(_)))
+    });
+    assert_eq!(
+        h.core.bring_up_phase(0),
+        Some(Phase::Failed(BringUpError::NoBootUp))
+    );
+    assert!(h.faults(0).contains(FaultFlags::BRING_UP_FAILED));
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
+    // Three NMT resets (one per attempt).
+    let resets = h
+        .frames_since(0, 0)
+        .iter()
+        .filter(|f| f.id().raw() == 0 && f.data() == [0x81, 0x01])
+        .count();
+    assert_eq!(resets, 3);
+}
