@@ -234,6 +234,12 @@ impl BringUp {
         matches!(self.phase, Phase::Start | Phase::Cia402 | Phase::Up)
     }
 
+    /// Whether a request is outstanding whose answer (boot-up message, SDO response) the
+    /// cycle should wait for, within the sync window, like a TPDO.
+    pub fn awaits_answer(&self) -> bool {
+        self.sent && matches!(self.phase, Phase::Reset | Phase::Sdo(_))
+    }
+
     /// (Re)starts from the NMT reset.
     pub fn begin(&mut self) {
         self.enter(Phase::Reset);

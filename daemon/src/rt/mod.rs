@@ -65,6 +65,11 @@ use drive::{BringUp, Event, Observed, Phase, ready_controlword};
 /// Frames received per bus per cycle at most (a flood cannot keep the loop busy past it).
 pub const MAX_FRAMES_PER_BUS_PER_CYCLE: usize = 512;
 
+/// How long a lockstep cycle waits for the drives' TPDOs (wall time): lockstep starts the
+/// next cycle when the emulator has answered, whatever the machine's load; a drive that
+/// does not answer within this bound is counted missing as in realtime pacing.
+pub const LOCKSTEP_COLLECT_TIMEOUT: Duration = Duration::from_millis(100);
+
 /// Cycles the shutdown sequence holds closed-loop zero force on enabled actuators.
 pub const SHUTDOWN_ZERO_FORCE_S: f64 = 0.05;
 
@@ -330,6 +335,22 @@ impl ActuatorRt {
     /// Whether its TPDO is expected this cycle.
     fn expects_tpdo(&self) -> bool {
         self.bring_up.started()
+    }
+
+    /// How many frames the cycle waits for from this drive: its TPDO, and the answer to an
+    /// outstanding bring-up request (so lockstep bring-up advances with the drive, not with
+    /// the wall clock; in realtime both wait within the sync window only).
+    fn awaited(&self) -> usize {
+        usize::from(self.expects_tpdo()) + usize::from(self.bring_up.awaits_answer())
+    }
+
+    /// Of [`awaited`](Self::awaited), how many have arrived.
+    fn arrived(&self) -> usize {
+        usize::from(self.expects_tpdo() && self.feedback.is_some())
+            + usize::from(
+                self.bring_up.awaits_answer()
+                    && (self.observed.booted || self.observed.sdo.is_some()),
+            )
     }
 
     fn receive(&mut self, message: &Message, now: f64) {
@@ -642,16 +663,13 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
     pub fn collect(&mut self, deadline: Instant) {
         let now = self.now_s;
         for b in &mut self.buses {
-            let mut pending = b
+            let mut pending: usize = b
                 .actuators
                 .iter()
                 .take(b.count)
-                .filter(|&&i| {
-                    self.actuators
-                        .get(usize::from(i))
-                        .is_some_and(ActuatorRt::expects_tpdo)
-                })
-                .count();
+                .filter_map(|&i| self.actuators.get(usize::from(i)))
+                .map(ActuatorRt::awaited)
+                .sum();
             let mut received = 0;
             loop {
                 if received >= MAX_FRAMES_PER_BUS_PER_CYCLE {
@@ -698,11 +716,9 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     }
                     continue;
                 };
-                let had = a.feedback.is_some();
+                let before = a.arrived();
                 a.receive(&message, now);
-                if !had && a.feedback.is_some() && a.expects_tpdo() {
-                    pending = pending.saturating_sub(1);
-                }
+                pending = pending.saturating_sub(a.arrived().saturating_sub(before));
             }
         }
     }
@@ -1190,8 +1206,12 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 Pacing::Lockstep => clock::now_ns(),
             };
             self.begin_cycle(wake);
+            let window = match self.pacing {
+                Pacing::Realtime => Duration::from_nanos(self.sync_window_ns),
+                Pacing::Lockstep => LOCKSTEP_COLLECT_TIMEOUT,
+            };
             let deadline = Instant::now()
-                .checked_add(Duration::from_nanos(self.sync_window_ns))
+                .checked_add(window)
                 .unwrap_or_else(Instant::now);
             self.collect(deadline);
             self.end_cycle();
