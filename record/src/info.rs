@@ -1,0 +1,123 @@
+//! The low-rate channel `/sea/info`: the daemon's static description as JSON, with its JSON
+//! Schema.
+
+use core::fmt::Write as _;
+
+use sea_protocol::reference_node::DriveKind;
+use sea_protocol::shm::control::DaemonInfo;
+use sea_protocol::shm::{FixedName, MAX_ACTUATORS};
+
+/// The schema name of the info channel.
+pub const INFO_SCHEMA_NAME: &str = "sea.DaemonInfo";
+
+/// The JSON Schema of the info messages.
+pub const INFO_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "sea.DaemonInfo",
+  "description": "sead's static description, written at the start of every file and on change",
+  "type": "object",
+  "properties": {
+    "instance": { "type": ["string", "null"] },
+    "contract_version": { "type": "integer" },
+    "actuator_count": { "type": "integer" },
+    "period_ns": { "type": "integer" },
+    "daemon_epoch": { "type": "integer" },
+    "daemon_pid": { "type": "integer" },
+    "degraded": { "type": "integer" },
+    "actuators": {
+      "type": "array",
+      "items": {
+        "type": "object",
+        "properties": {
+          "index": { "type": "integer" },
+          "name": { "type": ["string", "null"] },
+          "kind": { "type": "string" },
+          "kind_raw": { "type": "integer" },
+          "owner_client_id": { "type": "integer" }
+        }
+      }
+    }
+  }
+}"#;
+
+/// A stored name, or JSON `null` if it is not valid (it may come from another process; a
+/// valid name needs no escaping).
+fn name_json(out: &mut String, name: &FixedName) {
+    match name.as_str() {
+        Ok(s) => {
+            let _ = write!(out, "\"{s}\"");
+        }
+        Err(_) => out.push_str("null"),
+    }
+}
+
+fn kind_name(raw: u8) -> &'static str {
+    match DriveKind::from_raw(raw) {
+        Some(DriveKind::EmTorque) => "em_torque",
+        Some(DriveKind::VelocitySource) => "velocity_source",
+        Some(DriveKind::HydraulicValve) => "hydraulic_valve",
+        None => "unknown",
+    }
+}
+
+/// `info` as one line of JSON (the configured actuators only), into `out`.
+pub fn info_json(info: &DaemonInfo, out: &mut String) {
+    out.clear();
+    out.push_str("{\"instance\":");
+    name_json(out, &info.instance);
+    let _ = write!(
+        out,
+        ",\"contract_version\":{},\"actuator_count\":{},\"period_ns\":{},\"daemon_epoch\":{},\
+         \"daemon_pid\":{},\"degraded\":{},\"actuators\":[",
+        info.contract_version,
+        info.actuator_count,
+        info.period_ns,
+        info.daemon_epoch,
+        info.daemon_pid,
+        info.degraded
+    );
+    let n = (info.actuator_count as usize).min(MAX_ACTUATORS);
+    for i in 0..n {
+        if i > 0 {
+            out.push(',');
+        }
+        let _ = write!(out, "{{\"index\":{i},\"name\":");
+        name_json(out, &info.actuator_names[i]);
+        let _ = write!(
+            out,
+            ",\"kind\":\"{}\",\"kind_raw\":{},\"owner_client_id\":{}}}",
+            kind_name(info.actuator_kinds[i]),
+            info.actuator_kinds[i],
+            info.owners[i]
+        );
+    }
+    out.push_str("]}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_lists_the_configured_actuators() {
+        let mut info = DaemonInfo::EMPTY;
+        info.instance = FixedName::new("bench").unwrap();
+        info.actuator_count = 2;
+        info.period_ns = 1_000_000;
+        info.actuator_kinds[0] = DriveKind::EmTorque.raw();
+        info.actuator_kinds[1] = 9;
+        info.actuator_names[0] = FixedName::new("knee").unwrap();
+        info.actuator_names[2] = FixedName::new("unused").unwrap();
+        info.owners[0] = 5;
+        let mut s = String::new();
+        info_json(&info, &mut s);
+        assert_eq!(
+            s,
+            "{\"instance\":\"bench\",\"contract_version\":1,\"actuator_count\":2,\
+             \"period_ns\":1000000,\"daemon_epoch\":0,\"daemon_pid\":0,\"degraded\":0,\
+             \"actuators\":[{\"index\":0,\"name\":\"knee\",\"kind\":\"em_torque\",\"kind_raw\":1,\
+             \"owner_client_id\":5},{\"index\":1,\"name\":null,\"kind\":\"unknown\",\
+             \"kind_raw\":9,\"owner_client_id\":0}]}"
+        );
+    }
+}

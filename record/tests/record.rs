@@ -1,0 +1,364 @@
+//! Recording tests: a 10 s run at 1 kHz read back completely and equal, files cut anywhere
+//! and a recorder killed with SIGKILL lose at most the open chunk, rotation keeps every cycle.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use common::{PERIOD_NS, T0_NS, fill, info};
+use sea_protocol::shm::telemetry::TelemetryFrame;
+use sea_record::{
+    INFO_TOPIC, ReadError, ReadSummary, Recorded, Recorder, RecorderConfig, Rotation,
+    TELEMETRY_TOPIC, read_back, read_file,
+};
+
+/// A fresh directory for one test under cargo's per-target temporary directory.
+fn test_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("sea-record")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Writes frames `range` of a synthetic run with `count` actuators.
+fn write_frames(r: &mut Recorder, count: u32, range: std::ops::Range<u64>) {
+    let mut f = TelemetryFrame::new(count);
+    for seq in range {
+        fill(&mut f, count, seq);
+        r.write(&f).unwrap();
+    }
+}
+
+/// Reads `bytes`, checking every frame against the synthetic one of its sequence number, and
+/// that sequence numbers run contiguously from `first`. Returns the summary, the number of
+/// frames and the info texts.
+fn check(bytes: &[u8], count: u32, first: u64) -> (ReadSummary, u64, Vec<String>) {
+    let mut expected = TelemetryFrame::new(count);
+    let mut next = first;
+    let mut infos = Vec::new();
+    let summary = read_back(bytes, |m| match m {
+        Recorded::Telemetry { log_time, frame } => {
+            assert_eq!(frame.sequence, next, "contiguous sequence numbers");
+            fill(&mut expected, count, next);
+            // Exact equality: CDR carries the f64 bits unchanged.
+            assert_eq!(frame, &expected, "frame {next} equals what was written");
+            assert_eq!(log_time, frame.timestamp_ns, "log time = publish time");
+            next += 1;
+        }
+        Recorded::Info { json, .. } => infos.push(json.to_owned()),
+    })
+    .unwrap();
+    assert_eq!(summary.telemetry_messages, next - first);
+    (summary, next - first, infos)
+}
+
+#[test]
+fn ten_seconds_at_1khz_read_back_completely() {
+    let dir = test_dir("ten_seconds");
+    let path = dir.join("run.mcap");
+    let count = 6;
+    let mut daemon = info(count);
+    let mut r = Recorder::create(RecorderConfig::new(&path), &daemon, T0_NS).unwrap();
+    write_frames(&mut r, count, 0..5_000);
+    // An owner changes mid-run: one more info message; an unchanged one adds none.
+    daemon.owners[2] = 77;
+    r.set_info(&daemon, T0_NS + 5_000 * PERIOD_NS).unwrap();
+    r.set_info(&daemon, T0_NS + 5_000 * PERIOD_NS).unwrap();
+    write_frames(&mut r, count, 5_000..10_000);
+    let written = r.finish().unwrap();
+    assert_eq!(written.frames, 10_000);
+    assert_eq!(written.info_messages, 2);
+    assert_eq!(written.files.as_slice(), std::slice::from_ref(&path));
+    // 100 ms at 1 kHz: a chunk per 100 frames, plus the first one holding the info alone.
+    assert_eq!(written.chunks, 101);
+
+    let bytes = std::fs::read(&path).unwrap();
+    let (summary, frames, infos) = check(&bytes, count, 0);
+    assert_eq!(frames, 10_000, "every cycle of the 10 s present");
+    assert_eq!(summary.tail_error, None, "a finished file reads to its end");
+    assert_eq!(infos.len(), 2);
+    assert!(
+        infos[0].contains("\"name\":\"joint_5\"")
+            && infos[0].contains("\"instance\":\"synthetic\"")
+    );
+    assert!(infos[1].contains("\"index\":2,\"name\":\"joint_2\",\"kind\":\"hydraulic_valve\",\"kind_raw\":3,\"owner_client_id\":77"));
+
+    // The container: zstd chunks, ros2msg/CDR and jsonschema/JSON channels.
+    let s = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    assert!(s.chunk_indexes.iter().all(|c| c.compression == "zstd"));
+    assert_eq!(s.chunk_indexes.len(), 101);
+    let stats = s.stats.expect("statistics");
+    assert_eq!(stats.message_count, 10_002);
+    let by_topic = |t: &str| s.channels.values().find(|c| c.topic == t).unwrap().clone();
+    let tel = by_topic(TELEMETRY_TOPIC);
+    assert_eq!(tel.message_encoding, "cdr");
+    let schema = tel.schema.as_ref().unwrap();
+    assert_eq!(
+        (schema.name.as_str(), schema.encoding.as_str()),
+        ("sea_msgs/msg/Telemetry", "ros2msg")
+    );
+    assert!(
+        std::str::from_utf8(&schema.data)
+            .unwrap()
+            .contains("MSG: sea_msgs/ActuatorTelemetry\nfloat64 measured_force")
+    );
+    let inf = by_topic(INFO_TOPIC);
+    assert_eq!(inf.message_encoding, "json");
+    assert_eq!(inf.schema.as_ref().unwrap().encoding, "jsonschema");
+    // The chunks are compressed: the file is well under the CDR bytes written (6 actuators:
+    // 108 + 5 × 128 + 123 = 871 bytes a frame). Only 2:1 is asked for: half the f64 fields
+    // here (controller values, velocities) have random-looking mantissas.
+    let cdr_bytes = 10_000 * 871;
+    assert!(
+        bytes.len() < cdr_bytes / 2,
+        "{} bytes on disk for {cdr_bytes} of CDR",
+        bytes.len()
+    );
+}
+
+#[test]
+fn a_file_cut_anywhere_reads_up_to_its_last_complete_chunk() {
+    let dir = test_dir("cut");
+    let path = dir.join("cut.mcap");
+    let count = 3;
+    let mut config = RecorderConfig::new(&path);
+    config.flush_frames = 50;
+    // The info one period before frame 0, so its chunk's end time is not a frame's.
+    let mut r = Recorder::create(config, &info(count), T0_NS - PERIOD_NS).unwrap();
+    write_frames(&mut r, count, 0..1_000);
+    r.finish().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let s = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut ends: Vec<(u64, u64)> = s
+        .chunk_indexes
+        .iter()
+        .map(|c| (c.chunk_start_offset + c.chunk_length, c.message_end_time))
+        .collect();
+    ends.sort();
+    let data_end = ends.last().unwrap().0 as usize;
+    let mut last = 0;
+    // Cuts every 997 bytes through the data section, and at every chunk end.
+    let cuts = (8..data_end)
+        .step_by(997)
+        .chain(ends.iter().map(|e| e.0 as usize));
+    for cut in cuts {
+        let (summary, frames, _) = check(&bytes[..cut], count, 0);
+        // Frames in chunks that end at or before the cut (the last frame of such a chunk
+        // was published at its message_end_time).
+        let whole = ends
+            .iter()
+            .filter(|e| e.0 as usize <= cut && e.1 >= T0_NS)
+            .map(|e| (e.1 - T0_NS) / PERIOD_NS + 1)
+            .max()
+            .unwrap_or(0);
+        assert_eq!(
+            frames, whole,
+            "cut at {cut}: exactly the frames of the complete chunks"
+        );
+        assert!(
+            summary.tail_error.is_some(),
+            "cut at {cut}: the damage is reported"
+        );
+        last = frames;
+    }
+    assert_eq!(last, 1_000, "the last cut (the data end) holds everything");
+    assert!(matches!(
+        read_back(b"not an mcap file", |_| {}),
+        Err(ReadError::NotMcap)
+    ));
+    assert!(matches!(
+        read_back(&bytes[..4], |_| {}),
+        Err(ReadError::NotMcap)
+    ));
+}
+
+#[test]
+fn an_idle_recorder_flushes_its_chunk_once_due() {
+    let dir = test_dir("idle");
+    let path = dir.join("idle.mcap");
+    let mut r = Recorder::create(RecorderConfig::new(&path), &info(2), T0_NS).unwrap();
+    write_frames(&mut r, 2, 0..10);
+    let last = T0_NS + 9 * PERIOD_NS;
+    // The copy of the file at this moment is what a crash would leave: the info only.
+    let (_, frames, infos) = check(&std::fs::read(&path).unwrap(), 2, 0);
+    assert_eq!((frames, infos.len()), (0, 1));
+    // The chunk's first frame is at T0: due 100 ms later, not before.
+    assert!(!r.flush_if_due(T0_NS + 99_999_999).unwrap());
+    assert!(r.flush_if_due(last + 100 * PERIOD_NS).unwrap());
+    assert!(
+        !r.flush_if_due(last + 200 * PERIOD_NS).unwrap(),
+        "nothing left to flush"
+    );
+    let (summary, frames, _) = check(&std::fs::read(&path).unwrap(), 2, 0);
+    assert_eq!(frames, 10, "the flushed chunk is on disk before finish");
+    assert!(summary.tail_error.is_some(), "the file is not finished yet");
+    drop(r);
+    let (summary, frames, _) = check(&std::fs::read(&path).unwrap(), 2, 0);
+    assert_eq!(
+        (frames, summary.tail_error),
+        (10, None),
+        "drop finishes the file"
+    );
+}
+
+const CHILD_ENV: &str = "SEA_RECORD_CHILD_OUT";
+const CHILD_FLUSH_FRAMES: u32 = 100;
+
+/// Run by `a_killed_recorder_loses_at_most_its_last_chunk` in a child process: records
+/// until killed, printing the frames on disk after every chunk.
+#[test]
+#[ignore = "helper process of a_killed_recorder_loses_at_most_its_last_chunk"]
+fn child_records_until_killed() {
+    let Some(out) = std::env::var_os(CHILD_ENV) else {
+        return;
+    };
+    let mut config = RecorderConfig::new(PathBuf::from(out));
+    config.flush_frames = CHILD_FLUSH_FRAMES;
+    config.flush_interval_ns = u64::MAX;
+    let count = 12;
+    let mut r = Recorder::create(config, &info(count), T0_NS).unwrap();
+    let mut f = TelemetryFrame::new(count);
+    let mut chunks = r.summary().chunks;
+    // Until killed: if the parent dies instead, its end of the pipe closes and the next
+    // println! panics, ending this process.
+    for seq in 0.. {
+        fill(&mut f, count, seq);
+        r.write(&f).unwrap();
+        if r.summary().chunks != chunks {
+            chunks = r.summary().chunks;
+            println!("flushed {}", seq + 1);
+        }
+    }
+}
+
+/// The count in a child's "flushed N" line (libtest may print its own text before it on the
+/// same line).
+fn flushed_count(line: &str) -> Option<u64> {
+    let i = line.find("flushed ")?;
+    Some(line[i + 8..].trim().parse().unwrap())
+}
+
+#[test]
+fn a_killed_recorder_loses_at_most_its_last_chunk() {
+    let dir = test_dir("killed");
+    let path = dir.join("killed.mcap");
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--ignored",
+            "--exact",
+            "child_records_until_killed",
+            "--nocapture",
+        ])
+        .env(CHILD_ENV, &path)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut flushed = Vec::new();
+    while flushed.len() < 20 {
+        let line = lines.next().expect("the child reports chunks").unwrap();
+        if let Some(n) = flushed_count(&line) {
+            flushed.push(n);
+        }
+    }
+    child.kill().unwrap(); // SIGKILL
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "killed, not finished");
+    // Reports the child made before dying, still in the pipe.
+    for line in lines {
+        if let Some(n) = flushed_count(&line.unwrap()) {
+            flushed.push(n);
+        }
+    }
+    let reported = *flushed.last().unwrap();
+    let (summary, frames, infos) = check(&std::fs::read(&path).unwrap(), 12, 0);
+    assert_eq!(infos.len(), 1);
+    // Every chunk reported flushed survived, and only whole chunks did: what was lost is the
+    // open chunk (fewer than CHILD_FLUSH_FRAMES frames), plus at most the one chunk finished
+    // between the child's last report and the kill if that did not reach the file whole.
+    assert!(
+        frames >= reported,
+        "{frames} frames read, {reported} reported on disk"
+    );
+    assert_eq!(
+        frames % CHILD_FLUSH_FRAMES as u64,
+        0,
+        "whole chunks only: {frames}"
+    );
+    assert!(
+        frames <= reported + CHILD_FLUSH_FRAMES as u64,
+        "{frames} read, {reported} reported"
+    );
+    assert!(
+        summary.tail_error.is_some() || frames == reported,
+        "no end: {summary:?}"
+    );
+    eprintln!("killed after {reported} frames reported on disk; {frames} read back");
+}
+
+#[test]
+fn rotation_by_time_and_by_size_keeps_every_cycle() {
+    let dir = test_dir("rotation");
+    let count = 4;
+    for (name, rotation) in [
+        (
+            "time",
+            Rotation {
+                max_bytes: None,
+                max_duration_ns: Some(1_000_000_000),
+            },
+        ),
+        (
+            "size",
+            Rotation {
+                max_bytes: Some(64 * 1024),
+                max_duration_ns: None,
+            },
+        ),
+    ] {
+        let mut config = RecorderConfig::new(dir.join(format!("{name}.mcap")));
+        config.rotation = rotation;
+        let mut r = Recorder::create(config, &info(count), T0_NS).unwrap();
+        write_frames(&mut r, count, 0..3_500);
+        let written = r.finish().unwrap();
+        assert_eq!(written.files[0], dir.join(format!("{name}-0000.mcap")));
+        assert_eq!(written.files[1], dir.join(format!("{name}-0001.mcap")));
+        if name == "time" {
+            assert_eq!(written.files.len(), 4, "3.5 s in 1 s files");
+        } else {
+            assert!(
+                written.files.len() >= 3,
+                "{} files of ≤ 64 KiB",
+                written.files.len()
+            );
+        }
+        let mut next = 0;
+        for file in &written.files {
+            let bytes = std::fs::read(file).unwrap();
+            let (summary, frames, infos) = check(&bytes, count, next);
+            assert!(
+                frames > 0 && summary.tail_error.is_none(),
+                "{}",
+                file.display()
+            );
+            assert_eq!(infos.len(), 1, "each file starts with the info");
+            if name == "time" {
+                assert!(frames <= 1_000, "a 1 s file holds at most 1 000 frames");
+            } else {
+                // The size is checked at chunk ends: one chunk may overshoot (100 frames,
+                // 61 500 bytes of CDR before compression), plus the summary section.
+                assert!(bytes.len() < 64 * 1024 + 62_000, "{} bytes", bytes.len());
+            }
+            next += frames;
+        }
+        assert_eq!(next, 3_500, "{name}: every cycle in exactly one file");
+        let again = read_file(&written.files[0], |_| {}).unwrap();
+        assert_eq!((again.info_messages, again.tail_error), (1, None));
+    }
+}
