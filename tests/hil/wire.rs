@@ -351,6 +351,15 @@ fn pdo_cases(format: PdoFormat) -> Vec<Case> {
 /// arrived unchanged and in order and decodes back to its message. Returns the number of
 /// frames per category.
 fn round_trip_all(iface: &str, mode: BusMode, cases: &[Case]) -> BTreeMap<&'static str, usize> {
+    // The kernel creates a vcan with the CAN FD MTU; the classic test proves a classic bus
+    // carries everything only if the interface really is classic (tests/scripts/vcan-up).
+    let mtu = std::fs::read_to_string(format!("/sys/class/net/{iface}/mtu"))
+        .unwrap_or_else(|e| panic!("MTU of {iface}: {e}"));
+    let want = match mode {
+        BusMode::Classic => "16",
+        BusMode::Fd => "72",
+    };
+    assert_eq!(mtu.trim(), want, "{iface} must have the {mode:?} MTU");
     let open = || SocketCanBus::open(iface, mode).unwrap_or_else(|e| panic!("open {iface}: {e}"));
     let (mut tx, mut rx) = (open(), open());
     let mut counts = BTreeMap::new();
