@@ -1,0 +1,579 @@
+//! The connection to one sead instance over iceoryx2 (DESIGN.md §4): [`Client`].
+//!
+//! ```no_run
+//! use sea_client::{Client, ConnectOptions};
+//! use sea_protocol::shm::ActuatorMask;
+//! use sea_protocol::shm::setpoint::ActuatorSetpoint;
+//! use std::time::Duration;
+//!
+//! let mut client = Client::connect("robot1", &ConnectOptions::from_env())?;
+//! let legs = ActuatorMask::first(2);
+//! client.claim(legs)?;
+//! client.enable(legs)?;
+//! loop {
+//!     if !client.wait_cycle(Duration::from_millis(10))? {
+//!         continue;
+//!     }
+//!     let Some(t) = client.telemetry()? else { continue };
+//!     let x = t.actuators[0].load_position;
+//!     client.publish(|frame| {
+//!         frame.set(0, ActuatorSetpoint::impedance(0.0, 2000.0, 20.0, 0.0, 0.0));
+//!         frame.set(1, ActuatorSetpoint::force(-x * 100.0));
+//!     })?;
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod error;
+
+use std::ops::Deref;
+use std::os::fd::RawFd;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::port::client::Client as RrClient;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::service::builder::event::EventOpenError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use sea_protocol::shm::control::{
+    ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, Gains,
+    GainsRejection, NO_ACTUATOR,
+};
+use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service as ServiceKind, service_name};
+use sea_protocol::shm::setpoint::SetpointFrame;
+use sea_protocol::shm::telemetry::TelemetryFrame;
+use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, validate_name};
+
+pub use error::{ClientError, ConnectError};
+
+/// Environment variable naming iceoryx2's root directory; must match the daemon's
+/// (`sead.service` sets `/run/sea`; default: iceoryx2's `/tmp/iceoryx2/`).
+pub const ROOT_ENV: &str = "SEA_IPC_ROOT";
+/// Environment variable naming the prefix of iceoryx2's files (default `iox2_`).
+pub const PREFIX_ENV: &str = "SEA_IPC_PREFIX";
+
+/// How to reach the daemon.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ConnectOptions {
+    /// iceoryx2's root directory (`None`: its default).
+    pub root: Option<PathBuf>,
+    /// The prefix of its files (`None`: its default).
+    pub prefix: Option<String>,
+    /// How long to wait for each control answer.
+    pub timeout: Duration,
+    /// The contract version this client announces (always [`CONTRACT_VERSION`] except in
+    /// tests of the daemon's version check).
+    pub contract_version: u32,
+}
+
+impl Default for ConnectOptions {
+    fn default() -> Self {
+        Self {
+            root: None,
+            prefix: None,
+            timeout: Duration::from_secs(1),
+            contract_version: CONTRACT_VERSION,
+        }
+    }
+}
+
+impl ConnectOptions {
+    /// Defaults, with root and prefix from [`ROOT_ENV`] and [`PREFIX_ENV`].
+    pub fn from_env() -> Self {
+        Self {
+            root: std::env::var_os(ROOT_ENV)
+                .filter(|v| !v.is_empty())
+                .map(PathBuf::from),
+            prefix: std::env::var(PREFIX_ENV).ok().filter(|v| !v.is_empty()),
+            ..Self::default()
+        }
+    }
+
+    fn iceoryx_config(&self) -> Result<Config, ConnectError> {
+        let mut config = Config::default();
+        if let Some(root) = &self.root {
+            let mut s = root.to_string_lossy().into_owned();
+            if !s.ends_with('/') {
+                s.push('/');
+            }
+            let path = Path::new(s.as_bytes())
+                .map_err(|e| ConnectError::Ipc(format!("root {}: {e:?}", root.display())))?;
+            config.global.set_root_path(&path);
+        }
+        if let Some(prefix) = &self.prefix {
+            config.global.prefix = FileName::new(prefix.as_bytes())
+                .map_err(|e| ConnectError::Ipc(format!("prefix {prefix}: {e:?}")))?;
+        }
+        Ok(config)
+    }
+}
+
+/// One telemetry frame, read in place in shared memory (no copy): derefs to
+/// [`TelemetryFrame`].
+pub struct Telemetry {
+    sample: Sample<ipc::Service, TelemetryFrame, ()>,
+}
+
+impl Deref for Telemetry {
+    type Target = TelemetryFrame;
+    fn deref(&self) -> &TelemetryFrame {
+        self.sample.payload()
+    }
+}
+
+struct Ports {
+    setpoints: Publisher<ipc::Service, SetpointFrame, ()>,
+    telemetry: Subscriber<ipc::Service, TelemetryFrame, ()>,
+    cycle: Listener<ipc::Service>,
+    control: RrClient<ipc::Service, ControlRequest, (), ControlResponse, ()>,
+    // Declared last: dropped after its ports.
+    _node: Node<ipc::Service>,
+}
+
+/// A connection to one sead instance: claims, control requests, setpoints, telemetry and the
+/// cycle event. Not `Send` (iceoryx2 ports belong to the thread that made them): create it
+/// on the thread that uses it. Dropping it releases what it claimed.
+pub struct Client {
+    instance: String,
+    options: ConnectOptions,
+    client_id: u64,
+    ports: Ports,
+    info: DaemonInfo,
+    sequence: u64,
+    request_id: u64,
+    claimed: ActuatorMask,
+}
+
+fn new_client_id() -> u64 {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let id = (u64::from(std::process::id()) << 32)
+        | ((n & 0xFFFF) << 16)
+        | u64::from(nanos & 0xFFFF);
+    id.max(1)
+}
+
+/// CLOCK_MONOTONIC now, ns (the daemon's clock for setpoint ages).
+fn monotonic_ns() -> u64 {
+    nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC).map_or(0, |ts| {
+        (ts.tv_sec() as u64)
+            .saturating_mul(1_000_000_000)
+            .saturating_add(ts.tv_nsec() as u64)
+    })
+}
+
+fn service(instance: &str, kind: ServiceKind) -> Result<ServiceName, ConnectError> {
+    let mut buf = [0u8; MAX_SERVICE_NAME_LEN];
+    let name = service_name(instance, kind, &mut buf)
+        .map_err(|_| ConnectError::InvalidInstance(instance.to_string()))?;
+    ServiceName::new(name).map_err(|e| ConnectError::Ipc(format!("{name}: {e:?}")))
+}
+
+fn starting(instance: &str, detail: impl Into<String>) -> ConnectError {
+    ConnectError::DaemonStarting {
+        instance: instance.to_string(),
+        detail: detail.into(),
+    }
+}
+
+fn pubsub_err(instance: &str, what: &str, e: PublishSubscribeOpenError) -> ConnectError {
+    match e {
+        PublishSubscribeOpenError::DoesNotExist => {
+            starting(instance, format!("no {what} service yet"))
+        }
+        PublishSubscribeOpenError::IncompatibleTypes => ConnectError::VersionMismatch {
+            daemon: 0,
+            client: CONTRACT_VERSION,
+        },
+        PublishSubscribeOpenError::IsMarkedForDestruction
+        | PublishSubscribeOpenError::HangsInCreation => {
+            starting(instance, format!("{what}: {e:?}"))
+        }
+        e => ConnectError::Ipc(format!("{what}: {e:?}")),
+    }
+}
+
+fn open_ports(instance: &str, options: &ConnectOptions) -> Result<Ports, ConnectError> {
+    let config = options.iceoryx_config()?;
+    let node = NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| ConnectError::Ipc(format!("node: {e:?}")))?;
+    let control = node
+        .service_builder(&service(instance, ServiceKind::Control)?)
+        .request_response::<ControlRequest, ControlResponse>()
+        .open()
+        .map_err(|e| match e {
+            RequestResponseOpenError::DoesNotExist => ConnectError::DaemonAbsent {
+                instance: instance.to_string(),
+            },
+            RequestResponseOpenError::IncompatibleRequestType
+            | RequestResponseOpenError::IncompatibleResponseType => ConnectError::VersionMismatch {
+                daemon: 0,
+                client: CONTRACT_VERSION,
+            },
+            RequestResponseOpenError::IsMarkedForDestruction
+            | RequestResponseOpenError::HangsInCreation => {
+                starting(instance, format!("control: {e:?}"))
+            }
+            e => ConnectError::Ipc(format!("control: {e:?}")),
+        })?;
+    let setpoints = node
+        .service_builder(&service(instance, ServiceKind::Setpoints)?)
+        .publish_subscribe::<SetpointFrame>()
+        .open()
+        .map_err(|e| pubsub_err(instance, "setpoints", e))?;
+    let telemetry = node
+        .service_builder(&service(instance, ServiceKind::Telemetry)?)
+        .publish_subscribe::<TelemetryFrame>()
+        .open()
+        .map_err(|e| pubsub_err(instance, "telemetry", e))?;
+    let cycle = node
+        .service_builder(&service(instance, ServiceKind::Cycle)?)
+        .event()
+        .open()
+        .map_err(|e| match e {
+            EventOpenError::DoesNotExist => starting(instance, "no cycle service yet"),
+            e => ConnectError::Ipc(format!("cycle: {e:?}")),
+        })?;
+    let port =
+        |what: &str, e: &dyn std::fmt::Debug| ConnectError::Ipc(format!("{what} port: {e:?}"));
+    Ok(Ports {
+        setpoints: setpoints
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| port("setpoints", &e))?,
+        telemetry: telemetry
+            .subscriber_builder()
+            .create()
+            .map_err(|e| port("telemetry", &e))?,
+        cycle: cycle
+            .listener_builder()
+            .create()
+            .map_err(|e| port("cycle", &e))?,
+        control: control
+            .client_builder()
+            .create()
+            .map_err(|e| port("control", &e))?,
+        _node: node,
+    })
+}
+
+/// What a response says, as a `Result`.
+fn outcome(response: &ControlResponse) -> Result<(), ClientError> {
+    let result = response
+        .result()
+        .ok_or_else(|| ClientError::BadResponse(format!("result code {}", response.result)))?;
+    if result == ControlResult::Ok {
+        return Ok(());
+    }
+    Err(ClientError::Refused {
+        result,
+        actuator: (response.actuator != NO_ACTUATOR).then_some(response.actuator),
+        owner: (result == ControlResult::OwnedByOtherClient)
+            .then_some((response.owner_client_id, response.owner_pid)),
+        gains: if result == ControlResult::InvalidGains {
+            GainsRejection::from_detail(response.detail)
+        } else {
+            None
+        },
+    })
+}
+
+impl Client {
+    /// Connects to instance `instance`: opens its services, checks the contract version and
+    /// learns the daemon ([`info`](Self::info)).
+    pub fn connect(instance: &str, options: &ConnectOptions) -> Result<Self, ConnectError> {
+        validate_name(instance).map_err(|_| ConnectError::InvalidInstance(instance.to_string()))?;
+        let ports = open_ports(instance, options)?;
+        let mut client = Self {
+            instance: instance.to_string(),
+            options: options.clone(),
+            client_id: new_client_id(),
+            ports,
+            info: DaemonInfo::EMPTY,
+            sequence: 0,
+            request_id: 0,
+            claimed: ActuatorMask::EMPTY,
+        };
+        client.handshake()?;
+        Ok(client)
+    }
+
+    fn handshake(&mut self) -> Result<(), ConnectError> {
+        let response = match self.exchange(
+            ControlRequestKind::GetInfo,
+            ActuatorMask::EMPTY,
+            Gains::default(),
+        ) {
+            Ok(r) => r,
+            Err(ClientError::Timeout) => {
+                return Err(starting(
+                    &self.instance,
+                    format!("no answer within {:?}", self.options.timeout),
+                ));
+            }
+            Err(e) => return Err(ConnectError::Ipc(e.to_string())),
+        };
+        if response.result() == Some(ControlResult::VersionMismatch)
+            || response.version != self.options.contract_version
+        {
+            return Err(ConnectError::VersionMismatch {
+                daemon: response.version,
+                client: self.options.contract_version,
+            });
+        }
+        outcome(&response).map_err(|e| ConnectError::Ipc(e.to_string()))?;
+        self.info = response.info;
+        Ok(())
+    }
+
+    /// Drops every port, opens them again and repeats the handshake (after a daemon restart).
+    /// Claims are not renewed: the restarted daemon owns nothing for this client.
+    pub fn reconnect(&mut self) -> Result<(), ConnectError> {
+        self.ports = open_ports(&self.instance, &self.options)?;
+        self.claimed = ActuatorMask::EMPTY;
+        self.handshake()
+    }
+
+    /// The daemon, as of the last answer.
+    pub fn info(&self) -> &DaemonInfo {
+        &self.info
+    }
+
+    /// This client's id (in its setpoint frames and the daemon's owner table).
+    pub fn client_id(&self) -> u64 {
+        self.client_id
+    }
+
+    /// The actuators this client holds (as far as it knows).
+    pub fn claimed(&self) -> ActuatorMask {
+        self.claimed
+    }
+
+    /// The instance name.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    fn exchange(
+        &mut self,
+        kind: ControlRequestKind,
+        actuators: ActuatorMask,
+        gains: Gains,
+    ) -> Result<ControlResponse, ClientError> {
+        self.request_id += 1;
+        let mut request = ControlRequest::new(kind, self.client_id, self.request_id, actuators);
+        request.version = self.options.contract_version;
+        request.client_pid = std::process::id();
+        request.gains = gains;
+        let pending = self
+            .ports
+            .control
+            .send_copy(request)
+            .map_err(|e| ClientError::Ipc(format!("send request: {e:?}")))?;
+        let deadline = Instant::now() + self.options.timeout;
+        loop {
+            match pending.receive() {
+                Ok(Some(response)) => {
+                    let r = *response.payload();
+                    if r.request_id == request.request_id {
+                        return Ok(r);
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => return Err(ClientError::Ipc(format!("receive response: {e:?}"))),
+            }
+            if Instant::now() >= deadline {
+                return Err(ClientError::Timeout);
+            }
+            // iceoryx2 0.10 has no blocking receive for responses: poll.
+            std::thread::sleep(Duration::from_micros(100));
+        }
+    }
+
+    /// Sends a request and checks the answer: same daemon run (else reports
+    /// [`ClientError::DaemonRestarted`]; the request may have been applied by the new run:
+    /// every request is idempotent, repeat it), then the result.
+    fn request(
+        &mut self,
+        kind: ControlRequestKind,
+        actuators: ActuatorMask,
+        gains: Gains,
+    ) -> Result<ControlResponse, ClientError> {
+        let response = match self.exchange(kind, actuators, gains) {
+            Err(ClientError::Timeout) => {
+                // The daemon may have died: one reconnection attempt says which.
+                return match self.reconnect() {
+                    Ok(()) => Err(ClientError::Timeout),
+                    Err(e) => Err(ClientError::Disconnected(e)),
+                };
+            }
+            other => other?,
+        };
+        let old_epoch = self.info.daemon_epoch;
+        if response.info.daemon_epoch != old_epoch {
+            self.claimed = ActuatorMask::EMPTY;
+            self.info = response.info;
+            return Err(ClientError::DaemonRestarted {
+                old_epoch,
+                new_epoch: response.info.daemon_epoch,
+            });
+        }
+        self.info = response.info;
+        outcome(&response)?;
+        Ok(response)
+    }
+
+    /// Becomes the owner of `actuators` (all or none). Refused with
+    /// [`ControlResult::OwnedByOtherClient`] and the owner's client id and pid if another
+    /// client holds one of them.
+    pub fn claim(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
+        self.request(ControlRequestKind::Claim, actuators, Gains::default())?;
+        self.claimed.bits |= actuators.bits;
+        Ok(())
+    }
+
+    /// Gives `actuators` up; the daemon puts them in their safe state (zero force, loop off).
+    pub fn release(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
+        self.request(ControlRequestKind::Release, actuators, Gains::default())?;
+        self.claimed.bits &= !actuators.bits;
+        Ok(())
+    }
+
+    /// Enables the force loop of owned `actuators`.
+    pub fn enable(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
+        self.request(ControlRequestKind::Enable, actuators, Gains::default())
+            .map(drop)
+    }
+
+    /// Disables it (zero force; the drive stays operational).
+    pub fn disable(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
+        self.request(ControlRequestKind::Disable, actuators, Gains::default())
+            .map(drop)
+    }
+
+    /// Clears latched faults of owned `actuators`.
+    pub fn clear_faults(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
+        self.request(ControlRequestKind::ClearFaults, actuators, Gains::default())
+            .map(drop)
+    }
+
+    /// Sets the force-loop gains of owned `actuators` (checked against the configured bounds
+    /// by the daemon: [`ControlResult::InvalidGains`] says which gain and why).
+    pub fn set_gains(&mut self, actuators: ActuatorMask, gains: Gains) -> Result<(), ClientError> {
+        self.request(ControlRequestKind::SetGains, actuators, gains)
+            .map(drop)
+    }
+
+    /// Asks the daemon for its current description (owners, degraded flags).
+    pub fn refresh_info(&mut self) -> Result<&DaemonInfo, ClientError> {
+        self.request(
+            ControlRequestKind::GetInfo,
+            ActuatorMask::EMPTY,
+            Gains::default(),
+        )?;
+        Ok(&self.info)
+    }
+
+    /// Writes one setpoint frame in place in shared memory and publishes it: `fill` gets a
+    /// frame with an empty mask and sets the actuators it commands
+    /// ([`SetpointFrame::set`]); the header (version, client id, sequence, timestamp) is
+    /// filled here.
+    pub fn publish(&mut self, fill: impl FnOnce(&mut SetpointFrame)) -> Result<(), ClientError> {
+        let sample = self
+            .ports
+            .setpoints
+            .loan_uninit()
+            .map_err(|e| ClientError::Ipc(format!("loan setpoint frame: {e:?}")))?;
+        let mut sample = sample.write_payload(SetpointFrame::new(self.client_id));
+        let frame = sample.payload_mut();
+        fill(frame);
+        self.sequence += 1;
+        frame.version = self.options.contract_version;
+        frame.client_id = self.client_id;
+        frame.sequence = self.sequence;
+        frame.timestamp_ns = monotonic_ns();
+        sample
+            .send()
+            .map(drop)
+            .map_err(|e| ClientError::Ipc(format!("send setpoint frame: {e:?}")))
+    }
+
+    /// The newest telemetry frame, if one arrived since the last call (older ones are
+    /// skipped). A frame of another daemon run means the daemon restarted: the client
+    /// reconnects and returns [`ClientError::DaemonRestarted`].
+    pub fn telemetry(&mut self) -> Result<Option<Telemetry>, ClientError> {
+        let mut newest = None;
+        loop {
+            match self.ports.telemetry.receive() {
+                Ok(Some(sample)) => newest = Some(sample),
+                Ok(None) => break,
+                Err(e) => return Err(ClientError::Ipc(format!("receive telemetry: {e:?}"))),
+            }
+        }
+        let Some(sample) = newest else {
+            return Ok(None);
+        };
+        let epoch = sample.payload().daemon_epoch;
+        if epoch != self.info.daemon_epoch {
+            let old_epoch = self.info.daemon_epoch;
+            drop(sample);
+            self.reconnect().map_err(ClientError::Disconnected)?;
+            return Err(ClientError::DaemonRestarted {
+                old_epoch,
+                new_epoch: self.info.daemon_epoch,
+            });
+        }
+        Ok(Some(Telemetry { sample }))
+    }
+
+    /// Waits up to `timeout` for the cycle event (notified after each telemetry frame);
+    /// returns whether it came. Several cycles since the last call count as one.
+    pub fn wait_cycle(&mut self, timeout: Duration) -> Result<bool, ClientError> {
+        self.ports
+            .cycle
+            .timed_wait(|_| {}, timeout)
+            .map(|n| n > 0)
+            .map_err(|e| ClientError::Ipc(format!("wait for the cycle event: {e:?}")))
+    }
+
+    /// Takes the cycle events that came since the last wait without blocking (after the fd of
+    /// [`cycle_fd`](Self::cycle_fd) became readable); returns whether there were any.
+    pub fn take_cycle_events(&mut self) -> Result<bool, ClientError> {
+        self.ports
+            .cycle
+            .try_wait(|_| {})
+            .map(|n| n > 0)
+            .map_err(|e| ClientError::Ipc(format!("take cycle events: {e:?}")))
+    }
+
+    /// A file descriptor that becomes readable when the cycle event arrives, for the caller's
+    /// own `poll`/`epoll` loop (then call [`take_cycle_events`](Self::take_cycle_events)).
+    /// Valid until the client is dropped or reconnects.
+    pub fn cycle_fd(&self) -> RawFd {
+        // SAFETY: the descriptor stays owned by the listener; the caller only polls it.
+        unsafe { self.ports.cycle.file_descriptor().native_handle() }
+    }
+}
+
+impl Drop for Client {
+    fn drop(&mut self) {
+        if !self.claimed.is_empty() {
+            // Best effort: if the daemon is gone it no longer holds the claims anyway.
+            let _ = self.exchange(ControlRequestKind::Release, self.claimed, Gains::default());
+        }
+    }
+}
