@@ -18,9 +18,10 @@ fn main() {
     std::fs::create_dir_all(&dir).unwrap();
     let frames: u64 = 20_000;
     println!(
-        "sea-record throughput ({frames} synthetic 1 kHz frames; default config: chunk per 100 ms = 100 frames, zstd 3)"
+        "sea-record throughput ({frames} synthetic 1 kHz frames; default config: chunk per 100 ms = 100 frames)"
     );
-    for count in [12u32, 64] {
+    // (actuators, zstd level; 0 = zstd's default 3)
+    for (count, level) in [(12u32, 0u32), (64, 0), (12, 1), (64, 1)] {
         // Pre-generate so only the recorder is timed.
         let mut pool = vec![TelemetryFrame::new(count); 1_000];
         for (i, f) in pool.iter_mut().enumerate() {
@@ -34,7 +35,9 @@ fn main() {
         let encode_ns = t.elapsed().as_nanos() as f64 / frames as f64;
 
         let path = dir.join(format!("bench-{count}.mcap"));
-        let mut r = Recorder::create(RecorderConfig::new(&path), &info(count), T0_NS).unwrap();
+        let mut config = RecorderConfig::new(&path);
+        config.zstd_level = level;
+        let mut r = Recorder::create(config, &info(count), T0_NS).unwrap();
         let mut worst = 0u128;
         let mut each = Vec::with_capacity(frames as usize);
         let t = Instant::now();
@@ -56,8 +59,9 @@ fn main() {
         let file = std::fs::metadata(&path).unwrap().len();
         let cdr = message_len(count as usize) as u64 * frames;
         println!(
-            "{count:2} actuators: {:9.0} frames/s written ({:5.1}× a 1 kHz loop); encode alone {encode_ns:6.0} ns/frame; \
+            "{count:2} actuators, zstd {}: {:9.0} frames/s written ({:5.1}× a 1 kHz loop); encode alone {encode_ns:6.0} ns/frame; \
              write p99 {:6.1} µs, max {:6.1} µs (chunk finish); CDR {} B/frame, on disk {:6.1} B/frame, compression {:4.1}:1",
+            if level == 0 { 3 } else { level },
             frames as f64 / secs,
             frames as f64 / secs / 1_000.0,
             p99 as f64 / 1e3,

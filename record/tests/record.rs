@@ -14,6 +14,12 @@ use sea_record::{
     TELEMETRY_TOPIC, read_back, read_file,
 };
 
+// The recorder can be moved to its own thread (the daemon's recorder thread).
+const _: fn() = || {
+    fn send<T: Send>() {}
+    send::<Recorder>();
+};
+
 /// A fresh directory for one test under cargo's per-target temporary directory.
 fn test_dir(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
