@@ -13,6 +13,9 @@
 //! [`RecorderConfig::flush_frames`] so a crash loses at most one chunk; rotation into
 //! numbered files by size or time ([`Rotation`]).
 //!
+//! [`RecorderThread`] runs a recorder on its own thread behind a pool of frame buffers, so the
+//! receiving side only copies each frame.
+//!
 //! Allowed dependencies: `sea-protocol` (the input types) and `mcap` (the container; zstd
 //! through its feature). Nothing else.
 //!
@@ -22,9 +25,11 @@
 pub mod cdr;
 pub mod info;
 mod read;
+mod thread;
 mod writer;
 
 pub use read::{ReadError, ReadSummary, Recorded, read_back, read_file};
+pub use thread::RecorderThread;
 pub use writer::{
     INFO_TOPIC, RecordError, Recorder, RecorderConfig, RecordingSummary, Rotation, TELEMETRY_TOPIC,
     numbered_path,

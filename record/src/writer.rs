@@ -82,6 +82,8 @@ pub enum RecordError {
         /// Why.
         source: McapError,
     },
+    /// The recorder thread panicked.
+    ThreadPanicked,
 }
 
 impl core::fmt::Display for RecordError {
@@ -91,6 +93,7 @@ impl core::fmt::Display for RecordError {
                 write!(f, "cannot create {}: {source}", path.display())
             }
             Self::Mcap { path, source } => write!(f, "writing {}: {source}", path.display()),
+            Self::ThreadPanicked => write!(f, "the recorder thread panicked"),
         }
     }
 }
@@ -100,6 +103,7 @@ impl std::error::Error for RecordError {
         match self {
             Self::Create { source, .. } => Some(source),
             Self::Mcap { source, .. } => Some(source),
+            Self::ThreadPanicked => None,
         }
     }
 }

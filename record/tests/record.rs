@@ -368,3 +368,56 @@ fn rotation_by_time_and_by_size_keeps_every_cycle() {
         assert_eq!((again.info_messages, again.tail_error), (1, None));
     }
 }
+
+#[test]
+fn a_recorder_thread_writes_every_pushed_frame() {
+    let dir = test_dir("thread");
+    let path = dir.join("thread.mcap");
+    let count = 5;
+    let mut daemon = info(count);
+    let r = Recorder::create(RecorderConfig::new(&path), &daemon, T0_NS).unwrap();
+    // More buffers than frames: none can be dropped, however slow the thread is.
+    let mut t = sea_record::RecorderThread::spawn(r, 2_048).unwrap();
+    let mut f = TelemetryFrame::new(count);
+    for seq in 0..2_000 {
+        fill(&mut f, count, seq);
+        assert!(t.push(&f), "frame {seq} queued");
+        if seq == 1_000 {
+            daemon.owners[0] = 9;
+            assert!(t.set_info(&daemon, f.timestamp_ns));
+        }
+    }
+    assert_eq!(t.dropped(), 0);
+    let written = t.finish().unwrap();
+    assert_eq!((written.frames, written.info_messages), (2_000, 2));
+    let (summary, frames, infos) = check(&std::fs::read(&path).unwrap(), count, 0);
+    assert_eq!((frames, infos.len(), summary.tail_error), (2_000, 2, None));
+}
+
+#[test]
+fn a_recorder_thread_flushes_while_no_frame_comes() {
+    let dir = test_dir("thread_idle");
+    let path = dir.join("idle.mcap");
+    let r = Recorder::create(RecorderConfig::new(&path), &info(2), T0_NS).unwrap();
+    let mut t = sea_record::RecorderThread::spawn(r, 16).unwrap();
+    let mut f = TelemetryFrame::new(2);
+    for seq in 0..10 {
+        fill(&mut f, 2, seq);
+        assert!(t.push(&f));
+    }
+    // Nothing more comes: the thread finishes the chunk about 100 ms after frame 0's time
+    // (by its own clock). Poll the file for it; the deadline is generous (loaded machine).
+    let start = std::time::Instant::now();
+    loop {
+        let (_, frames, _) = check(&std::fs::read(&path).unwrap(), 2, 0);
+        if frames == 10 {
+            break;
+        }
+        assert!(
+            start.elapsed().as_secs() < 30,
+            "the idle chunk never reached the file"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert_eq!(t.finish().unwrap().frames, 10);
+}

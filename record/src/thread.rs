@@ -1,0 +1,125 @@
+//! [`RecorderThread`]: a [`Recorder`] on its own thread behind a bounded pool of frame
+//! buffers, so the receiving side (a telemetry subscriber) never waits for compression or
+//! disk: finishing a chunk takes milliseconds (see the bench), and a push only copies.
+
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use sea_protocol::shm::control::DaemonInfo;
+use sea_protocol::shm::telemetry::TelemetryFrame;
+
+use crate::writer::{RecordError, Recorder, RecordingSummary};
+
+enum Job {
+    Frame(Box<TelemetryFrame>),
+    Info(Box<DaemonInfo>, u64),
+}
+
+/// A [`Recorder`] running on a thread of its own. [`push`](Self::push) copies the frame into
+/// one of `capacity` preallocated buffers and never blocks; with every buffer in flight the
+/// frame is dropped and counted ([`dropped`](Self::dropped)). While no frame comes the thread
+/// still finishes the open chunk once due.
+pub struct RecorderThread {
+    jobs: Option<SyncSender<Job>>,
+    free: Receiver<Box<TelemetryFrame>>,
+    dropped: u64,
+    thread: Option<JoinHandle<Result<RecordingSummary, RecordError>>>,
+}
+
+impl RecorderThread {
+    /// Starts the thread (named `sea-record`) with `capacity` frame buffers (at least 1;
+    /// each 8 296 bytes). At 1 kHz, 256 buffers ride out a 256 ms stall.
+    pub fn spawn(recorder: Recorder, capacity: usize) -> std::io::Result<Self> {
+        let capacity = capacity.max(1);
+        let (jobs_tx, jobs_rx) = sync_channel::<Job>(capacity);
+        let (free_tx, free_rx) = sync_channel::<Box<TelemetryFrame>>(capacity);
+        for _ in 0..capacity {
+            // The channel holds `capacity`: this never fails.
+            let _ = free_tx.try_send(Box::new(TelemetryFrame::new(0)));
+        }
+        let thread = std::thread::Builder::new()
+            .name("sea-record".into())
+            .spawn(move || run(recorder, jobs_rx, free_tx))?;
+        Ok(Self {
+            jobs: Some(jobs_tx),
+            free: free_rx,
+            dropped: 0,
+            thread: Some(thread),
+        })
+    }
+
+    /// Queues a copy of `frame`; false (and counted) if no buffer is free or the thread
+    /// stopped on an error ([`finish`](Self::finish) tells which).
+    pub fn push(&mut self, frame: &TelemetryFrame) -> bool {
+        let (Some(jobs), Ok(mut buf)) = (self.jobs.as_ref(), self.free.try_recv()) else {
+            self.dropped += 1;
+            return false;
+        };
+        *buf = *frame;
+        match jobs.try_send(Job::Frame(buf)) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                self.dropped += 1;
+                false
+            }
+        }
+    }
+
+    /// Queues a new description (written if it changed); false if the queue is full or the
+    /// thread stopped. Allocates (a low-rate call).
+    pub fn set_info(&mut self, info: &DaemonInfo, now_ns: u64) -> bool {
+        self.jobs
+            .as_ref()
+            .is_some_and(|j| j.try_send(Job::Info(Box::new(*info), now_ns)).is_ok())
+    }
+
+    /// Frames dropped by [`push`](Self::push) so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Writes what is queued, finishes the file and joins the thread.
+    pub fn finish(mut self) -> Result<RecordingSummary, RecordError> {
+        self.jobs = None;
+        match self.thread.take().map(JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) | None => Err(RecordError::ThreadPanicked),
+        }
+    }
+}
+
+impl Drop for RecorderThread {
+    fn drop(&mut self) {
+        self.jobs = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn run(
+    mut recorder: Recorder,
+    jobs: Receiver<Job>,
+    free: SyncSender<Box<TelemetryFrame>>,
+) -> Result<RecordingSummary, RecordError> {
+    // Publish time of the last frame and when it arrived: the clock for idle flushes.
+    let mut last: Option<(u64, Instant)> = None;
+    loop {
+        match jobs.recv_timeout(Duration::from_millis(20)) {
+            Ok(Job::Frame(frame)) => {
+                recorder.write(&frame)?;
+                last = Some((frame.timestamp_ns, Instant::now()));
+                let _ = free.try_send(frame);
+            }
+            Ok(Job::Info(info, now_ns)) => recorder.set_info(&info, now_ns)?,
+            Err(RecvTimeoutError::Timeout) => {
+                if let Some((t, at)) = last {
+                    let now = t.saturating_add(at.elapsed().as_nanos() as u64);
+                    recorder.flush_if_due(now)?;
+                }
+            }
+            Err(RecvTimeoutError::Disconnected) => return recorder.finish(),
+        }
+    }
+}
