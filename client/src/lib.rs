@@ -6,3 +6,6 @@
 //!
 //! **Allowed dependencies:** `sea-protocol`, `sea-model`, `sea-config`, `sea-plot`,
 //! `iceoryx2`, `mcap`.
+
+pub mod cli;
+pub mod design;

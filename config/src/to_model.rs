@@ -166,16 +166,62 @@ impl ModelActuator {
             Verdict::Marginal => "marginally stable (poles on the unit circle)".to_owned(),
             Verdict::Unstable(n) => format!("unstable ({n} poles outside the unit circle)"),
         };
+        let fix = match self.lowest_stable_rate(rate) {
+            Some(r) => format!(
+                "lower the gains, or raise rt.rate_hz to at least {:.0} Hz (where the sampled \
+                 loop becomes stable; more for a margin)",
+                r.ceil()
+            ),
+            None => format!(
+                "lower the gains: no loop rate up to {MAX_RATE_HZ:.0} Hz makes the sampled loop \
+                 stable"
+            ),
+        };
         Err(config.error_at(
             &gain_path(self.index, &self.gains, &self.controller),
             format!(
                 "gains are unstable when sampled: the loop at {rate} Hz (one period of command \
                  delay, zero-order hold) is {problem} although the continuous loop is stable; \
-                 lower the gains or raise rt.rate_hz"
+                 {fix}"
             ),
         ))
     }
+
+    /// The lowest loop rate above `unstable_rate` (Hz, a rate at which the sampled loop is not
+    /// stable) at which it is, to 1 %, searched up to [`MAX_RATE_HZ`] by doubling and then
+    /// bisection in log(rate); `None` if no rate up to the limit is stable.
+    pub fn lowest_stable_rate(&self, unstable_rate: f64) -> Option<f64> {
+        let stable = |rate: f64| {
+            DiscreteLoop::new(&self.actuator, &self.controller, &self.filters, 1.0 / rate)
+                .and_then(|l| l.stability())
+                .is_ok_and(Verdict::is_stable)
+        };
+        let mut low = unstable_rate;
+        let mut high = loop {
+            let next = (low * 2.0).min(MAX_RATE_HZ);
+            if stable(next) {
+                break next;
+            }
+            if next >= MAX_RATE_HZ {
+                return None;
+            }
+            low = next;
+        };
+        while high / low > 1.01 {
+            let mid = (low * high).sqrt();
+            if stable(mid) {
+                high = mid;
+            } else {
+                low = mid;
+            }
+        }
+        Some(high)
+    }
 }
+
+/// The highest loop rate the sampled-stability search tries, Hz (the model's shortest
+/// period, 1 µs).
+pub const MAX_RATE_HZ: f64 = 1e6;
 
 /// Every actuator of `config` in `sea-model`'s terms, or every actuator's first error.
 pub fn models(config: &RobotConfig) -> Result<Vec<ModelActuator>, ConfigErrors> {
