@@ -11,7 +11,8 @@
 //! `examples/sim-robot.toml`); the RT thread (SCHED_FIFO, affinity, stack prefault, then the
 //! loop). Without the privileges for RT it warns, continues and shows the degraded flags in
 //! telemetry and status; `--require-rt` makes that fatal (exit 1). `--lockstep` overrides
-//! the file's pacing. On SIGTERM/SIGINT the RT thread runs the shutdown sequence (zero force,
+//! the file's pacing. Clients connect through the iceoryx2 services under `sea/<instance>/`
+//! (`SEA_IPC_ROOT`, `SEA_IPC_PREFIX`: see `sead::ipc`). On SIGTERM/SIGINT the RT thread runs the shutdown sequence (zero force,
 //! disable, NMT stop) and the process exits 0. A status line goes to stderr every second
 //! from the main thread (never from the RT thread).
 
@@ -64,13 +65,6 @@ fn parse_args() -> Result<Args, String> {
         return Err("give --config ROBOT.toml, or --sim".into());
     }
     Ok(args)
-}
-
-fn epoch() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(1, |d| d.as_nanos() as u64)
-        .max(1)
 }
 
 fn main() -> ExitCode {
@@ -173,12 +167,23 @@ fn run<B: CanBus + Send + 'static>(
     require_rt: bool,
     stop: os::signals::StopFlag,
 ) -> ExitCode {
-    // Until the IPC layer is wired here, setpoints come from an in-memory channel (nothing
-    // writes it: the drives stay Ready at zero force) and telemetry goes to the status view.
+    // The IPC layer (iceoryx2 services under sea/<instance>/, the control thread); the RT
+    // thread opens its own ports on itself. Telemetry also feeds the status line's view.
     let (ipc_ports, rt_ports) = ports::ports(plan.description());
-    let (_writer, setpoints) = ports::memory_setpoints();
-    let (sink, view) = sim_mode::status_telemetry();
     let status: Arc<LoopStatus> = Arc::clone(&ipc_ports.status);
+    let epoch = sead::ipc::new_epoch();
+    let mut ipc = match sead::ipc::start(ipc_ports, &sead::ipc::IpcOptions::from_env(), epoch) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("sead: IPC: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let Some(rt_ipc) = ipc.take_rt() else {
+        eprintln!("sead: IPC: the RT ports were already taken");
+        return ExitCode::from(1);
+    };
+    let (status_sink, view) = sim_mode::status_telemetry();
     let notifier = match os::notify::Notifier::from_env() {
         Ok(n) => Some(Arc::new(n)),
         Err(e) => {
@@ -221,6 +226,14 @@ fn run<B: CanBus + Send + 'static>(
                     return;
                 }
             }
+            let (setpoints, ipc_sink) = match rt_ipc.open() {
+                Ok(p) => p,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(format!("IPC: {e}")));
+                    return;
+                }
+            };
+            let sink = sim_mode::BothSinks(ipc_sink, status_sink);
             let mut core = match RtCore::new(
                 &plan_rt,
                 buses,
@@ -228,7 +241,7 @@ fn run<B: CanBus + Send + 'static>(
                 sink,
                 rt_ports,
                 CoreOptions {
-                    daemon_epoch: epoch(),
+                    daemon_epoch: epoch,
                     degraded: bring_up.degraded,
                 },
             ) {
@@ -257,6 +270,7 @@ fn run<B: CanBus + Send + 'static>(
         Ok(Err(e)) => {
             eprintln!("sead: {e}");
             let _ = rt.join();
+            ipc.shutdown();
             return ExitCode::from(1);
         }
         Err(_) => {
@@ -292,6 +306,7 @@ fn run<B: CanBus + Send + 'static>(
     if let Some(Ok(Some(w))) = watchdog {
         let _ = w.join();
     }
+    ipc.shutdown();
     eprintln!("sead: {}", view.line(names));
     eprintln!("sead: stopped");
     ExitCode::SUCCESS

@@ -137,3 +137,18 @@ impl StatusView {
         line
     }
 }
+
+/// Two telemetry sinks fed the same frames (the IPC publisher and the status view).
+pub struct BothSinks<A, B>(pub A, pub B);
+
+impl<A: TelemetrySink, B: TelemetrySink> TelemetrySink for BothSinks<A, B> {
+    fn publish(&mut self, frame: &TelemetryFrame) {
+        self.0.publish(frame);
+        self.1.publish(frame);
+    }
+
+    fn notify_cycle(&mut self) {
+        self.0.notify_cycle();
+        self.1.notify_cycle();
+    }
+}
