@@ -9,3 +9,6 @@
 
 pub mod cli;
 pub mod design;
+pub mod connection;
+
+pub use connection::{Client, ClientError, ConnectError, ConnectOptions, Telemetry};

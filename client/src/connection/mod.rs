@@ -157,9 +157,8 @@ fn new_client_id() -> u64 {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.subsec_nanos());
-    let id = (u64::from(std::process::id()) << 32)
-        | ((n & 0xFFFF) << 16)
-        | u64::from(nanos & 0xFFFF);
+    let id =
+        (u64::from(std::process::id()) << 32) | ((n & 0xFFFF) << 16) | u64::from(nanos & 0xFFFF);
     id.max(1)
 }
 
@@ -218,11 +217,12 @@ fn open_ports(instance: &str, options: &ConnectOptions) -> Result<Ports, Connect
             RequestResponseOpenError::DoesNotExist => ConnectError::DaemonAbsent {
                 instance: instance.to_string(),
             },
-            RequestResponseOpenError::IncompatibleRequestType
-            | RequestResponseOpenError::IncompatibleResponseType => ConnectError::VersionMismatch {
-                daemon: 0,
-                client: CONTRACT_VERSION,
-            },
+            RequestResponseOpenError::IncompatibleRequestOrResponseType => {
+                ConnectError::VersionMismatch {
+                    daemon: 0,
+                    client: CONTRACT_VERSION,
+                }
+            }
             RequestResponseOpenError::IsMarkedForDestruction
             | RequestResponseOpenError::HangsInCreation => {
                 starting(instance, format!("control: {e:?}"))

@@ -12,7 +12,7 @@
 //! control thread creates all four services and the control server; the RT thread calls
 //! [`RtIpc::open`] itself to get its subscriber, publisher and notifier.
 //!
-//! Allocation on the RT thread (measured by `tests/ipc_alloc.rs` with a counting global
+//! Allocation on the RT thread (measured by `alloc_tests` with a counting global
 //! allocator): see [`IpcTelemetrySink`] and [`IpcSetpointSource`].
 //!
 //! Stale resources: [`start`] first removes what dead nodes left behind (a daemon killed
@@ -24,6 +24,9 @@
 
 mod control;
 mod rt;
+
+#[cfg(test)]
+mod alloc_tests;
 
 use std::fmt;
 use std::path::PathBuf;
@@ -81,6 +84,9 @@ impl IpcOptions {
     /// The iceoryx2 configuration these options describe.
     pub fn iceoryx_config(&self) -> Result<Config, IpcError> {
         let mut config = Config::default();
+        // The control thread cleans dead nodes itself (and counts them) right after creating
+        // its node; iceoryx2 doing it silently inside node creation would hide the count.
+        config.global.node.cleanup_dead_nodes_on_creation = false;
         if let Some(root) = &self.root {
             let mut s = root.to_string_lossy().into_owned();
             if !s.ends_with('/') {

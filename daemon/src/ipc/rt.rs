@@ -86,8 +86,8 @@ impl RtIpc {
 /// receives every frame waiting (at most [`SETPOINT_BUFFER`](super::SETPOINT_BUFFER) per
 /// publisher), keeps the newest per client id in preallocated slots, and hands those on (at
 /// most [`MAX_CLIENTS`]; frames of further clients are dropped and counted in
-/// [`IpcCounters::setpoints_dropped`]). `receive` does not allocate (measured: 0 bytes per
-/// call, `tests/ipc_alloc.rs`).
+/// [`IpcCounters::setpoints_dropped`]). `receive` does not allocate (measured by
+/// `ipc::alloc_tests`: 0 allocations per drain).
 pub struct IpcSetpointSource {
     subscriber: Subscriber<ipc::Service, SetpointFrame, ()>,
     newest: Box<[SetpointFrame; MAX_CLIENTS]>,
@@ -138,10 +138,10 @@ impl SetpointSource for IpcSetpointSource {
 /// [`daemon_epoch`](TelemetryFrame::daemon_epoch) to this run's epoch) and sends it; a failed
 /// loan or send is counted in [`IpcCounters::publish_errors`], never waited on.
 ///
-/// Allocation: iceoryx2 0.10's `loan_uninit` allocates one small object per sample, freed
-/// when it is sent (measured in `tests/ipc_alloc.rs`; the number is in `daemon/README`
-/// section IPC and printed by that test); `send` and `notify` allocate nothing. The RT
-/// loop's zero-allocation test therefore runs with the in-memory sink, and this one bounded,
+/// Allocation: iceoryx2 0.10's `loan_uninit` allocates one small object per sample (freed
+/// when it is sent); `send` and `notify` allocate nothing. Measured by
+/// `ipc::alloc_tests` (counting allocator, printed with `--nocapture`). The RT loop's
+/// zero-allocation test therefore runs with the in-memory sink, and this one bounded,
 /// constant-size allocation per cycle is the documented exception.
 pub struct IpcTelemetrySink {
     publisher: Publisher<ipc::Service, TelemetryFrame, ()>,
@@ -157,9 +157,8 @@ impl TelemetrySink for IpcTelemetrySink {
             self.counters.publish_errors.fetch_add(1, Ordering::Relaxed);
             return;
         };
-        let mut out = *frame;
-        out.daemon_epoch = self.epoch;
-        let sample = sample.write_payload(out);
+        let mut sample = sample.write_payload(*frame);
+        sample.payload_mut().daemon_epoch = self.epoch;
         match sample.send() {
             Ok(_) => {
                 self.counters

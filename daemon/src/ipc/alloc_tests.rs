@@ -1,0 +1,147 @@
+//! Allocations on the RT thread's IPC calls, counted by a global allocator that counts per
+//! thread (so other tests running in parallel do not disturb the numbers). Run with
+//! `--nocapture` to see them.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use iceoryx2::prelude::*;
+use sea_protocol::reference_node::DriveKind;
+use sea_protocol::shm::FixedName;
+use sea_protocol::shm::control::GainBounds;
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds, SetpointFrame};
+use sea_protocol::shm::telemetry::TelemetryFrame;
+
+use super::{IpcOptions, make_node, setpoint_service, start};
+use crate::ports::{ActuatorDescription, DaemonDescription, SetpointSource, TelemetrySink, ports};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: defers to the system allocator; the thread-local counter is const-initialised, so
+// touching it never allocates (no recursion into the allocator).
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as ours.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as ours.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// Allocations per call of `f`, over `n` calls.
+fn per_call(n: u64, mut f: impl FnMut()) -> f64 {
+    let before = allocations();
+    for _ in 0..n {
+        f();
+    }
+    (allocations() - before) as f64 / n as f64
+}
+
+#[test]
+fn rt_side_ipc_calls_allocate_what_the_docs_say() {
+    let dir = std::env::temp_dir().join(format!("sead-ipc-alloc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let options = IpcOptions {
+        root: Some(dir.clone()),
+        prefix: Some(format!("sia{}_", std::process::id())),
+    };
+    let actuator = ActuatorDescription {
+        name: FixedName::new("a").unwrap(),
+        kind: DriveKind::EmTorque,
+        gain_bounds: GainBounds {
+            kp_max: 1.0,
+            ki_max: 1.0,
+            kd_max: 1.0,
+            feedforward_max: 1.0,
+        },
+        setpoint_bounds: SetpointBounds {
+            force_max: 1.0,
+            kp_max: 1.0,
+            kd_max: 1.0,
+            position_min: -1.0,
+            position_max: 1.0,
+            velocity_max: 1.0,
+        },
+    };
+    let description = DaemonDescription {
+        instance: FixedName::new("alloc").unwrap(),
+        period_ns: 1_000_000,
+        actuators: vec![actuator; 2],
+    };
+    let (ipc_ports, _rt_ports) = ports(description.clone());
+    let mut daemon = start(ipc_ports, &options, 42).unwrap();
+    let (mut source, mut sink) = daemon.take_rt().unwrap().open().unwrap();
+    // A client's publisher, on this thread too (its loans are outside the counted regions).
+    let config = options.iceoryx_config().unwrap();
+    let node = make_node(&config, "alloc-client").unwrap();
+    let publisher = setpoint_service(&node, &description.instance)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    let mut frame = SetpointFrame::new(9);
+    frame.set(0, ActuatorSetpoint::force(1.0));
+    let telemetry = TelemetryFrame::new(2);
+    // Warm up (first calls may set up connections).
+    for _ in 0..20 {
+        publisher.send_copy(frame).unwrap();
+        source.drain(&mut |_| {});
+        sink.publish(&telemetry);
+        sink.notify_cycle();
+    }
+
+    const N: u64 = 200;
+    let publish = per_call(N, || sink.publish(&telemetry));
+    let notify = per_call(N, || sink.notify_cycle());
+    let mut received = 0u64;
+    let mut drain_allocs = 0u64;
+    for _ in 0..N {
+        publisher.send_copy(frame).unwrap();
+        let before = allocations();
+        source.drain(&mut |f| received += u64::from(f.client_id == 9));
+        drain_allocs += allocations() - before;
+    }
+    let empty_drain = per_call(N, || source.drain(&mut |_| {}));
+    println!(
+        "allocations per call: telemetry publish (loan_uninit + send) {publish:.2}, \
+         cycle notify {notify:.2}, setpoint drain with one frame {:.2}, empty drain {empty_drain:.2}",
+        drain_allocs as f64 / N as f64
+    );
+    assert_eq!(received, N, "every frame was handed on");
+    assert_eq!(notify, 0.0, "notify never allocates");
+    assert_eq!(empty_drain, 0.0, "an empty receive never allocates");
+    assert_eq!(drain_allocs, 0, "receive never allocates");
+    // iceoryx2 0.10: loan_uninit allocates one small object per sample (DESIGN.md §4).
+    assert!(
+        publish <= 1.0,
+        "publish allocates at most once per cycle, got {publish}"
+    );
+    assert_eq!(
+        super::IpcCounters::get(&daemon.counters().publish_errors),
+        0,
+        "no publish failed"
+    );
+    drop((source, sink));
+    daemon.take_rt();
+    daemon.shutdown();
+    std::fs::remove_dir_all(&dir).unwrap();
+}
