@@ -5,7 +5,6 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use iceoryx2::prelude::*;
 use sea_protocol::reference_node::DriveKind;
 use sea_protocol::shm::FixedName;
 use sea_protocol::shm::control::GainBounds;
