@@ -93,24 +93,19 @@ kind = "em"
 spring = { stiffness = 286000.0 }
 em = { motor_mass = 128.0, damping = 2500.0, force_limit = 1350.0, velocity_limit = 0.25 }
 limits = { force = 1350.0, deflection = 0.005, command = 1350.0 }
-control = { law = "pd", kp = 16.0, kd = 0.16, feedforward = true }
+control = { law = "pd", kp = 16.0, kd = 0.16, feedforward = true, derivative_filter_hz = 200.0 }
 load = { kind = "fixed" }
 sim = { sensor_resolution = 0.5e-6 }
 "#;
 
 #[test]
 fn pd_step_matches_the_discrete_prediction() {
-    // 5 N: the first command's derivative kick K_d·e/T = 800 N, plus K_p·e + F_d = 85 N,
+    // 5 N: the first command's derivative kick (1 − e^(−ω_d T))·K_d·e/T ≈ 570 N, plus K_p·e + F_d = 85 N,
     // stays below the 1350 N command limit, so the loop stays linear like the prediction
     // (at 100 N the kick saturates the command).
     //
-    // The derivative is unfiltered here: with `derivative_filter_hz` set, sea-control's
-    // FilteredDerivative discretises the filter exactly (pole e^(−T/τ)) while
-    // sea_model::discrete predicts the backward-Euler filter (pole 1/(1 + ω_d T)) its module
-    // documents; at 200 Hz and 1 kHz the first command then differs by 24 % (1314.6 N
-    // against 1061 N for a 10 N step) and the responses by up to 19 % of the step. One of
-    // the two crates must change; until then only the unfiltered derivative, where both are
-    // the plain backward difference, is compared.
+    // The derivative is filtered at 200 Hz as in the EM prototype; sea_model::discrete
+    // predicts sea-control's exact-pole filter (e^(−ω_d T)), so the comparison covers it.
     let step = 5.0;
     let n = 300;
     let config = RobotConfig::parse(EM, "pd.toml").unwrap();

@@ -526,12 +526,13 @@ fn discrete_prediction_converges_to_the_continuous_one() {
 }
 
 #[test]
-fn em_prototype_design_is_unstable_at_500_hz() {
+fn em_prototype_design_is_unstable_at_400_hz() {
     // Past the thesis: the 30 Hz, ζ = 0.707 design with a 200 Hz derivative filter needs more
-    // than 500 Hz. At 500 Hz the command delay and hold (~1.5 T ≈ 3 ms) cost more phase than
-    // the loop has at its ~40 Hz crossover; at 1 kHz it is stable.
+    // than 400 Hz (the boundary lies between 450 and 500 Hz). At 400 Hz the command delay and
+    // hold (~1.5 T ≈ 3.75 ms) cost more phase than the loop has at its ~40 Hz crossover; at
+    // 1 kHz it is stable.
     let (a, c, f) = em_loop();
-    let slow = DiscreteLoop::new(&a, &c, &f, 1.0 / 500.0).unwrap();
+    let slow = DiscreteLoop::new(&a, &c, &f, 1.0 / 400.0).unwrap();
     assert!(matches!(slow.stability().unwrap(), Verdict::Unstable(_)));
     let fast = DiscreteLoop::new(&a, &c, &f, 1.0 / 1000.0).unwrap();
     assert!(fast.stability().unwrap().is_stable());
@@ -814,8 +815,9 @@ fn simulated_sampled_loop_shows_the_discrete_prediction() {
     let w = freq * TAU;
     let mut sim = Simulator::new(a.clone(), Load::Fixed, t, 20).unwrap();
     let (wf, wd) = (f.sensor_lowpass_hz * TAU, f.derivative_filter_hz * TAU);
-    let alpha = wf * t / (1.0 + wf * t);
-    let beta = 1.0 / (1.0 + wd * t);
+    // sea-control's filters (exact first-order poles), as sea_model::discrete documents.
+    let alpha = 1.0 - (-wf * t).exp();
+    let beta = (-wd * t).exp();
     let (mut yf, mut d, mut e_prev, mut applied) = (0.0, 0.0, 0.0, 0.0);
     let mut y = sim.outputs().spring_force;
     let amplitude = 10.0; // N
@@ -826,7 +828,7 @@ fn simulated_sampled_loop_shows_the_discrete_prediction() {
         let fd = amplitude * (w * tk).sin();
         yf += alpha * (y - yf);
         let e = fd - yf;
-        d = beta * (d + wd * (e - e_prev));
+        d = beta * d + (1.0 - beta) * (e - e_prev) / t;
         e_prev = e;
         let u = kp * e + kd * d;
         if k >= settle {
@@ -882,7 +884,7 @@ fn discrete_impedance_converges_and_matches_the_simulated_prescribed_motion() {
     let t = 1.0 / 2000.0;
     let mut sim = Simulator::new(a.clone(), Load::Prescribed, t, 20).unwrap();
     let (wf, wd) = (f.sensor_lowpass_hz * TAU, f.derivative_filter_hz * TAU);
-    let (alpha, beta) = (wf * t / (1.0 + wf * t), 1.0 / (1.0 + wd * t));
+    let (alpha, beta) = (1.0 - (-wf * t).exp(), (-wd * t).exp());
     let (mut yf, mut d, mut e_prev, mut applied) = (0.0, 0.0, 0.0, 0.0);
     let mut y = sim.outputs().spring_force;
     let amp = 1e-4; // m
@@ -892,7 +894,7 @@ fn discrete_impedance_converges_and_matches_the_simulated_prescribed_motion() {
     for k in 0..settle + fit {
         yf += alpha * (y - yf);
         let e = -yf;
-        d = beta * (d + wd * (e - e_prev));
+        d = beta * d + (1.0 - beta) * (e - e_prev) / t;
         e_prev = e;
         let u = kp * e + kd * d;
         if k >= settle {

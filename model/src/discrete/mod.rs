@@ -17,17 +17,17 @@
 //!
 //! # The discretisation the daemon must implement
 //!
-//! The controller author follows this (backward Euler throughout: arithmetic only — no
-//! transcendental functions in the `no_std` loop —, unconditionally stable, no ringing of the
-//! filters at Nyquist, exact in the limit T → 0). With e[k] = F_d[k] − y_f[k]:
+//! The filters are sea-control's: first-order lags discretised exactly for the period (pole
+//! a = e^{−T/τ}, the continuous filter's response to an input held over the period; exact in
+//! the limit T → 0 and stable for every T). With e[k] = F_d[k] − y_f[k]:
 //!
-//! - sensor low-pass, cutoff ω_f = 2π·`lowpass_hz`: α = ω_f T / (1 + ω_f T),
-//!   y_f[k] = y_f[k−1] + α (F_l[k] − y_f[k−1]). H(z) = α / (1 − (1 − α) z⁻¹).
+//! - sensor low-pass, cutoff ω_f = 2π·`lowpass_hz`: a = e^{−ω_f T}, α = 1 − a,
+//!   y_f[k] = y_f[k−1] + α (F_l[k] − y_f[k−1]). H(z) = α / (1 − a z⁻¹).
 //! - P (velocity source): u[k] = K e[k].
 //! - PI (hydraulic): I[k] = I[k−1] + T e[k]; u[k] = K (e[k] + K_i I[k]).
 //!   C(z) = K (1 + K_i T / (1 − z⁻¹)).
 //! - PD (EM), derivative of the error (eq. 5.1) filtered at ω_d = 2π·`derivative_filter_hz`:
-//!   β = 1/(1 + ω_d T), d[k] = β (d[k−1] + ω_d (e[k] − e[k−1])), u[k] = K_p e[k] + K_d d[k]
+//!   a = e^{−ω_d T}, d[k] = a d[k−1] + (1 − a)(e[k] − e[k−1]) / T, u[k] = K_p e[k] + K_d d[k]
 //!   [+ F_d[k] with feedforward]. With the filter off (0 Hz): d[k] = (e[k] − e[k−1]) / T.
 //!
 //! The command u[k] computed in cycle k is applied from SYNC k+1 to SYNC k+2.
@@ -222,8 +222,9 @@ fn controller_state_space(controller: &Controller, filters: &Filters, period: f6
         Controller::PD { kp, kd, .. } => {
             let wd = filters.derivative_filter_hz * std::f64::consts::TAU;
             if wd > 0.0 {
-                let beta = 1.0 / (1.0 + wd * t);
-                let g = beta * wd;
+                // sea-control's FilteredDerivative: pole e^(−ω_d T), gain (1 − pole)/T.
+                let beta = (-wd * t).exp();
+                let g = (1.0 - beta) / t;
                 DiscreteSs {
                     a: DMatrix::from_row_slice(2, 2, &[beta, -g, 0.0, 0.0]),
                     b: DVector::from_column_slice(&[g, 1.0]),
@@ -245,7 +246,8 @@ fn controller_state_space(controller: &Controller, filters: &Filters, period: f6
 fn sensor_state_space(filters: &Filters, period: f64) -> DiscreteSs {
     let wf = filters.sensor_lowpass_hz * std::f64::consts::TAU;
     if wf > 0.0 {
-        let alpha = wf * period / (1.0 + wf * period);
+        // sea-control's LowPass: pole e^(−ω_f T).
+        let alpha = 1.0 - (-wf * period).exp();
         DiscreteSs {
             a: DMatrix::from_element(1, 1, 1.0 - alpha),
             b: DVector::from_element(1, alpha),
