@@ -8,7 +8,7 @@
 //! `iceoryx2`, `mcap`.
 
 pub mod cli;
-pub mod design;
 pub mod connection;
+pub mod design;
 
 pub use connection::{Client, ClientError, ConnectError, ConnectOptions, Telemetry};
