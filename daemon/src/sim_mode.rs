@@ -27,6 +27,13 @@ pub struct SimBuses {
 }
 
 /// Starts one emulator per bus of `plan` (paced like the plan: realtime or lockstep).
+///
+/// The emulated drives must answer each SYNC inside the sync window, as real drives do. Where
+/// the RT thread gets SCHED_FIFO, the emulator threads get it one priority below, so ordinary
+/// load on the machine cannot delay them past the window (without it, `sead --sim` on a busy
+/// 2-core machine latched sensor timeouts within seconds). Without the privilege they stay
+/// ordinary threads: the RT thread is then not real-time either, and the daemon already
+/// reports that as degraded.
 pub fn start(config: &RobotConfig, plan: &RtPlan) -> Result<SimBuses, EmulatorError> {
     let mut ports = Vec::with_capacity(plan.buses.len());
     let mut emulators = Vec::with_capacity(plan.buses.len());
@@ -34,7 +41,15 @@ pub fn start(config: &RobotConfig, plan: &RtPlan) -> Result<SimBuses, EmulatorEr
         let hub = LoopbackHub::default();
         ports.push(hub.port(bus.mode));
         let emulator = Emulator::new(config, &bus.name, hub.port(bus.mode), plan.pacing)?;
-        emulators.push(emulator.spawn());
+        let running = emulator.spawn();
+        if plan.pacing == sea_config::Pacing::Realtime && plan.priority > 1 {
+            let priority = plan.priority - 1;
+            running.with(move |_| {
+                // Unprivileged: stays SCHED_OTHER (see above); nothing to report twice.
+                let _ = crate::os::rt::set_fifo(priority);
+            });
+        }
+        emulators.push(running);
     }
     Ok(SimBuses { ports, emulators })
 }

@@ -137,7 +137,9 @@ pub fn bring_up_rt_thread(
     Ok(out)
 }
 
-fn set_fifo(priority: u8) -> Result<(), String> {
+/// Puts the calling thread under SCHED_FIFO at `priority` (1–99); the error says why not and
+/// what grants it.
+pub fn set_fifo(priority: u8) -> Result<(), String> {
     let value = ThreadPriorityValue::try_from(priority)
         .map_err(|e| format!("SCHED_FIFO priority {priority}: {e}"))?;
     set_thread_priority_and_policy(
