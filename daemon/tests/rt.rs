@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{CLIENT, Harness, refused};
+use common::{CLIENT, Harness, refused, scenarios};
 use sea_bus::CanBus;
 use sea_control::State;
 use sea_protocol::cia402::DriveState;
@@ -17,89 +17,13 @@ use sea_sim::{FaultKind, FaultSpec};
 use sead::ports::{ReleaseReason, RtCommand, RtReply};
 use sead::rt::drive::{BringUpError, Phase};
 
-/// (COB-ID, payload) of the frames on `bus` that are not SYNC, TPDO1, RPDO1 or heartbeats
-/// other than boot-up: the bring-up conversation.
-fn conversation(h: &Harness, bus: usize) -> Vec<(u32, Vec<u8>)> {
-    h.frames_since(bus, 0)
-        .iter()
-        .filter(|f| {
-            let id = f.id().raw();
-            let heartbeat = (0x701..=0x77F).contains(&id) && f.data() != [0x00];
-            !(id == 0x080
-                || (0x181..=0x1FF).contains(&id)
-                || (0x201..=0x27F).contains(&id)
-                || heartbeat)
-        })
-        .map(|f| (f.id().raw(), f.data().to_vec()))
-        .collect()
-}
-
 fn em() -> ActuatorMask {
     ActuatorMask::single(0).unwrap()
 }
 
 #[test]
 fn bring_up_on_the_wire_nmt_sdo_cia402() {
-    let mut h = Harness::example("sim-robot.toml");
-    let cycles = h.bring_up();
-    // Reset + 5 SDO round trips + start + TPDO + 2 controlword transitions: a handful of
-    // cycles in lockstep (each answer arrives in the next cycle).
-    assert!(cycles < 20, "bring-up took {cycles} cycles");
-    let vendor = rn::REFERENCE_VENDOR_ID.to_le_bytes();
-    let product = u32::from(rn::DriveKind::EmTorque.raw()).to_le_bytes();
-    let expected: Vec<(u32, Vec<u8>)> = vec![
-        (0x000, vec![0x81, 0x01]),                         // NMT reset node 1
-        (0x701, vec![0x00]),                               // boot-up
-        (0x601, vec![0x40, 0x18, 0x10, 0x01, 0, 0, 0, 0]), // upload 0x1018:1
-        (
-            0x581,
-            [vec![0x43, 0x18, 0x10, 0x01], vendor.to_vec()].concat(),
-        ),
-        (0x601, vec![0x40, 0x18, 0x10, 0x02, 0, 0, 0, 0]), // upload 0x1018:2
-        (
-            0x581,
-            [vec![0x43, 0x18, 0x10, 0x02], product.to_vec()].concat(),
-        ),
-        (0x601, vec![0x40, 0x18, 0x10, 0x03, 0, 0, 0, 0]), // upload 0x1018:3
-    ];
-    let seen = conversation(&h, 0);
-    // The emulator's own boot-up at power-on comes first; the daemon's reset follows.
-    let start = seen
-        .iter()
-        .position(|f| f.0 == 0x000)
-        .expect("an NMT reset on the wire");
-    assert_eq!(seen[start..start + expected.len()], expected[..]);
-    let rest = &seen[start + expected.len()..];
-    // Revision answer, then heartbeat producer 33 ms (0x1017 = 0x0021), mode 10 (0x6060).
-    assert_eq!(rest[0].0, 0x581);
-    assert_eq!(rest[0].1[..4], [0x43, 0x18, 0x10, 0x03]);
-    assert_eq!(rest[1], (0x601, vec![0x2B, 0x17, 0x10, 0x00, 33, 0, 0, 0]));
-    assert_eq!(rest[2], (0x581, vec![0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0]));
-    assert_eq!(rest[3], (0x601, vec![0x2F, 0x60, 0x60, 0x00, 10, 0, 0, 0]));
-    assert_eq!(rest[4], (0x581, vec![0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0]));
-    assert_eq!(rest[5], (0x000, vec![0x01, 0x01]), "NMT start node 1");
-    // Then CiA 402 through the RPDO: shutdown (0x0006), switch on (0x0007), and no enable
-    // operation (0x000F) until a client enables.
-    let controlwords: Vec<u16> = h
-        .frames_since(0, 0)
-        .iter()
-        .filter(|f| f.id().raw() == 0x201)
-        .map(|f| u16::from_le_bytes([f.data()[0], f.data()[1]]))
-        .collect();
-    assert!(controlwords.contains(&0x0006) && controlwords.contains(&0x0007));
-    assert!(!controlwords.contains(&0x000F), "{controlwords:x?}");
-    h.run(20);
-    let t = h.tele(0);
-    assert_eq!(t.state(), Some(ActuatorState::Ready));
-    assert_eq!(t.drive_state(), Some(DriveState::SwitchedOn));
-    assert_eq!(t.command, 0.0, "ready: zero command");
-    assert_eq!(
-        h.tele(1).state(),
-        Some(ActuatorState::Ready),
-        "hydro on the FD bus"
-    );
-    assert!(h.ipc.status.is_ready());
-    assert_eq!(t.missed_frames, 0);
+    scenarios::bring_up_on_the_wire(Harness::example("sim-robot.toml"));
 }
 
 #[test]
@@ -132,53 +56,7 @@ fn identity_mismatch_fails_bring_up_with_the_flag() {
 
 #[test]
 fn sensor_timeout_disables_only_that_actuator() {
-    let mut h = Harness::example("sim-robot.toml");
-    h.bring_up();
-    h.enable(0);
-    h.enable(1);
-    let at = h.emulators[0].time() + 0.002;
-    h.emulators[0]
-        .inject(FaultSpec {
-            node: Some(1),
-            at,
-            duration: 1.0,
-            kind: FaultKind::DropTpdo,
-        })
-        .unwrap();
-    for _ in 0..20 {
-        h.send_setpoints(
-            CLIENT,
-            &[
-                (0, ActuatorSetpoint::force(10.0)),
-                (1, ActuatorSetpoint::force(10.0)),
-            ],
-        );
-        h.cycle();
-    }
-    let t = h.tele(0);
-    assert_eq!(t.state(), Some(ActuatorState::Fault));
-    assert!(
-        h.faults(0).contains(FaultFlags::SENSOR_TIMEOUT),
-        "{:#x}",
-        t.faults
-    );
-    assert!(
-        t.missed_frames >= 3,
-        "3 missing cycles make the fault (default)"
-    );
-    // Disabled at once (no trustworthy force): disable voltage on the wire.
-    let last_cw = h
-        .frames_since(0, h.cycles - 2)
-        .iter()
-        .filter(|f| f.id().raw() == 0x201)
-        .map(|f| u16::from_le_bytes([f.data()[0], f.data()[1]]))
-        .next_back();
-    assert_eq!(last_cw, Some(0x0000));
-    // The hydraulic actuator on the other bus keeps tracking.
-    let hyd = h.tele(1);
-    assert_eq!(hyd.state(), Some(ActuatorState::Enabled));
-    assert_eq!(hyd.faults, 0);
-    assert_eq!(hyd.desired_force, 10.0);
+    scenarios::sensor_timeout_disables_only_that_actuator(Harness::example("sim-robot.toml"));
 }
 
 #[test]
@@ -334,6 +212,39 @@ fn command_limit_clamps_never_exceeds() {
     }
     // K_p·e + F_d = 16·1300 + 1300 N at the step: clamped to limits.command = 1350 N.
     assert_eq!(peak, 1350.0);
+    // Without `limits.command_saturation_s` saturation is the normal large-force regime.
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Enabled));
+}
+
+#[test]
+fn command_saturation_latches_when_configured() {
+    // 5 ms = 5 cycles at 1 kHz. The 1300 N step on a fixed load saturates the 1350 N motor
+    // force for longer than that: the spring must deflect 4.5 mm at most V_sat = 0.25 m/s.
+    let mut h = Harness::parse(&limit_robot(
+        ", command_saturation_s = 0.005",
+        r#"{ kind = "fixed" }"#,
+    ));
+    h.bring_up();
+    h.enable(0);
+    let mut saturated = 0;
+    for _ in 0..200 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(1300.0))]);
+        h.cycle();
+        let t = h.tele(0);
+        if t.state() == Some(ActuatorState::Fault) {
+            break;
+        }
+        if t.command.abs() == 1350.0 {
+            saturated += 1;
+        }
+    }
+    assert!(
+        h.faults(0).contains(FaultFlags::COMMAND_LIMIT),
+        "{:#x}",
+        h.tele(0).faults
+    );
+    // The 5th consecutive clamped command is counted into the next cycle's supervisor step.
+    assert_eq!(saturated, 5, "clamped cycles seen before the fault");
 }
 
 #[test]
@@ -586,62 +497,7 @@ fn garbage_frames_are_counted_never_fatal() {
 
 #[test]
 fn shutdown_sequence_on_the_wire() {
-    let mut h = Harness::example("sim-robot.toml");
-    h.bring_up();
-    h.enable(0);
-    for _ in 0..100 {
-        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(300.0))]);
-        h.cycle();
-    }
-    let from = h.cycles;
-    h.core.request_shutdown();
-    let n = h.run_until(200, |h| {
-        h.core.is_finished() && h.core.bring_up_phase(0) == Some(Phase::Idle)
-    });
-    assert!(n < 80, "bounded: {n} cycles");
-    // RPDOs of node 1: enable operation with a zero-force command first, then disable
-    // voltage (0x0000), then NMT stop 02 01, and nothing from the daemon after it.
-    let frames = h.frames_since(0, from);
-    let cws: Vec<u16> = frames
-        .iter()
-        .filter(|f| f.id().raw() == 0x201)
-        .map(|f| u16::from_le_bytes([f.data()[0], f.data()[1]]))
-        .collect();
-    let first_disable = cws
-        .iter()
-        .position(|&c| c == 0x0000)
-        .expect("disable voltage");
-    assert!(
-        first_disable >= 40,
-        "zero force held 50 ms first: {first_disable}"
-    );
-    assert!(cws[..first_disable].iter().all(|&c| c == 0x000F));
-    let stop = frames
-        .iter()
-        .position(|f| f.id().raw() == 0x000 && f.data() == [0x02, 0x01])
-        .expect("NMT stop node 1");
-    assert!(
-        frames[stop + 1..].iter().all(|f| f.id().raw() != 0x201),
-        "no RPDO after stop"
-    );
-    assert!(
-        frames
-            .iter()
-            .any(|f| f.id().raw() == 0x000 && f.data() == [0x02, 0x01]),
-        "NMT stop"
-    );
-    // The FD bus's node gets its stop too.
-    assert!(
-        h.frames_since(1, from)
-            .iter()
-            .any(|f| f.id().raw() == 0x000 && f.data() == [0x02, 0x01])
-    );
-    // The drive has it once it handles its frames.
-    h.emulators[0].poll().unwrap();
-    assert_eq!(
-        h.emulators[0].node(1).unwrap().snapshot().nmt,
-        sea_protocol::heartbeat::NmtState::Stopped
-    );
+    scenarios::shutdown_sequence_on_the_wire(Harness::example("sim-robot.toml"));
 }
 
 #[test]

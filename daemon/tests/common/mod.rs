@@ -1,15 +1,25 @@
-//! The in-process, lockstep harness: the RT core and the emulator of every bus on loopback
-//! hubs, driven from one thread so every run is the same frame for frame.
+//! The lockstep harness: the RT core and the emulator of every bus, driven from one thread
+//! so every run is the same frame for frame, over in-process loopback hubs
+//! ([`Harness::new`] and friends) or over SocketCAN vcan interfaces ([`Harness::vcan`]).
 //!
 //! One [`Harness::cycle`]: the core sends SYNC (and has queued last cycle's RPDOs and
 //! bring-up requests before it), each emulator handles its frames in order (RPDO latched
 //! at the SYNC, physics advanced one period, TPDO sent), the core collects and computes.
-//! A sniffer port on every hub records the frames on the wire.
+//! A sniffer endpoint on every bus records the frames on the wire. Every endpoint is a
+//! [`Tracked`] one: a receive waits (bounded, failing the test loudly) for the frames the
+//! other endpoints of its bus have sent, so vcan, where delivery need not be complete when
+//! `send` returns, runs the same lockstep as the loopback hub.
 #![allow(dead_code)] // Each test binary uses a different part of the harness.
 
+pub mod robots;
+pub mod scenarios;
+pub mod step;
+pub mod wire;
+
+use std::sync::{Arc, MutexGuard};
 use std::time::Instant;
 
-use sea_bus::{BusMode, CanBus, LoopbackHub, LoopbackPort};
+use sea_bus::{BusMode, CanBus, LoopbackPort, SocketCanBus};
 use sea_config::{Pacing, RobotConfig};
 use sea_protocol::frame::Frame;
 use sea_protocol::shm::ActuatorMask;
@@ -22,6 +32,7 @@ use sead::ports::{
 };
 use sead::rt::{CoreOptions, RtCore, clock};
 use sead::rtconfig::RtPlan;
+use wire::{Ledger, Loopback, Medium, Tracked, Vcan};
 
 /// The client id the harness claims with.
 pub const CLIENT: u64 = 7;
@@ -37,35 +48,37 @@ pub struct Seen {
     pub frame: Frame,
 }
 
-/// The harness.
-pub struct Harness {
+/// The harness over buses of type `B` (the loopback hub unless said otherwise).
+pub struct Harness<B: CanBus = LoopbackPort> {
     pub config: RobotConfig,
     pub plan: RtPlan,
-    pub core: RtCore<LoopbackPort, MemorySetpointSource, LatestTelemetry>,
-    pub emulators: Vec<Emulator<LoopbackPort>>,
-    pub sniffers: Vec<LoopbackPort>,
+    pub core: RtCore<Tracked<B>, MemorySetpointSource, LatestTelemetry>,
+    pub emulators: Vec<Emulator<Tracked<B>>>,
+    pub sniffers: Vec<Tracked<B>>,
     pub writer: MemorySetpointWriter,
     pub ipc: IpcPorts,
     pub wire: Vec<Seen>,
     pub cycles: u64,
+    /// Where each bus is, for messages (`loopback bus 0`, `vcan3`).
+    pub bus_names: Vec<String>,
     sequence: u64,
+    /// Held by vcan harnesses: one at a time on the interfaces (dropped last).
+    _exclusive: Option<MutexGuard<'static, ()>>,
 }
 
 pub fn example_path(name: &str) -> String {
     format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
-impl Harness {
+impl Harness<LoopbackPort> {
     /// From a robot file's text.
     pub fn parse(text: &str) -> Self {
-        let config = RobotConfig::parse(text, "test.toml").unwrap_or_else(|e| panic!("{e}"));
-        Self::new(config)
+        Self::new(parse(text))
     }
 
     /// From an example robot.
     pub fn example(name: &str) -> Self {
-        let config = RobotConfig::from_file(example_path(name)).unwrap_or_else(|e| panic!("{e}"));
-        Self::new(config)
+        Self::new(example(name))
     }
 
     /// Builds core and emulators over loopback hubs (lockstep pacing whatever the file says).
@@ -77,6 +90,58 @@ impl Harness {
     pub fn with(
         config: RobotConfig,
         plan_hook: impl FnOnce(&mut RtPlan),
+        options: impl FnMut(&str, &mut sea_sim::Options),
+    ) -> Self {
+        Self::build(config, Loopback::default(), None, plan_hook, options)
+    }
+}
+
+impl Harness<SocketCanBus> {
+    /// Builds core and emulators over SocketCAN: each classic bus of the robot on
+    /// `SEA_VCAN_CLASSIC` (default vcan0), each FD bus on `SEA_VCAN_FD` (default vcan3),
+    /// whatever interfaces the file names; lockstep pacing. Waits for the other vcan
+    /// harnesses of this process to be dropped first.
+    pub fn vcan(config: RobotConfig) -> Self {
+        Self::vcan_with(config, |_| {}, |_, _| {})
+    }
+
+    /// As [`vcan`](Self::vcan) for an example robot.
+    pub fn vcan_example(name: &str) -> Self {
+        Self::vcan(example(name))
+    }
+
+    /// As [`vcan`](Self::vcan), with the hooks of [`Harness::with`].
+    pub fn vcan_with(
+        config: RobotConfig,
+        plan_hook: impl FnOnce(&mut RtPlan),
+        options: impl FnMut(&str, &mut sea_sim::Options),
+    ) -> Self {
+        let plan = RtPlan::from_config(&config).unwrap_or_else(|e| panic!("{e}"));
+        let modes: Vec<BusMode> = plan.buses.iter().map(|b| b.mode).collect();
+        let (vcan, guard) = Vcan::for_buses(&modes);
+        Self::build(config, vcan, Some(guard), plan_hook, options)
+    }
+}
+
+/// A robot from a file's text.
+pub fn parse(text: &str) -> RobotConfig {
+    RobotConfig::parse(text, "test.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// An example robot.
+pub fn example(name: &str) -> RobotConfig {
+    RobotConfig::from_file(example_path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+impl<B: CanBus> Harness<B> {
+    /// Builds core and emulators with the endpoints of `medium` (lockstep pacing whatever
+    /// the file says): per bus the core's, the emulator's and a sniffer (FD, so it sees
+    /// every frame).
+    pub fn build<M: Medium<Bus = B>>(
+        config: RobotConfig,
+        mut medium: M,
+        exclusive: Option<MutexGuard<'static, ()>>,
+        plan_hook: impl FnOnce(&mut RtPlan),
         mut options: impl FnMut(&str, &mut sea_sim::Options),
     ) -> Self {
         let mut plan = RtPlan::from_config(&config).unwrap_or_else(|e| panic!("{e}"));
@@ -85,16 +150,29 @@ impl Harness {
         let mut buses = Vec::new();
         let mut emulators = Vec::new();
         let mut sniffers = Vec::new();
-        for b in &plan.buses {
-            let hub = LoopbackHub::default();
-            buses.push(hub.port(b.mode));
+        let mut bus_names = Vec::new();
+        for (i, b) in plan.buses.iter().enumerate() {
+            let name = medium.describe(i);
+            let ledger = Arc::new(Ledger::default());
+            let mut open = |mode, role: &str| {
+                Tracked::new(
+                    medium.open(i, mode),
+                    ledger.clone(),
+                    format!("{name} ({role})"),
+                )
+            };
+            let core_end = open(b.mode, "core");
+            let emulator_end = open(b.mode, "emulator");
+            let sniffer = open(BusMode::Fd, "sniffer");
+            buses.push(core_end);
             let mut o = sea_sim::Options::new(Pacing::Lockstep);
             options(&b.name, &mut o);
             emulators.push(
-                Emulator::with_options(&config, &b.name, hub.port(b.mode), o)
+                Emulator::with_options(&config, &b.name, emulator_end, o)
                     .unwrap_or_else(|e| panic!("{e}")),
             );
-            sniffers.push(hub.port(BusMode::Fd));
+            sniffers.push(sniffer);
+            bus_names.push(name);
         }
         let (ipc, rt_ports) = ports::ports(plan.description());
         let (writer, source) = ports::memory_setpoints();
@@ -120,7 +198,9 @@ impl Harness {
             ipc,
             wire: Vec::new(),
             cycles: 0,
+            bus_names,
             sequence: 0,
+            _exclusive: exclusive,
         }
     }
 
@@ -226,6 +306,31 @@ impl Harness {
             actuators: ActuatorMask::single(i).unwrap(),
         });
         assert_eq!(reply, RtReply::Done { request_id: 1 }, "enable {i}");
+    }
+
+    /// Asserts that no endpoint of any bus refused a send or lost a received frame, and
+    /// that the sniffers have recorded every frame sent (after [`cycle`](Self::cycle)).
+    pub fn assert_no_lost_frames(&mut self) {
+        self.record();
+        for (i, name) in self.bus_names.iter().enumerate() {
+            let core = self.core.bus(i).expect("one core endpoint per bus");
+            let emulator = self.emulators.get(i).map(|e| e.bus());
+            let sniffer = &self.sniffers[i];
+            for end in [Some(core), emulator, Some(sniffer)].into_iter().flatten() {
+                assert_eq!(end.send_failures(), 0, "{name}: sends refused");
+                let s = end.status();
+                assert_eq!(
+                    (s.rx_overflows, s.skipped_frames),
+                    (0, 0),
+                    "{name}: receive overflows, skipped frames"
+                );
+            }
+            assert_eq!(
+                sniffer.in_flight(),
+                0,
+                "{name}: the sniffer saw every frame"
+            );
+        }
     }
 
     /// Frames on bus `bus` sent from cycle `from` on.

@@ -1,0 +1,144 @@
+//! The RT core's bring-up and control tests of `rt.rs` and `control.rs` over SocketCAN vcan
+//! instead of the in-process loopback hub: the core, each emulator and a sniffer on their
+//! own raw sockets of one interface per bus (classic buses on `SEA_VCAN_CLASSIC`, default
+//! vcan0, MTU 16; CAN FD buses on `SEA_VCAN_FD`, default vcan3, MTU 72), lockstep, the
+//! checks on the sniffed frames. The scenarios are shared with the loopback tests
+//! (`common/scenarios.rs`, `common/step.rs`): the same frames and the same tolerances.
+//!
+//! The harness serialises these tests on the interfaces itself; `tests/run` runs them in a
+//! QEMU guest with `--test-threads=1`.
+
+mod common;
+
+use common::{CLIENT, Harness, robots, scenarios, step};
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
+use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags};
+use sea_sim::{FaultKind, FaultSpec};
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_bring_up_on_the_wire_classic_and_fd() {
+    scenarios::bring_up_on_the_wire(Harness::vcan_example("sim-robot.toml"));
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_p_step_matches_the_discrete_prediction() {
+    step::p_step(Harness::vcan_example("minimal.toml"));
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_pi_step_matches_the_discrete_prediction_on_fd() {
+    step::pi_step(Harness::vcan(common::parse(robots::HYDRO)));
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_pd_step_matches_the_discrete_prediction() {
+    step::pd_step(Harness::vcan(common::parse(robots::EM)));
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_shutdown_sequence_on_the_wire() {
+    scenarios::shutdown_sequence_on_the_wire(Harness::vcan_example("sim-robot.toml"));
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_sensor_timeout_disables_only_that_actuator() {
+    scenarios::sensor_timeout_disables_only_that_actuator(Harness::vcan_example("sim-robot.toml"));
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_heartbeat_loss_latches() {
+    // The heartbeat consumer over the wire: beats every 33 ms stop, the 0.1 s timeout
+    // latches the fault on that actuator only.
+    let mut h = Harness::vcan_example("sim-robot.toml");
+    h.bring_up();
+    let at = h.emulators[0].time() + 0.001;
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at,
+            duration: 10.0,
+            kind: FaultKind::HeartbeatStop,
+        })
+        .unwrap();
+    let n = h.run_until(200, |h| h.faults(0).contains(FaultFlags::HEARTBEAT_LOST));
+    assert!(n >= 60, "not before the timeout: {n} cycles");
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
+    assert_eq!(h.tele(1).state(), Some(ActuatorState::Ready));
+    h.assert_no_lost_frames();
+}
+
+/// What one cycle left: per bus the frames on the wire (sorted by COB-ID and payload: the
+/// order on the wire is checked by the scenarios), and both actuators' telemetry.
+type CycleRecord = (Vec<Vec<(u32, Vec<u8>)>>, Vec<(f64, f64, f64, u8, u32)>);
+
+/// sim-robot.toml brought up, both actuators enabled and stepped, 300 cycles.
+fn tracking_run<B: sea_bus::CanBus>(mut h: Harness<B>) -> Vec<CycleRecord> {
+    h.bring_up();
+    h.enable(0);
+    h.enable(1);
+    let mut records = Vec::new();
+    for k in 0..300 {
+        let from = h.cycles;
+        h.send_setpoints(
+            CLIENT,
+            &[
+                (
+                    0,
+                    ActuatorSetpoint::force(if k < 150 { 100.0 } else { -50.0 }),
+                ),
+                (1, ActuatorSetpoint::force(50.0)),
+            ],
+        );
+        h.cycle();
+        let wire = (0..h.plan.buses.len())
+            .map(|bus| {
+                let mut f: Vec<_> = h
+                    .frames_since(bus, from)
+                    .iter()
+                    .map(|f| (f.id().raw(), f.data().to_vec()))
+                    .collect();
+                f.sort();
+                f
+            })
+            .collect();
+        let tele = (0..2)
+            .map(|i| {
+                let t = h.tele(i);
+                (t.measured_force, t.command, t.deflection, t.state, t.faults)
+            })
+            .collect();
+        records.push((wire, tele));
+    }
+    for i in 0..2 {
+        assert_eq!(
+            h.tele(i).state(),
+            Some(ActuatorState::Enabled),
+            "actuator {i}"
+        );
+        assert_eq!(h.tele(i).missed_frames, 0, "actuator {i}");
+    }
+    h.assert_no_lost_frames();
+    records
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_lockstep_is_the_loopback_run_frame_for_frame() {
+    // The same lockstep run over the loopback hub and over vcan: every cycle the same
+    // frames on both buses and bit-identical telemetry. What the other vcan tests check of
+    // their runs therefore holds of the loopback runs of rt.rs and control.rs and back.
+    let over_loopback = tracking_run(Harness::example("sim-robot.toml"));
+    let over_vcan = tracking_run(Harness::vcan_example("sim-robot.toml"));
+    assert_eq!(over_loopback.len(), over_vcan.len());
+    for (k, (l, v)) in over_loopback.iter().zip(&over_vcan).enumerate() {
+        assert_eq!(l.0, v.0, "cycle {k}: the frames on the wire");
+        assert_eq!(l.1, v.1, "cycle {k}: telemetry");
+    }
+}
