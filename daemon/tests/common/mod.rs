@@ -330,6 +330,15 @@ impl<B: CanBus> Harness<B> {
                 0,
                 "{name}: the sniffer saw every frame"
             );
+            let waits: u64 = [Some(core), emulator, Some(sniffer)]
+                .into_iter()
+                .flatten()
+                .map(Tracked::waits)
+                .sum();
+            eprintln!(
+                "{name}: {} frames on the wire, {waits} receives waited for a frame in flight",
+                sniffer.expected()
+            );
         }
     }
 

@@ -50,6 +50,8 @@ pub struct Tracked<B> {
     own: (u64, u64),
     received: u64,
     send_failures: u64,
+    /// Receives that found the queue empty while frames were in flight, and waited.
+    waits: u64,
 }
 
 impl<B: CanBus> Tracked<B> {
@@ -64,6 +66,7 @@ impl<B: CanBus> Tracked<B> {
             own: (0, 0),
             received: 0,
             send_failures: 0,
+            waits: 0,
         }
     }
 
@@ -75,6 +78,12 @@ impl<B: CanBus> Tracked<B> {
     /// Frames received through this endpoint.
     pub fn received(&self) -> u64 {
         self.received
+    }
+
+    /// Receives that had to wait for a frame already sent (never over the loopback hub,
+    /// where delivery is complete when `send` returns).
+    pub fn waits(&self) -> u64 {
+        self.waits
     }
 
     /// Sends the wrapped endpoint refused.
@@ -120,6 +129,7 @@ impl<B: CanBus> Tracked<B> {
     /// it does not arrive within [`DELIVERY_TIMEOUT`].
     fn await_in_flight(&mut self) -> Result<Frame, BusError> {
         let pending = self.in_flight();
+        self.waits += 1;
         let start = Instant::now();
         match self.inner.recv_until(start + DELIVERY_TIMEOUT) {
             Err(BusError::WouldBlock) => panic!(
@@ -160,11 +170,13 @@ impl<B: CanBus> CanBus for Tracked<B> {
     }
 
     fn recv_until(&mut self, deadline: Instant) -> Result<Frame, BusError> {
-        if self.in_flight() > 0 {
-            self.await_in_flight()
-        } else {
-            let result = self.inner.recv_until(deadline);
-            self.arrived(result)
+        match self.inner.try_recv() {
+            Err(BusError::WouldBlock) if self.in_flight() > 0 => self.await_in_flight(),
+            Err(BusError::WouldBlock) => {
+                let result = self.inner.recv_until(deadline);
+                self.arrived(result)
+            }
+            other => self.arrived(other),
         }
     }
 
