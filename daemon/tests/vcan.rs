@@ -6,7 +6,9 @@
 //! (`common/scenarios.rs`, `common/step.rs`): the same frames and the same tolerances.
 //!
 //! The harness serialises these tests on the interfaces itself; `tests/run` runs them in a
-//! QEMU guest with `--test-threads=1`.
+//! QEMU guest with `--test-threads=1`. The `tracked_*` tests at the end run on the host:
+//! they check the harness's own guard (a frame sent but never received, or received but
+//! sent by no endpoint of the test, fails the test loudly).
 
 mod common;
 
@@ -14,6 +16,13 @@ use common::{CLIENT, Harness, robots, scenarios, step};
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
 use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags};
 use sea_sim::{FaultKind, FaultSpec};
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use common::wire::{Ledger, Tracked};
+use sea_bus::{BusError, BusMode, CanBus, LoopbackHub};
+use sea_protocol::frame::{CanId, Frame};
 
 #[test]
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
@@ -141,4 +150,49 @@ fn vcan_lockstep_is_the_loopback_run_frame_for_frame() {
         assert_eq!(l.0, v.0, "cycle {k}: the frames on the wire");
         assert_eq!(l.1, v.1, "cycle {k}: telemetry");
     }
+}
+
+// ----- the harness's guard (host tests: they need no vcan) ------------------------------
+
+fn frame() -> Frame {
+    Frame::classic(CanId::standard(0x123).unwrap(), &[1, 2]).unwrap()
+}
+
+#[test]
+#[should_panic(expected = "did not arrive within")]
+fn tracked_receive_fails_loudly_when_a_sent_frame_never_arrives() {
+    // One ledger over two hubs: the frame sent on one is counted for the other's endpoint,
+    // which never gets it (as a frame lost on a vcan would be).
+    let (a, b) = (LoopbackHub::default(), LoopbackHub::default());
+    let ledger = Arc::new(Ledger::default());
+    let mut tx = Tracked::new(a.port(BusMode::Classic), ledger.clone(), "tx");
+    let mut rx = Tracked::new(b.port(BusMode::Classic), ledger, "rx")
+        .with_timeout(Duration::from_millis(50));
+    tx.send(&frame()).unwrap();
+    let _ = rx.try_recv();
+}
+
+#[test]
+#[should_panic(expected = "a frame from outside the test")]
+fn tracked_receive_fails_loudly_on_a_frame_no_tracked_endpoint_sent() {
+    let hub = LoopbackHub::default();
+    let mut rx = Tracked::new(hub.port(BusMode::Classic), Arc::default(), "rx");
+    hub.port(BusMode::Classic).send(&frame()).unwrap();
+    let _ = rx.try_recv();
+    let _ = rx.try_recv();
+}
+
+#[test]
+fn tracked_receive_takes_what_was_sent_and_then_would_block() {
+    let hub = LoopbackHub::default();
+    let ledger = Arc::new(Ledger::default());
+    let mut tx = Tracked::new(hub.port(BusMode::Classic), ledger.clone(), "tx");
+    let mut rx = Tracked::new(hub.port(BusMode::Classic), ledger, "rx");
+    tx.send(&frame()).unwrap();
+    tx.send(&frame()).unwrap();
+    assert_eq!(rx.in_flight(), 2);
+    assert_eq!(rx.try_recv().unwrap(), frame());
+    assert_eq!(rx.recv_until(std::time::Instant::now()).unwrap(), frame());
+    assert_eq!(rx.try_recv(), Err(BusError::WouldBlock));
+    assert_eq!((rx.received(), rx.waits(), tx.expected()), (2, 0, 0));
 }

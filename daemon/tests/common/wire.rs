@@ -52,6 +52,8 @@ pub struct Tracked<B> {
     send_failures: u64,
     /// Receives that found the queue empty while frames were in flight, and waited.
     waits: u64,
+    /// How long such a receive waits before failing the test.
+    timeout: Duration,
 }
 
 impl<B: CanBus> Tracked<B> {
@@ -67,7 +69,14 @@ impl<B: CanBus> Tracked<B> {
             received: 0,
             send_failures: 0,
             waits: 0,
+            timeout: DELIVERY_TIMEOUT,
         }
+    }
+
+    /// With a receive timeout other than [`DELIVERY_TIMEOUT`].
+    pub fn with_timeout(mut self, timeout: Duration) -> Self {
+        self.timeout = timeout;
+        self
     }
 
     /// The wrapped endpoint.
@@ -126,17 +135,17 @@ impl<B: CanBus> Tracked<B> {
     }
 
     /// Waits for the next frame sent on the bus that has not arrived; fails the test when
-    /// it does not arrive within [`DELIVERY_TIMEOUT`].
+    /// it does not arrive within the timeout ([`DELIVERY_TIMEOUT`] unless set).
     fn await_in_flight(&mut self) -> Result<Frame, BusError> {
         let pending = self.in_flight();
         self.waits += 1;
         let start = Instant::now();
-        match self.inner.recv_until(start + DELIVERY_TIMEOUT) {
+        match self.inner.recv_until(start + self.timeout) {
             Err(BusError::WouldBlock) => panic!(
                 "{}: {pending} frame(s) sent on the bus did not arrive within {:?} \
                  ({} received of {} expected)",
                 self.name,
-                DELIVERY_TIMEOUT,
+                self.timeout,
                 self.received,
                 self.expected()
             ),
