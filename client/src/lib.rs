@@ -10,5 +10,6 @@
 pub mod cli;
 pub mod connection;
 pub mod design;
+pub mod sweep;
 
 pub use connection::{Client, ClientError, ConnectError, ConnectOptions, Telemetry};
