@@ -1,10 +1,21 @@
 //! # sea-hil
 //!
 //! **Responsibility:** the hardware-in-the-loop suite of sead (one integration binary,
-//! `tests/hil/`) and what its scenarios share. Every test here needs SocketCAN vcan
-//! interfaces; `tests/run` provides them natively or inside a QEMU guest.
+//! `tests/hil/`) and what its scenarios share: finding the workspace binaries ([`bins`]),
+//! robot files ([`robot`]), the processes of a scenario ([`rig`]: `sea-sim` per bus and
+//! `sead` on vcan, a `sea-client` in the loop), a frame sniffer ([`sniff`]), the model's
+//! predictions ([`analysis`]) and the results (CSV, plots, summary; [`results`]). Every test
+//! here needs SocketCAN vcan interfaces; `tests/run` provides them natively or inside a
+//! QEMU guest.
 //!
 //! **Allowed dependencies:** every sead crate (it tests the real stack end to end).
+
+pub mod analysis;
+pub mod bins;
+pub mod results;
+pub mod rig;
+pub mod robot;
+pub mod sniff;
 
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
@@ -17,6 +28,15 @@ pub fn vcan_classic() -> String {
 pub fn vcan_fd() -> String {
     std::env::var("SEA_VCAN_FD").unwrap_or_else(|_| "vcan3".to_owned())
 }
+
+/// The four vcan interfaces of `tests/scripts/vcan-up`: vcan0–vcan2 classic, vcan3 CAN FD
+/// (the many-actuator scenario uses all four as four buses).
+pub const ALL_VCAN: [(&str, bool); 4] = [
+    ("vcan0", false),
+    ("vcan1", false),
+    ("vcan2", false),
+    ("vcan3", true),
+];
 
 static VCAN: Mutex<()> = Mutex::new(());
 

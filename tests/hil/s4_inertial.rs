@@ -1,0 +1,179 @@
+//! Scenario 4: the inertial load of fig. 4-17 — the hydro-elastic prototype pushing an
+//! 18 kg free mass, under PI (K = 7.494e-6 A/N, K_i = 50 1/s) and under P (K_i = 0), both
+//! on the CAN FD bus in one run. Stepped sines of desired force at low frequency; the force
+//! ratio |F_l/F_d| of the frames received against eq. 4.25 with the valve (sea-model
+//! `analysis::hydraulic::load_force`): under PI it tends to 1/(1 + m_eq/m_l) at low
+//! frequency (m_eq = A/(K K_i K_v) = 17.5 kg here, eq. 4.21; the thesis's 20 kg with its
+//! K), under P it rises at 20 dB/decade like a damper (b_eq = A/(K K_v), eq. 4.23).
+//!
+//! The fits are `sea_client::sweep`'s offline API (`Excitation::stepped` and `analyse`):
+//! least squares over exactly the frames received, each at its cycle index, with the F_d the
+//! daemon applied in that frame.
+//!
+//! Symmetric piston (A2 = A): the model has one area. The comparison stops at 8 Hz, where
+//! the continuous model and the 1 kHz loop with one period of command delay (1.5 T of
+//! delay with the hold: 4.3° at 8 Hz) agree to well under the tolerance; higher
+//! frequencies are plotted.
+
+use sea_client::sweep::{Excitation, Sample as SweepSample, Timing};
+use sea_hil::analysis::model_of;
+use sea_hil::results::Results;
+use sea_hil::rig::{Rig, SimSpec, claim_and_enable, drive};
+use sea_hil::robot::{self, BusDef};
+use sea_hil::{exclusive_vcan, vcan_fd};
+use sea_model::analysis::hydraulic::load_force;
+use sea_model::params::{Actuator, Controller};
+use sea_model::tf::{Complex, FrequencyResponse};
+use sea_plot::{BodePlot, BodePoint, BodeSeries};
+use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
+
+/// Load mass, kg (fig. 4-16).
+const MASS: f64 = 18.0;
+/// Sine amplitude, N: the mass moves ±F/(m ω²) = ±1.8 cm at 2 Hz.
+const AMPLITUDE: f64 = 50.0;
+/// Swept frequencies, Hz (thesis: 2–100 Hz); compared up to [`COMPARE_TO_HZ`].
+const FREQS: [f64; 6] = [2.0, 3.0, 5.0, 8.0, 16.0, 32.0];
+const COMPARE_TO_HZ: f64 = 8.0;
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_s4_inertial_load_pi_against_p() {
+    let _vcan = exclusive_vcan();
+    let mut text = robot::header("hil-s4", 1000.0, &[BusDef::new("fd", &vcan_fd(), true)]);
+    let load = format!("kind = \"free_mass\", mass = {MASS:?}");
+    text += &robot::hydro("pi", "fd", 1, robot::HYDRO_PI, &load, 1.2903e-4, "");
+    text += &robot::hydro(
+        "p",
+        "fd",
+        2,
+        "law = \"pi\", kp = 7.494e-6, ki = 0.0",
+        &load,
+        1.2903e-4,
+        "",
+    );
+    let mut rig = Rig::start(
+        "s4_inertial",
+        &text,
+        &[SimSpec {
+            bus: "fd".into(),
+            faults: vec![],
+        }],
+    );
+    let period = rig.config().rt().period_s;
+    let timing = Timing {
+        settle_s: 0.5,
+        measure_periods: 3,
+        measure_min_s: 0.5,
+    };
+    let ex = Excitation::stepped(&FREQS, AMPLITUDE, 0.0, period, &timing).expect("excitation");
+    let mut client = rig.client();
+    rig.wait_ready(&mut client);
+    let mask = ActuatorMask::first(2);
+    claim_and_enable(&mut client, mask);
+    let mut start = None;
+    let samples = drive(&mut client, ex.cycles() + 1, |cycle, _| {
+        let c0 = *start.get_or_insert(cycle);
+        let f = ex.force_at(cycle + 1 - c0);
+        Some(vec![
+            (0, ActuatorSetpoint::force(f)),
+            (1, ActuatorSetpoint::force(f)),
+        ])
+    });
+    let c0 = samples[0].cycle;
+    let config = rig.config().clone();
+    drop(client);
+    rig.stop();
+
+    let mut results = Results::new("s4_inertial");
+    let mut bode = BodePlot {
+        title: format!("F_l/F_d with an {MASS} kg free mass, hydro-elastic actuator (fig. 4-17)"),
+        ..BodePlot::default()
+    };
+    let mut csv = Vec::new();
+    for (i, name) in ["PI", "P"].iter().enumerate() {
+        let m = model_of(&config, i);
+        let (Actuator::Hydraulic(p), Controller::PI { k, ki }) = (&m.actuator, &m.controller)
+        else {
+            panic!("hydraulic PI expected")
+        };
+        let tf = load_force(p, *k, *ki, MASS).expect("eq. 4.25");
+        let ours: Vec<SweepSample> = samples
+            .iter()
+            .map(|s| SweepSample {
+                cycle: s.cycle - c0,
+                desired: s.actuators[i].desired_force,
+                measured: s.actuators[i].measured_force,
+            })
+            .collect();
+        let points = ex.analyse(&ours);
+        let mut measured_pts = Vec::new();
+        for (w, r) in ex.windows().iter().zip(points) {
+            let r = r.unwrap_or_else(|e| panic!("{name} at {} Hz: {e}", w.freq_hz));
+            let model: Complex<f64> = tf.at(std::f64::consts::TAU * w.freq_hz);
+            measured_pts.push(BodePoint::from_complex(w.freq_hz, r.re, r.im));
+            csv.push(vec![
+                i as f64,
+                w.freq_hz,
+                r.magnitude(),
+                r.phase_deg,
+                model.norm(),
+                model.arg().to_degrees(),
+                r.coherence,
+                r.desired.samples as f64,
+            ]);
+            if w.freq_hz <= COMPARE_TO_HZ {
+                let thesis = if i == 0 && w.freq_hz == FREQS[0] {
+                    "≈ 1/(1+20/18) = 0.47 (DC)"
+                } else if i == 1 {
+                    "rises 20 dB/dec"
+                } else {
+                    "—"
+                };
+                results.check(
+                    "fig. 4-17, eq. 4.25",
+                    &format!("{name}: |F_l/F_d| at {} Hz", w.freq_hz),
+                    thesis,
+                    model.norm(),
+                    r.magnitude(),
+                    // 3 % of the model for the sampled loop against the continuous model
+                    // (delay and hold, ≤ 4.3° at 8 Hz) and the emulator's flow law (50 N is
+                    // 0.4 MPa, 2 % of P_s), plus 3 standard errors of the fit.
+                    0.03 * model.norm() + 3.0 * r.relative_std_error * r.magnitude(),
+                    "3 % (sampled loop vs continuous eq. 4.25, flow law) + 3 σ of the fit",
+                );
+            }
+        }
+        let model_pts: Vec<BodePoint> = (0..80)
+            .map(|j| 1.0 * 64f64.powf(j as f64 / 79.0))
+            .map(|f| {
+                let v = tf.at(std::f64::consts::TAU * f);
+                BodePoint::from_complex(f, v.re, v.im)
+            })
+            .collect();
+        bode.series.push(BodeSeries::line(
+            format!("{name}: eq. 4.25 (sea-model)"),
+            model_pts,
+        ));
+        bode.series.push(BodeSeries::markers(
+            format!("{name}: measured"),
+            measured_pts,
+        ));
+    }
+    results.csv(
+        "response",
+        &[
+            "law_0pi_1p",
+            "freq_hz",
+            "magnitude",
+            "phase_deg",
+            "model_magnitude",
+            "model_phase_deg",
+            "coherence",
+            "samples",
+        ],
+        csv,
+    );
+    results.bode_plot("bode", &bode);
+    results.finish();
+}

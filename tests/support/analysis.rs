@@ -1,0 +1,83 @@
+//! The model's predictions for a scenario's robot file (sea-config's `to_model` into
+//! sea-model) and the step-response measures compared against them.
+
+use sea_config::RobotConfig;
+use sea_config::to_model::ModelActuator;
+use sea_model::discrete::DiscreteLoop;
+
+/// `actuator[index]` of `config` in sea-model's terms (panics with the config error).
+pub fn model_of(config: &RobotConfig, index: usize) -> ModelActuator {
+    ModelActuator::from_config(config, index).unwrap_or_else(|e| panic!("to_model: {e}"))
+}
+
+/// The sampled loop the daemon runs for `actuator[index]` (sea-model's discrete prediction:
+/// exact ZOH plant, one period of command delay, the laws' difference equations).
+pub fn discrete_loop(config: &RobotConfig, index: usize) -> DiscreteLoop {
+    let m = model_of(config, index);
+    DiscreteLoop::new(&m.actuator, &m.controller, &m.filters, config.rt().period_s)
+        .unwrap_or_else(|e| panic!("discrete loop: {e}"))
+}
+
+/// The predicted F_l[k], k = 0..n, for a step of `step` N in F_d taken at cycle k = 0.
+pub fn predicted_step(config: &RobotConfig, index: usize, step: f64, n: usize) -> Vec<f64> {
+    let l = discrete_loop(config, index);
+    let ss = &l.closed_loop;
+    let mut x = nalgebra::DVector::<f64>::zeros(ss.a.nrows());
+    let mut y = Vec::with_capacity(n);
+    for _ in 0..n {
+        y.push(ss.c.dot(&x) + ss.d * step);
+        x = &ss.a * &x + &ss.b * step;
+    }
+    y
+}
+
+/// Measures of a step response.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepMeasures {
+    /// 10 %–90 % rise time, s.
+    pub rise_s: f64,
+    /// The time after which the response stays within the settling band of the step, s.
+    pub settling_s: f64,
+    /// Peak overshoot above the step, as a fraction of it.
+    pub overshoot: f64,
+    /// The longest interval between consecutive samples around the 10 %, 90 % crossings
+    /// and the settling instant, s: how precisely those instants are known.
+    pub resolution_s: f64,
+}
+
+/// The settling band: ±5 % of the step (the thesis's "settled in 50 ms", fig. 4-13, gives
+/// no band; 5 % is the usual one).
+pub const SETTLING_BAND: f64 = 0.05;
+
+/// Measures `points` (time s since the step, response), sorted by time with possibly
+/// uneven spacing (the client's received frames), for a step of `step`. Crossings are
+/// linearly interpolated between the samples that bracket them.
+pub fn step_measures(points: &[(f64, f64)], step: f64) -> StepMeasures {
+    let crossing = |level: f64| -> (f64, f64) {
+        let target = level * step;
+        for w in points.windows(2) {
+            let ((t0, y0), (t1, y1)) = (w[0], w[1]);
+            if (y0 - target) * step.signum() < 0.0 && (y1 - target) * step.signum() >= 0.0 {
+                let t = t0 + (target - y0) / (y1 - y0) * (t1 - t0);
+                return (t, t1 - t0);
+            }
+        }
+        (f64::NAN, f64::NAN)
+    };
+    let (t10, g10) = crossing(0.1);
+    let (t90, g90) = crossing(0.9);
+    let outside = |y: f64| ((y - step) / step).abs() > SETTLING_BAND;
+    let last_out = points.iter().rposition(|&(_, y)| outside(y));
+    let (settling_s, gs) = match last_out {
+        None => (points.first().map_or(f64::NAN, |p| p.0), 0.0),
+        Some(i) if i + 1 < points.len() => (points[i + 1].0, points[i + 1].0 - points[i].0),
+        Some(_) => (f64::NAN, f64::NAN),
+    };
+    let peak = points.iter().map(|p| p.1 / step).fold(f64::MIN, f64::max);
+    StepMeasures {
+        rise_s: t90 - t10,
+        settling_s,
+        overshoot: (peak - 1.0).max(0.0),
+        resolution_s: g10.max(g90).max(gs),
+    }
+}
