@@ -1,0 +1,264 @@
+//! Client ↔ daemon latencies against `sead --sim` (printed, not asserted):
+//!
+//! - **telemetry receive**: the frame's publish timestamp (daemon, CLOCK_MONOTONIC) → the
+//!   client holding it, woken by the cycle event;
+//! - **setpoint publish → applied**: the client publishes a setpoint with a force no other
+//!   setpoint has, stamped with CLOCK_MONOTONIC; the first telemetry frame whose applied
+//!   desired force is that value is the cycle that applied it. Reported as publish → that
+//!   frame's publish timestamp (the daemon has applied it), publish → the client receiving
+//!   that frame (the round trip a controller sees), and in cycles.
+//!
+//! `cargo bench -p sea-client --bench latency [-- CYCLES]` (default 3000 per measurement).
+//! It starts `sead --sim` from the same target directory (build it first:
+//! `cargo build --release -p sead`, or the debug build is used) with its own iceoryx2 root
+//! and prefix, or uses a running daemon when `SEA_BENCH_INSTANCE` names its instance (with
+//! `SEA_IPC_ROOT`/`SEA_IPC_PREFIX` as for any client).
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use sea_client::{Client, ConnectOptions};
+use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
+use sea_protocol::shm::telemetry::ActuatorState;
+
+fn monotonic_ns() -> u64 {
+    let ts =
+        nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC).expect("CLOCK_MONOTONIC");
+    ts.tv_sec() as u64 * 1_000_000_000 + ts.tv_nsec() as u64
+}
+
+/// A `sead --sim` child with its own iceoryx2 root, stopped (SIGTERM) on drop.
+struct Daemon {
+    child: Child,
+    root: PathBuf,
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .arg("-TERM")
+            .arg(self.child.id().to_string())
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_dir_all(&self.root);
+    }
+}
+
+fn sead_binary() -> PathBuf {
+    if let Some(p) = std::env::var_os("SEAD_BIN") {
+        return PathBuf::from(p);
+    }
+    // The bench runs from <target>/release/deps/: sead is in <target>/{release,debug}/.
+    let exe = std::env::current_exe().expect("current_exe");
+    let target = exe
+        .ancestors()
+        .nth(3)
+        .map(Path::to_path_buf)
+        .expect("target dir");
+    for profile in ["release", "debug"] {
+        let p = target.join(profile).join("sead");
+        if p.exists() {
+            return p;
+        }
+    }
+    panic!(
+        "no sead binary under {}: build it (cargo build --release -p sead) or set SEAD_BIN",
+        target.display()
+    );
+}
+
+fn start_daemon() -> (Daemon, ConnectOptions) {
+    let root = std::env::temp_dir().join(format!("sea-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&root).expect("temp root");
+    let prefix = format!("bench{}_", std::process::id());
+    let bin = sead_binary();
+    eprintln!("starting {} --sim", bin.display());
+    let child = Command::new(&bin)
+        .arg("--sim")
+        .env("SEA_IPC_ROOT", &root)
+        .env("SEA_IPC_PREFIX", &prefix)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn sead");
+    let options = ConnectOptions {
+        root: Some(root.clone()),
+        prefix: Some(prefix),
+        ..ConnectOptions::default()
+    };
+    (Daemon { child, root }, options)
+}
+
+/// Connects (retrying while the daemon starts) and waits until actuator 0 is ready.
+fn connect(instance: &str, options: &ConnectOptions) -> Client {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut client = loop {
+        match Client::connect(instance, options) {
+            Ok(c) => break c,
+            Err(e) if Instant::now() < deadline => {
+                let _ = e;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Err(e) => panic!("cannot connect to {instance}: {e}"),
+        }
+    };
+    while Instant::now() < deadline {
+        if client.wait_cycle(Duration::from_millis(100)).expect("wait")
+            && let Some(t) = client.telemetry().expect("telemetry")
+            && t.actuators[0].state() == Some(ActuatorState::Ready)
+        {
+            return client;
+        }
+    }
+    panic!("actuator 0 of {instance} did not become ready in 30 s");
+}
+
+/// p50/p90/p99/max of `v` (ns), printed in µs.
+fn report(name: &str, v: &mut [f64], unit_scale: f64, unit: &str) {
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] * unit_scale;
+    println!(
+        "{name:<44} n {:>5}  p50 {:>8.1}  p90 {:>8.1}  p99 {:>8.1}  max {:>8.1} {unit}",
+        v.len(),
+        q(0.5),
+        q(0.9),
+        q(0.99),
+        q(1.0),
+    );
+}
+
+fn main() {
+    let cycles: usize = std::env::args()
+        .skip(1)
+        .find(|a| !a.starts_with('-'))
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(3000);
+    let (_daemon, instance, options) = match std::env::var("SEA_BENCH_INSTANCE") {
+        Ok(i) => (None, i, ConnectOptions::from_env()),
+        Err(_) => {
+            let (d, o) = start_daemon();
+            (Some(d), "sim".to_owned(), o)
+        }
+    };
+    let mut client = connect(&instance, &options);
+    let period_us = client.info().period_ns as f64 * 1e-3;
+    println!(
+        "sea-client latency bench: instance {instance}, loop {period_us} µs, degraded flags {:#x}, {cycles} cycles each",
+        client.info().degraded
+    );
+
+    // Telemetry receive: publish timestamp → the client holds the frame.
+    let mut receive = Vec::with_capacity(cycles);
+    let mut last_seq = 0;
+    let mut skipped = 0u64;
+    while receive.len() < cycles {
+        if !client.wait_cycle(Duration::from_millis(100)).expect("wait") {
+            continue;
+        }
+        let Some(t) = client.telemetry().expect("telemetry") else {
+            continue;
+        };
+        let now = monotonic_ns();
+        if last_seq != 0 && t.sequence > last_seq + 1 {
+            skipped += t.sequence - last_seq - 1;
+        }
+        last_seq = t.sequence;
+        receive.push(now.saturating_sub(t.timestamp_ns) as f64);
+    }
+    report(
+        "telemetry publish → client receive",
+        &mut receive,
+        1e-3,
+        "µs",
+    );
+    println!("  frames the client never saw (history 1, woke late): {skipped}");
+
+    // Setpoint publish → applied.
+    let mask = ActuatorMask::single(0).expect("mask");
+    client.claim(mask).expect("claim");
+    client
+        .publish(|f| {
+            f.set(0, ActuatorSetpoint::force(0.0));
+        })
+        .expect("publish");
+    client.enable(mask).expect("enable");
+    let mut pending: VecDeque<(f64, u64, u64)> = VecDeque::new();
+    let (mut to_applied, mut to_seen, mut in_cycles) = (Vec::new(), Vec::new(), Vec::new());
+    let mut superseded = 0u64;
+    let mut i = 0u64;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while to_applied.len() < cycles && Instant::now() < deadline {
+        if !client.wait_cycle(Duration::from_millis(100)).expect("wait") {
+            continue;
+        }
+        let Some(t) = client.telemetry().expect("telemetry") else {
+            continue;
+        };
+        let seen = monotonic_ns();
+        let a = t.actuators[0];
+        assert_eq!(
+            a.state(),
+            Some(ActuatorState::Enabled),
+            "actuator 0 left the enabled state (faults {:#x})",
+            a.faults
+        );
+        let (seq, stamp) = (t.sequence, t.timestamp_ns);
+        drop(t);
+        if let Some(pos) = pending.iter().position(|&(v, _, _)| v == a.desired_force) {
+            // Older pending values were replaced in the daemon's queue by newer ones.
+            superseded += pos as u64;
+            let (_, sent, sent_seq) = pending.drain(..=pos).next_back().expect("pos");
+            to_applied.push(stamp.saturating_sub(sent) as f64);
+            to_seen.push(seen.saturating_sub(sent) as f64);
+            in_cycles.push((seq - sent_seq) as f64);
+        }
+        // A force no other setpoint of this run has: 1 N + i mN, 0–10 N, exact in f64.
+        i += 1;
+        let force = 1.0 + (i % 10_000) as f64 * 1e-3;
+        let sent = monotonic_ns();
+        client
+            .publish(|f| {
+                f.set(0, ActuatorSetpoint::force(force));
+            })
+            .expect("publish");
+        pending.push_back((force, sent, seq));
+        if pending.len() > 64 {
+            pending.pop_front();
+        }
+    }
+    let _ = client.publish(|f| {
+        f.set(0, ActuatorSetpoint::force(0.0));
+    });
+    let _ = client.disable(mask);
+    let _ = client.release(mask);
+    report(
+        "setpoint publish → applied (frame stamp)",
+        &mut to_applied,
+        1e-3,
+        "µs",
+    );
+    report(
+        "setpoint publish → client sees it applied",
+        &mut to_seen,
+        1e-3,
+        "µs",
+    );
+    report(
+        "setpoint publish → applied, cycles after",
+        &mut in_cycles,
+        1.0,
+        "cycles",
+    );
+    println!("  setpoints replaced by a newer one before a cycle took them: {superseded}");
+}
