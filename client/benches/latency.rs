@@ -196,6 +196,7 @@ fn main() {
     let mut pending: VecDeque<(f64, u64, u64)> = VecDeque::new();
     let (mut to_applied, mut to_seen, mut in_cycles) = (Vec::new(), Vec::new(), Vec::new());
     let mut superseded = 0u64;
+    let mut was_enabled = false;
     let mut i = 0u64;
     let deadline = Instant::now() + Duration::from_secs(60);
     while to_applied.len() < cycles && Instant::now() < deadline {
@@ -207,12 +208,14 @@ fn main() {
         };
         let seen = monotonic_ns();
         let a = t.actuators[0];
-        assert_eq!(
-            a.state(),
-            Some(ActuatorState::Enabled),
+        let enabled = a.state() == Some(ActuatorState::Enabled);
+        // The enable takes effect at a cycle boundary: frames before it still say Ready.
+        assert!(
+            enabled || !was_enabled,
             "actuator 0 left the enabled state (faults {:#x})",
             a.faults
         );
+        was_enabled |= enabled;
         let (seq, stamp) = (t.sequence, t.timestamp_ns);
         drop(t);
         if let Some(pos) = pending.iter().position(|&(v, _, _)| v == a.desired_force) {
