@@ -50,11 +50,13 @@ pub fn samples_csv(samples: &[Sample]) -> String {
     s
 }
 
-fn curve_points(c: &Curve) -> Vec<BodePoint> {
+/// The curve's points within `range` (Hz), phase unwrapped.
+fn curve_points(c: &Curve, range: (f64, f64)) -> Vec<BodePoint> {
     let mut points: Vec<BodePoint> = c
         .freq_hz
         .iter()
         .zip(&c.values)
+        .filter(|&(&f, _)| f >= range.0 && f <= range.1)
         .map(|(&f, v)| BodePoint::from_complex(f, v.re, v.im))
         .collect();
     let mut phase: Vec<f64> = points.iter().map(|p| p.phase_deg).collect();
@@ -71,7 +73,8 @@ pub fn nearest_turn(phase: f64, reference: f64) -> f64 {
 }
 
 /// The Bode plot: the measured points as markers over the prediction's continuous (solid)
-/// and discrete (dashed) curves. Measured phases are drawn on the turn nearest the discrete
+/// and discrete (dashed) curves, drawn from a decade below the lowest measured frequency to
+/// a decade above the highest. Measured phases are drawn on the turn nearest the discrete
 /// prediction's unwrapped phase at the same frequency (so both are on one branch).
 pub fn bode_plot(
     title: &str,
@@ -85,11 +88,21 @@ pub fn bode_plot(
         .collect();
     let mut markers = Vec::new();
     if let Some(pr) = prediction {
+        let lo = points
+            .iter()
+            .map(|p| p.freq_hz)
+            .fold(f64::INFINITY, f64::min);
+        let hi = points.iter().map(|p| p.freq_hz).fold(0.0, f64::max);
+        let range = if lo <= hi {
+            (lo / 10.0, hi * 10.0)
+        } else {
+            (0.0, f64::INFINITY)
+        };
         series.push(BodeSeries::line(
             "model, continuous (filters)",
-            curve_points(&pr.continuous_curve),
+            curve_points(&pr.continuous_curve, range),
         ));
-        let discrete = curve_points(&pr.discrete_curve);
+        let discrete = curve_points(&pr.discrete_curve, range);
         for m in &mut measured {
             // The discrete curve's unwrapped phase at the nearest grid frequency.
             if let Some(d) = discrete.iter().min_by(|a, b| {
@@ -104,7 +117,9 @@ pub fn bode_plot(
             format!("model, discrete at {:.0} Hz", 1.0 / pr.period_s),
             discrete,
         ));
-        markers.push(Marker::new(0.5 / pr.period_s, "Nyquist"));
+        if range.1 >= 0.5 / pr.period_s {
+            markers.push(Marker::new(0.5 / pr.period_s, "Nyquist"));
+        }
     } else {
         let mut phase: Vec<f64> = measured.iter().map(|p| p.phase_deg).collect();
         sea_plot::unwrap_phase_deg(&mut phase);
