@@ -281,10 +281,11 @@ fn a_slow_chirp_recovers_the_loop_too() {
     };
     let e = Excitation::chirp(&chirp, 50.0, 0.0, 1e-3).unwrap();
     let (samples, _) = drive(&l, &e, 0.0, 0.2, 3);
-    // Quasi-stationary error: over a 4-period window the frequency changes by
-    // 4/(f·L)·f = 4/L periods... at 20 s for ln(40) ≈ 3.7 (L ≈ 5.4 s) about 2 % at 1 Hz,
-    // 0.05 % at 40 Hz; the loop's group delay (~5 ms) lags the sweep by ≈ 0.1 % of f. So
-    // 0.3 dB and 3° bound the bias at every point.
+    // Quasi-stationary error: the log chirp's frequency grows by the factor e^{Δt/L}
+    // (L = 20 s / ln 40 ≈ 5.4 s) over a window of 4 periods, Δt = 4/f: 2 % of f across the
+    // 1 Hz window, 0.05 % at 40 Hz, and the loop's group delay (~5 ms) lags the sweep by less.
+    // Measured: ≤ 0.03 dB and 0.3° at every point. 0.3 dB and 3° bound a response that
+    // changes by ≤ 2 % across a window with a margin of ~10.
     check_against_model(&l, &e, &samples, 0.3, 3.0);
 }
 
