@@ -26,6 +26,21 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
          NMT stop on each bus, and sead exits 0.",
     ),
     (
+        "s1_bode",
+        "Scenario 1 — small-force closed-loop frequency response, load fixed (figs. 4-12, 5-17)",
+        "Stepped sines of desired force (EM PD 5 N, hydro-elastic PI 20 N), load fixed, both \
+         actuators in one run; F_l/F_d from the received frames (sea_client::sweep's offline \
+         fits) against sea-model's discrete prediction, and at 2 Hz against the continuous \
+         model.",
+    ),
+    (
+        "s3_impedance",
+        "Scenario 3 — output impedance with the load moved (eqs. 5.8/5.14, fig. 5-8)",
+        "The EM prototype at zero desired force while the emulator moves its output \
+         sinusoidally at 1, 7.5 and 30 Hz: |F_l/x_l| against sea-model's sampled impedance \
+         and, at 1 Hz, the continuous eq. 5.8.",
+    ),
+    (
         "s4_inertial",
         "Scenario 4 — inertial load, PI against P (fig. 4-17)",
         "The hydro-elastic prototype pushing an 18 kg free mass; sines of desired force at low \
@@ -163,6 +178,18 @@ fn main() -> ExitCode {
             let _ = writeln!(md, "![{p}](validation/{p})\n");
         }
     }
+    md.push_str(
+        "## Not covered yet\n\n\
+         - Scenario 2 (large-force bandwidth at the saturation force, figs. 4-14, 5-16): not \
+         written yet.\n\
+         - Hydraulic PI hunting under stiction and its removal by dither (fig. 4-13): the \
+         emulator's piston stiction is a dead band whose sliding friction equals the static \
+         one (sea-model `plant`), which cannot make a stick-slip limit cycle.\n\
+         - The drop test's impulse through the spring (figs. 4-20, 4-21): the emulator's end \
+         stop is under the load, so the impact goes into the stop, not the spring; scenario 6 \
+         checks the fall (eq. 4.31) and records the spring's force and power.\n\
+         - A scenario missing above did not produce rows in the last guest run.\n",
+    );
     let out = docs.join("validation.md");
     if let Err(e) = std::fs::write(&out, md) {
         eprintln!("validation-doc: {}: {e}", out.display());
