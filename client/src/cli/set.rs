@@ -1,0 +1,240 @@
+//! `sea set ACTUATOR FORCE_N [--kp N/m --kd N·s/m --position M --velocity M/S] [--for S]
+//! [--json]`: claims the actuator, enables its force loop and publishes the setpoint every
+//! cycle (force, or impedance `F_d = F + kp·(position − x) + kd·(velocity − v)` when a gain
+//! is given) until Ctrl-C / SIGTERM or `--for` seconds; then disables and releases it (the
+//! daemon would do the same if this process died).
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
+use sea_protocol::shm::telemetry::{ActuatorState, TelemetryFrame};
+use serde_json::json;
+
+use super::common::{
+    CliError, InstanceArgs, StopSignal, actuator_names, fault_names, finish, mode_name, print_json,
+    resolve, secs, state_name,
+};
+use crate::{Client, ClientError};
+
+/// Arguments of `sea set`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// The instance.
+    #[command(flatten)]
+    pub instance: InstanceArgs,
+    /// The actuator (name or index).
+    pub actuator: String,
+    /// The force, N (with an impedance: its feed-forward term).
+    #[arg(allow_negative_numbers = true)]
+    pub force: f64,
+    /// Impedance stiffness, N/m (gives an impedance setpoint).
+    #[arg(long, value_name = "N/M", allow_negative_numbers = true)]
+    pub kp: Option<f64>,
+    /// Impedance damping, N·s/m (gives an impedance setpoint).
+    #[arg(long, value_name = "N·S/M", allow_negative_numbers = true)]
+    pub kd: Option<f64>,
+    /// Impedance rest position, m (default 0).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub position: Option<f64>,
+    /// Impedance target velocity, m/s (default 0).
+    #[arg(long, value_name = "M/S", allow_negative_numbers = true)]
+    pub velocity: Option<f64>,
+    /// Stop after this many seconds (default: hold until Ctrl-C or SIGTERM).
+    #[arg(long = "for", value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Print a JSON summary at the end instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl Args {
+    /// The setpoint these arguments ask for.
+    pub fn setpoint(&self) -> ActuatorSetpoint {
+        if self.kp.is_some()
+            || self.kd.is_some()
+            || self.position.is_some()
+            || self.velocity.is_some()
+        {
+            ActuatorSetpoint::impedance(
+                self.force,
+                self.kp.unwrap_or(0.0),
+                self.kd.unwrap_or(0.0),
+                self.position.unwrap_or(0.0),
+                self.velocity.unwrap_or(0.0),
+            )
+        } else {
+            ActuatorSetpoint::force(self.force)
+        }
+    }
+}
+
+/// What a hold did.
+#[derive(Debug, Clone)]
+pub struct HoldSummary {
+    /// Setpoint frames published.
+    pub published: u64,
+    /// Telemetry frames seen.
+    pub frames: u64,
+    /// Wall time held, s.
+    pub held_s: f64,
+    /// The last telemetry frame seen.
+    pub last: Option<TelemetryFrame>,
+    /// Why it stopped: "duration", "signal".
+    pub stopped_by: &'static str,
+}
+
+/// Parses a duration option (finite, ≥ 0 seconds).
+pub fn duration_arg(name: &str, seconds: Option<f64>) -> Result<Option<Duration>, CliError> {
+    match seconds {
+        None => Ok(None),
+        Some(s) if s.is_finite() && s >= 0.0 && s < 1e9 => Ok(Some(Duration::from_secs_f64(s))),
+        Some(s) => Err(CliError::Failed(format!(
+            "{name} {s}: give a number of seconds ≥ 0"
+        ))),
+    }
+}
+
+/// Claims and enables `actuators` (all or none); refusals say by whom.
+pub fn claim_and_enable(client: &mut Client, actuators: ActuatorMask) -> Result<(), CliError> {
+    client.claim(actuators)?;
+    client.enable(actuators)?;
+    Ok(())
+}
+
+/// Publishes `setpoint` for actuator `index` every cycle until `stop` or `duration`; fails if
+/// the actuator leaves the Enabled state (a fault latched) or the daemon goes away.
+pub fn hold(
+    client: &mut Client,
+    index: usize,
+    setpoint: ActuatorSetpoint,
+    duration: Option<Duration>,
+    stop: &StopSignal,
+) -> Result<HoldSummary, CliError> {
+    let start = Instant::now();
+    let mut summary = HoldSummary {
+        published: 0,
+        frames: 0,
+        held_s: 0.0,
+        last: None,
+        stopped_by: "signal",
+    };
+    let mut seen_enabled = false;
+    while !stop.raised() {
+        if duration.is_some_and(|d| start.elapsed() >= d) {
+            summary.stopped_by = "duration";
+            break;
+        }
+        client.wait_cycle(Duration::from_millis(100))?;
+        if let Some(t) = client.telemetry()? {
+            summary.frames += 1;
+            let a = t.actuators[index];
+            summary.last = Some(*t);
+            // The daemon takes the actuator out of Enabled only on a fault (or a restart,
+            // reported above as an error). A frame published before the enable took effect
+            // may still say Ready.
+            let enabled = a.state() == Some(ActuatorState::Enabled);
+            seen_enabled |= enabled;
+            if a.state() == Some(ActuatorState::Fault) || (seen_enabled && !enabled) {
+                return Err(CliError::Failed(format!(
+                    "actuator {} left the enabled state: {}, faults: {}; see `sea status`, clear with `sea clear {}`",
+                    actuator_names(client.info())
+                        .get(index)
+                        .map_or("?", String::as_str),
+                    state_name(a.state),
+                    fault_names(a.faults).join(", "),
+                    index
+                )));
+            }
+        }
+        client.publish(|frame| {
+            frame.set(index, setpoint);
+        })?;
+        summary.published += 1;
+    }
+    summary.held_s = start.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// Disables and releases what `client` holds (best effort when the daemon is gone).
+pub fn let_go(client: &mut Client, actuators: ActuatorMask) -> Result<(), CliError> {
+    match client.disable(actuators) {
+        Ok(()) => {}
+        Err(ClientError::Refused { .. }) => {} // Faulted or not ours any more: release anyway.
+        Err(e) => return Err(e.into()),
+    }
+    client.release(actuators)?;
+    Ok(())
+}
+
+fn set(args: &Args) -> Result<(), CliError> {
+    let stop = StopSignal::install()?;
+    let duration = duration_arg("--for", args.duration)?;
+    let setpoint = args.setpoint();
+    let mut client = args.instance.connect()?;
+    let index = resolve(client.info(), &args.actuator)?;
+    let name = actuator_names(client.info())[index].clone();
+    let mask = ActuatorMask::single(index).ok_or_else(|| CliError::Failed("index".into()))?;
+    claim_and_enable(&mut client, mask)?;
+    if !args.json {
+        eprintln!(
+            "sea: holding {name} at {} (Ctrl-C to stop)",
+            describe_setpoint(&setpoint)
+        );
+    }
+    let held = hold(&mut client, index, setpoint, duration, &stop);
+    let released = let_go(&mut client, mask);
+    let summary = held?;
+    released?;
+    let last = summary.last.as_ref().map(|f| f.actuators[index]);
+    if args.json {
+        print_json(&json!({
+            "actuator": name,
+            "index": index,
+            "setpoint": {
+                "mode": mode_name(setpoint.mode as u8),
+                "force_n": setpoint.force_ff,
+                "kp_n_m": setpoint.kp,
+                "kd_n_s_m": setpoint.kd,
+                "position_m": setpoint.position,
+                "velocity_m_s": setpoint.velocity,
+            },
+            "published": summary.published,
+            "telemetry_frames": summary.frames,
+            "held_s": summary.held_s,
+            "stopped_by": summary.stopped_by,
+            "last": last.map(|a| json!({
+                "measured_force_n": a.measured_force,
+                "desired_force_n": a.desired_force,
+                "setpoint_age_s": (a.setpoint_age_ns != u64::MAX).then(|| secs(a.setpoint_age_ns)),
+            })),
+        }))
+    } else {
+        println!(
+            "{name}: held {:.2} s, {} setpoints published; last measured force {} (desired {}); released",
+            summary.held_s,
+            summary.published,
+            last.map_or("-".into(), |a| format!("{:.2} N", a.measured_force)),
+            last.map_or("-".into(), |a| format!("{:.2} N", a.desired_force)),
+        );
+        Ok(())
+    }
+}
+
+/// A setpoint for people.
+pub fn describe_setpoint(s: &ActuatorSetpoint) -> String {
+    if s.kp == 0.0 && s.kd == 0.0 && s.position == 0.0 && s.velocity == 0.0 {
+        format!("{:.2} N", s.force_ff)
+    } else {
+        format!(
+            "{:.2} N + {} N/m·({} m − x) + {} N·s/m·({} m/s − v)",
+            s.force_ff, s.kp, s.position, s.kd, s.velocity
+        )
+    }
+}
+
+/// Runs `sea set`.
+pub fn run(args: &Args) -> ExitCode {
+    finish(set(args), args.json)
+}

@@ -1,0 +1,205 @@
+//! `sea status [--instance NAME] [--json]`: the daemon (pid, version, epoch, period,
+//! degraded flags), its loop timing and each actuator's state, faults, owner, forces and
+//! counters, from one telemetry frame and the daemon's info.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use sea_protocol::shm::control::DaemonInfo;
+use sea_protocol::shm::telemetry::TelemetryFrame;
+use serde_json::{Value, json};
+
+use super::common::{
+    CliError, InstanceArgs, actuator_names, command_unit, degraded_names, drive_state_name,
+    fault_names, finish, kind_name, mode_name, print_json, process_name, secs, state_name,
+};
+use crate::Client;
+
+/// Arguments of `sea status`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// The instance.
+    #[command(flatten)]
+    pub instance: InstanceArgs,
+    /// Print one JSON object (SI units: seconds, newtons, metres) instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How long to wait for a telemetry frame (the daemon publishes one per cycle, ~1 ms).
+const TELEMETRY_PATIENCE: Duration = Duration::from_secs(2);
+
+/// The next telemetry frame, copied (waits up to [`TELEMETRY_PATIENCE`]).
+pub fn next_frame(client: &mut Client) -> Result<TelemetryFrame, CliError> {
+    let deadline = Instant::now() + TELEMETRY_PATIENCE;
+    loop {
+        client.wait_cycle(Duration::from_millis(50))?;
+        if let Some(t) = client.telemetry()? {
+            return Ok(*t);
+        }
+        if Instant::now() >= deadline {
+            return Err(CliError::Failed(format!(
+                "sead instance {:?} answers but published no telemetry within {TELEMETRY_PATIENCE:?}: is its RT loop running? see its log (`journalctl -u sead`)",
+                client.instance()
+            )));
+        }
+    }
+}
+
+/// The owner of a client id, as JSON (`null` if unowned). sea-client ids carry their
+/// process id in the upper 32 bits; other clients may not, so it is reported as such.
+pub fn owner_json(client_id: u64) -> Value {
+    if client_id == 0 {
+        return Value::Null;
+    }
+    let pid = (client_id >> 32) as u32;
+    json!({
+        "client_id": client_id,
+        "pid": pid,
+        "process": process_name(pid),
+    })
+}
+
+/// The status document of `info` and `frame`.
+pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
+    let names = actuator_names(info);
+    let t = &frame.timing;
+    let actuators: Vec<Value> = frame
+        .active()
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let kind = info.actuator_kinds.get(i).copied().unwrap_or(0);
+            json!({
+                "index": i,
+                "name": names.get(i).cloned().unwrap_or_else(|| format!("#{i}")),
+                "kind": kind_name(kind),
+                "state": state_name(a.state),
+                "faults": fault_names(a.faults),
+                "fault_bits": a.faults,
+                "last_emcy_code": a.last_emcy_code,
+                "owner": owner_json(a.owner_client_id),
+                "mode": mode_name(a.mode),
+                "measured_force_n": a.measured_force,
+                "desired_force_n": a.desired_force,
+                "force_error_n": a.force_error,
+                "command": a.command,
+                "command_unit": command_unit(kind),
+                "deflection_m": a.deflection,
+                "motor_position_m": a.motor_position,
+                "motor_velocity_m_s": a.motor_velocity,
+                "load_position_m": a.load_position,
+                "load_velocity_m_s": a.load_velocity,
+                "setpoint_age_s": (a.setpoint_age_ns != u64::MAX).then(|| secs(a.setpoint_age_ns)),
+                "drive_state": drive_state_name(a.drive_state),
+                "statusword": a.statusword,
+                "rejected_setpoints": a.rejected_setpoints,
+                "rejected_frames": a.rejected_frames,
+                "missed_frames": a.missed_frames,
+            })
+        })
+        .collect();
+    json!({
+        "instance": info.instance.as_str().unwrap_or("?"),
+        "daemon_pid": info.daemon_pid,
+        "contract_version": info.contract_version,
+        "daemon_epoch": info.daemon_epoch,
+        "period_s": secs(info.period_ns),
+        "degraded": degraded_names(t.degraded | info.degraded),
+        "timing": {
+            "cycle": t.cycle,
+            "period_s": secs(t.period_ns),
+            "last_period_s": secs(t.last_period_ns),
+            "wake_latency_s": secs(t.wake_latency_ns),
+            "wake_latency_max_s": secs(t.wake_latency_max_ns),
+            "compute_s": secs(t.compute_ns),
+            "compute_max_s": secs(t.compute_max_ns),
+            "overruns": t.overruns,
+        },
+        "actuators": actuators,
+    })
+}
+
+/// The status as text (the same content as [`status_json`]).
+pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
+    let names = actuator_names(info);
+    let t = &frame.timing;
+    let us = |ns: u64| ns as f64 * 1e-3;
+    let degraded = degraded_names(t.degraded | info.degraded);
+    let mut s = format!(
+        "sead {:?}: pid {}, contract v{}, period {:.3} ms, cycle {}\n\
+         loop: last period {:.1} µs, wake latency {:.1} µs (max {:.1}), compute {:.1} µs (max {:.1}), overruns {}\n\
+         degraded: {}\n",
+        info.instance.as_str().unwrap_or("?"),
+        info.daemon_pid,
+        info.contract_version,
+        info.period_ns as f64 * 1e-6,
+        t.cycle,
+        us(t.last_period_ns),
+        us(t.wake_latency_ns),
+        us(t.wake_latency_max_ns),
+        us(t.compute_ns),
+        us(t.compute_max_ns),
+        t.overruns,
+        if degraded.is_empty() {
+            "none".to_string()
+        } else {
+            degraded.join(", ")
+        },
+    );
+    for (i, a) in frame.active().iter().enumerate() {
+        let kind = info.actuator_kinds.get(i).copied().unwrap_or(0);
+        let faults = fault_names(a.faults);
+        let owner = if a.owner_client_id == 0 {
+            "unowned".to_string()
+        } else {
+            let pid = (a.owner_client_id >> 32) as u32;
+            format!(
+                "owned by {} (pid {pid})",
+                process_name(pid).unwrap_or_else(|| format!("client {:#x}", a.owner_client_id))
+            )
+        };
+        s.push_str(&format!(
+            "[{i}] {:<10} {:<12} {:<16} F {:>9.2} N (desired {:>9.2}, error {:>8.2}), command {:.4} {}, deflection {:.3} mm, {owner}, faults: {}\n",
+            names.get(i).map_or("?", String::as_str),
+            state_name(a.state),
+            kind_name(kind),
+            a.measured_force,
+            a.desired_force,
+            a.force_error,
+            a.command,
+            command_unit(kind),
+            a.deflection * 1e3,
+            if faults.is_empty() {
+                "none".to_string()
+            } else {
+                faults.join(", ")
+            },
+        ));
+        if a.rejected_setpoints + a.rejected_frames + a.missed_frames > 0 {
+            s.push_str(&format!(
+                "    rejected setpoints {}, rejected frames {}, missed frames {}\n",
+                a.rejected_setpoints, a.rejected_frames, a.missed_frames
+            ));
+        }
+    }
+    s
+}
+
+fn status(args: &Args) -> Result<(), CliError> {
+    let mut client = args.instance.connect()?;
+    client.refresh_info()?;
+    let frame = next_frame(&mut client)?;
+    let info = *client.info();
+    if args.json {
+        print_json(&status_json(&info, &frame))
+    } else {
+        print!("{}", status_text(&info, &frame));
+        Ok(())
+    }
+}
+
+/// Runs `sea status`.
+pub fn run(args: &Args) -> ExitCode {
+    finish(status(args), args.json)
+}

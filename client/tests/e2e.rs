@@ -1,0 +1,344 @@
+//! End-to-end: sea-client against the real `sead --sim` binary (a child process with the
+//! emulated actuators `em` and `hydro`, see tests/common): a force setpoint and the
+//! telemetry against sea-model's prediction, two claimants, no daemon, a daemon SIGKILLed
+//! and replaced under a running client, and a client process SIGKILLed.
+//!
+//! Needs the sead binary: `cargo build -p sead` first (same CARGO_TARGET_DIR).
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::{ACTUATORS, IpcEnv, PATIENCE, SimDaemon, describe, describe_frame, workspace_path};
+use sea_client::cli::step::predicted_step;
+use sea_client::{Client, ClientError, ConnectError};
+use sea_config::RobotConfig;
+use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::control::ControlResult;
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
+use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags, TelemetryFrame};
+
+const EM: usize = 0;
+
+fn em() -> ActuatorMask {
+    ActuatorMask::single(EM).unwrap()
+}
+
+/// Reads telemetry (publishing `setpoint` for `EM` every cycle if given) until `f` holds;
+/// fails after [`PATIENCE`] with the last frame.
+fn wait_for(
+    client: &mut Client,
+    setpoint: Option<ActuatorSetpoint>,
+    what: &str,
+    f: impl Fn(&TelemetryFrame) -> bool,
+) -> TelemetryFrame {
+    let deadline = Instant::now() + PATIENCE;
+    let mut last = None;
+    loop {
+        assert!(
+            Instant::now() < deadline,
+            "{what}: not seen within {PATIENCE:?}; last frame: {}",
+            last.as_ref().map_or("none".into(), describe_frame)
+        );
+        if let Some(s) = setpoint {
+            client
+                .publish(|frame| {
+                    frame.set(EM, s);
+                })
+                .unwrap();
+        }
+        client.wait_cycle(Duration::from_millis(100)).unwrap();
+        if let Some(t) = client.telemetry().unwrap() {
+            if f(&t) {
+                return *t;
+            }
+            last = Some(*t);
+        }
+    }
+}
+
+#[test]
+fn a_force_setpoint_shows_in_the_telemetry_as_the_model_predicts() {
+    let mut sim = SimDaemon::start();
+    let mut client = sim.connect();
+    assert_eq!(client.info().actuator_count as usize, ACTUATORS.len());
+    client.claim(em()).unwrap();
+    client.enable(em()).unwrap();
+    // Hold 0 N until the loop runs, so the step starts from rest.
+    let zero = ActuatorSetpoint::force(0.0);
+    wait_for(&mut client, Some(zero), "em enabled", |t| {
+        t.actuators[EM].state() == Some(ActuatorState::Enabled)
+            && t.actuators[EM].desired_force == 0.0
+    });
+    // 200 N: 0.7 mm of spring deflection, far inside every limit of examples/sim-robot.toml.
+    let step = 200.0;
+    let period = client.info().period_ns as f64 * 1e-9;
+    let n = 300; // 0.3 s: the PD loop (ω_c = 30 Hz, ζ = 1) settles in ~50 ms.
+    let mut samples: Vec<(u64, f64)> = Vec::new();
+    let mut first_step_cycle = None;
+    let deadline = Instant::now() + PATIENCE;
+    while first_step_cycle.is_none_or(|k0| samples.last().is_none_or(|s| s.0 < k0 + n as u64)) {
+        assert!(
+            Instant::now() < deadline,
+            "the step did not show in the telemetry"
+        );
+        client
+            .publish(|frame| {
+                frame.set(EM, ActuatorSetpoint::force(step));
+            })
+            .unwrap();
+        client.wait_cycle(Duration::from_millis(100)).unwrap();
+        let Some(t) = client.telemetry().unwrap() else {
+            continue;
+        };
+        let a = t.actuators[EM];
+        assert_eq!(
+            a.state(),
+            Some(ActuatorState::Enabled),
+            "{}",
+            describe_frame(&t)
+        );
+        if a.desired_force == step {
+            first_step_cycle.get_or_insert(t.sequence);
+            samples.push((t.sequence, a.measured_force));
+        }
+    }
+    let k0 = first_step_cycle.unwrap();
+    let config = RobotConfig::from_file(workspace_path("examples/sim-robot.toml")).unwrap();
+    assert!(
+        (config.rt().period_s - period).abs() < 1e-12,
+        "the daemon runs the file's period"
+    );
+    let predicted = predicted_step(&config, EM, step, n + 2).unwrap();
+    // Tolerance: the step cycle k0 is the first frame this client received with the step
+    // applied; with history 1 the real first one may be up to a few frames earlier (missed
+    // frames), and the emulated drive samples on its own thread (up to one period of phase
+    // against the loop). So each measured sample is compared with the prediction over
+    // k−1…k+1 (shifts of one period either way), with 3 % of the step plus 2 N beside that
+    // for the sensor's quantisation and the emulated drive's noise.
+    let tolerance = 0.03 * step + 2.0;
+    let mut worst = 0.0f64;
+    let mut checked = 0;
+    for &(seq, measured) in &samples {
+        let k = (seq - k0) as usize;
+        if k >= n {
+            break;
+        }
+        let lo = predicted[k.saturating_sub(1)..=k + 1]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let hi = predicted[k.saturating_sub(1)..=k + 1]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let off = if measured < lo {
+            lo - measured
+        } else if measured > hi {
+            measured - hi
+        } else {
+            0.0
+        };
+        worst = worst.max(off);
+        checked += 1;
+        assert!(
+            off <= tolerance,
+            "cycle {k} after the step: measured {measured:.2} N, predicted {lo:.2}…{hi:.2} N (±{tolerance} N)"
+        );
+    }
+    // At least half the cycles were seen (a client waking on the cycle event keeps up on an
+    // idle machine; half is the bound on a loaded one).
+    assert!(checked >= n / 2, "only {checked} of {n} cycles received");
+    // And the response settled where the model says: the last 100 ms within 2 % + 2 N.
+    let tail: Vec<f64> = samples
+        .iter()
+        .filter(|(s, _)| s - k0 >= 200 && s - k0 < n as u64)
+        .map(|s| s.1)
+        .collect();
+    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+    assert!(
+        (mean - predicted[n - 1]).abs() <= 0.02 * step + 2.0,
+        "settled at {mean:.2} N, predicted {:.2} N",
+        predicted[n - 1]
+    );
+    eprintln!(
+        "step {step} N on em: {checked} of {n} cycles received, worst distance from the prediction band {worst:.2} N, settled at {mean:.2} N (predicted {:.2} N)",
+        predicted[n - 1]
+    );
+    drop(client);
+    drop(sim);
+}
+
+#[test]
+fn the_second_claimant_is_refused_and_told_by_whom() {
+    let mut sim = SimDaemon::start();
+    let mut first = sim.connect();
+    let mut second = sim.connect();
+    first.claim(em()).unwrap();
+    let e = second.claim(em()).unwrap_err();
+    assert_eq!(
+        e,
+        ClientError::Refused {
+            result: ControlResult::OwnedByOtherClient,
+            actuator: Some(EM as u32),
+            owner: Some((first.client_id(), std::process::id())),
+            gains: None,
+        }
+    );
+    // The CLI says it too, naming the process (this test binary) and its pid.
+    let out = sim.sea(&["set", "em", "10", "--for", "1", "--json"]);
+    assert_eq!(out.status.code(), Some(4), "{}", describe(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON error on stdout");
+    assert_eq!(v["error"]["kind"], "owned_by_other_client", "{v}");
+    assert_eq!(v["error"]["owner"]["pid"], std::process::id(), "{v}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!("pid {}", std::process::id()))
+            && stderr.contains("owned by another client"),
+        "{stderr}"
+    );
+    // The other actuator is free for the second client.
+    second.claim(ActuatorMask::single(1).unwrap()).unwrap();
+    drop((first, second));
+}
+
+#[test]
+fn no_daemon_is_a_clear_error() {
+    let env = IpcEnv::new();
+    match env.try_connect() {
+        Err(ConnectError::DaemonAbsent { instance }) => assert_eq!(instance, "sim"),
+        Err(e) => panic!("expected DaemonAbsent, got {e}"),
+        Ok(_) => panic!("connected to no daemon"),
+    }
+    let out = env.sea(&["status"]);
+    assert_eq!(out.status.code(), Some(3), "{}", describe(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("not running")
+            && stderr.contains("sead --sim")
+            && stderr.contains("systemctl start sead"),
+        "the error says how to start it: {stderr}"
+    );
+    let out = env.sea(&["status", "--json"]);
+    assert_eq!(out.status.code(), Some(3), "{}", describe(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["error"]["kind"], "daemon_absent");
+    assert_eq!(v["error"]["instance"], "sim");
+}
+
+#[test]
+fn a_daemon_killed_and_replaced_under_a_running_client_comes_back_safe() {
+    let mut sim = SimDaemon::start();
+    let mut client = sim.connect();
+    let old_epoch = client.info().daemon_epoch;
+    client.claim(em()).unwrap();
+    client.enable(em()).unwrap();
+    let push = ActuatorSetpoint::force(50.0);
+    wait_for(&mut client, Some(push), "em at 50 N", |t| {
+        t.actuators[EM].state() == Some(ActuatorState::Enabled)
+            && t.actuators[EM].desired_force == 50.0
+    });
+    sim.kill_hard();
+    sim.restart();
+    // The client keeps running its loop; it notices the new run through its telemetry (a
+    // frame of another epoch) or, if its ports stayed on the dead run's services, through a
+    // control request that times out and reconnects.
+    let deadline = Instant::now() + PATIENCE;
+    let mut quiet_since = Instant::now();
+    let noticed = loop {
+        assert!(
+            Instant::now() < deadline,
+            "the client never noticed the restart"
+        );
+        // Setpoints to the dead run go nowhere; the new run must not apply them either
+        // (not claimed there).
+        let _ = client.publish(|frame| {
+            frame.set(EM, push);
+        });
+        match client.wait_cycle(Duration::from_millis(100)) {
+            Ok(_) => {}
+            Err(e) => break e,
+        }
+        match client.telemetry() {
+            Ok(Some(_)) => quiet_since = Instant::now(),
+            Ok(None) if quiet_since.elapsed() > Duration::from_millis(500) => {
+                // No telemetry for 0.5 s: ask the daemon.
+                match client.refresh_info().map(|i| i.daemon_epoch) {
+                    Ok(new_epoch) if new_epoch != old_epoch => {
+                        break ClientError::DaemonRestarted {
+                            old_epoch,
+                            new_epoch,
+                        };
+                    }
+                    Ok(_) => quiet_since = Instant::now(),
+                    Err(e) => break e,
+                }
+            }
+            Ok(None) => {}
+            Err(e) => break e,
+        }
+    };
+    eprintln!("the client noticed the restart as: {noticed:?}");
+    assert!(
+        matches!(
+            noticed,
+            ClientError::DaemonRestarted { .. } | ClientError::Timeout
+        ),
+        "{noticed:?}"
+    );
+    assert_ne!(
+        client.info().daemon_epoch,
+        old_epoch,
+        "reconnected to the new run"
+    );
+    assert!(client.claimed().is_empty(), "claims died with the old run");
+    // The new run brought the actuators up safe: ready, not enabled, zero force, unowned,
+    // even though this client keeps publishing 50 N.
+    let t = wait_for(&mut client, Some(push), "a frame of the new run", |t| {
+        t.daemon_epoch != old_epoch
+    });
+    for (i, a) in t.active().iter().enumerate() {
+        assert_eq!(
+            a.state(),
+            Some(ActuatorState::Ready),
+            "{}",
+            describe_frame(&t)
+        );
+        assert_eq!(a.desired_force, 0.0, "actuator {i}: {}", describe_frame(&t));
+        assert_eq!(a.owner_client_id, 0, "actuator {i}");
+    }
+    // And the client can claim again.
+    client.claim(em()).unwrap();
+    client.release(em()).unwrap();
+}
+
+#[test]
+fn a_killed_client_s_actuator_goes_safe() {
+    let mut sim = SimDaemon::start();
+    let mut watcher = sim.connect();
+    // A client of its own process: `sea set em 20` holds em enabled at 20 N until killed.
+    let mut child = sim.sea_command(&["set", "em", "20"]).spawn().unwrap();
+    let held = wait_for(&mut watcher, None, "em held at 20 N by `sea set`", |t| {
+        let a = &t.actuators[EM];
+        a.state() == Some(ActuatorState::Enabled)
+            && a.desired_force == 20.0
+            && a.owner_client_id != 0
+    });
+    let owner = held.actuators[EM].owner_client_id;
+    child.kill().unwrap(); // SIGKILL: no release, no disable.
+    child.wait().unwrap();
+    let t = wait_for(&mut watcher, None, "em safe after its owner died", |t| {
+        let a = &t.actuators[EM];
+        a.owner_client_id == 0 && a.state() != Some(ActuatorState::Enabled)
+    });
+    let a = t.actuators[EM];
+    assert_ne!(owner, 0);
+    assert_eq!(a.desired_force, 0.0, "{}", describe_frame(&t));
+    assert!(
+        FaultFlags(a.faults).contains(FaultFlags::CLIENT_LOST),
+        "CLIENT_LOST latched: {}",
+        describe_frame(&t)
+    );
+    // The hydro actuator was never touched.
+    assert_eq!(t.actuators[1].state(), Some(ActuatorState::Ready));
+}
