@@ -99,6 +99,7 @@ pub(crate) struct RawLimits {
     pub deflection: Option<f64>,
     pub command: Option<f64>,
     pub position: Option<[f64; 2]>,
+    pub command_saturation_s: Option<f64>,
 }
 
 pub(crate) struct RawControl {
@@ -268,6 +269,7 @@ fn read_actuator<'a>(r: &mut Reader<'a>, s: &mut Section<'a>) -> RawActuator {
             deflection: r.number(s, "deflection"),
             command: r.number(s, "command"),
             position: r.pair(s, "position", "[min m, max m]"),
+            command_saturation_s: r.number(s, "command_saturation_s"),
         }),
         control: sub(r, s, "control", read_control),
         timeouts: sub(r, s, "timeouts", |r, s| RawTimeouts {

@@ -291,6 +291,10 @@ pub struct Limits {
     pub command: f64,
     /// Motor position window in m, if any.
     pub position: Option<PositionWindow>,
+    /// How long, in s (> 0), the command may stay clamped at `command` before that is a
+    /// limit fault (COMMAND_LIMIT); `None` (default): saturation is never a fault, since it is
+    /// the actuator's normal large-force regime (thesis §4.3.2, §5.3).
+    pub command_saturation_s: Option<f64>,
 }
 
 /// Where a law's gains come from.

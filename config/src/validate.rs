@@ -1085,11 +1085,21 @@ fn limits(
         None if c.written(&p("position")) => None,
         None => Some(None),
     };
+    let command_saturation_s = c.optional_number(
+        &p("command_saturation_s"),
+        raw.command_saturation_s,
+        Bound::Positive,
+        q(
+            "s",
+            "time the command may stay clamped before it is a fault",
+        ),
+    );
     Some(Limits {
         force: force?,
         deflection: deflection?,
         command: command?,
         position: position?,
+        command_saturation_s: command_saturation_s?,
     })
 }
 

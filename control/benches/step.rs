@@ -85,6 +85,7 @@ fn supervisor() -> Supervisor {
             max_force: 1e6,
             deflection: iv(-1.0, 1.0),
             motor_position: iv(-1.0, 1.0),
+            max_saturated_cycles: None,
         },
     })
     .expect("valid supervisor");

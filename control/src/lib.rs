@@ -60,6 +60,7 @@
 //!         max_force: 1_500.0,
 //!         deflection: Interval::symmetric("deflection", 0.006)?,
 //!         motor_position: Interval::new("motor_position", -0.1, 0.1)?,
+//!         max_saturated_cycles: None,
 //!     },
 //! })?;
 //! let setpoint = Setpoint::Force(100.0);

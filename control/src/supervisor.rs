@@ -53,11 +53,14 @@ pub enum FaultKind {
     DeflectionLimit = 7,
     /// Motor position outside its range.
     MotorPositionLimit = 8,
+    /// The law's command sat clamped at the command limit for the configured number of
+    /// consecutive cycles ([`Limits::max_saturated_cycles`]).
+    CommandSaturated = 9,
 }
 
 impl FaultKind {
     /// All kinds, in code order.
-    pub const ALL: [Self; 9] = [
+    pub const ALL: [Self; 10] = [
         Self::SensorMissing,
         Self::SensorInvalid,
         Self::HeartbeatLost,
@@ -67,6 +70,7 @@ impl FaultKind {
         Self::ForceLimit,
         Self::DeflectionLimit,
         Self::MotorPositionLimit,
+        Self::CommandSaturated,
     ];
 
     /// The stable numeric code (also the bit index in [`FaultSet`]).
@@ -184,7 +188,7 @@ pub enum Reaction {
     Disable,
 }
 
-/// Force, deflection and motor-position limits.
+/// Force, deflection, motor-position and command-saturation limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
     /// Largest allowed |spring force|, N.
@@ -193,6 +197,10 @@ pub struct Limits {
     pub deflection: Interval,
     /// Allowed motor position, m.
     pub motor_position: Interval,
+    /// Consecutive cycles the command may sit clamped at the command limit before that is a
+    /// fault ([`FaultKind::CommandSaturated`]); `None`: never (saturation is the normal
+    /// large-force regime of thesis §5.3, so it is opt-in). ≥ 1.
+    pub max_saturated_cycles: Option<u32>,
 }
 
 impl Limits {
@@ -321,6 +329,7 @@ pub struct Supervisor {
     state: State,
     record: FaultRecord,
     missing: u32,
+    saturated: u32,
     emcy_active: bool,
     emcy_code: u16,
     active: FaultSet,
@@ -336,7 +345,8 @@ const DISABLE_AT_ONCE: u16 = (1 << FaultKind::SensorMissing as u8)
     | (1 << FaultKind::Emcy as u8);
 const LIMITS: u16 = (1 << FaultKind::ForceLimit as u8)
     | (1 << FaultKind::DeflectionLimit as u8)
-    | (1 << FaultKind::MotorPositionLimit as u8);
+    | (1 << FaultKind::MotorPositionLimit as u8)
+    | (1 << FaultKind::CommandSaturated as u8);
 const DRIVE: u16 = (1 << FaultKind::DriveFault as u8) | (1 << FaultKind::Emcy as u8);
 const STALE: u16 = 1 << FaultKind::SetpointStale as u8;
 
@@ -354,6 +364,12 @@ impl Supervisor {
         positive("setpoint_timeout", config.setpoint_timeout)?;
         let stop = non_negative("safe_stop_time", config.safe_stop_time)?;
         positive("max_force", config.limits.max_force)?;
+        if config.limits.max_saturated_cycles == Some(0) {
+            return Err(ConfigError::NotPositive {
+                field: "max_saturated_cycles",
+                value: 0.0,
+            });
+        }
         let cycles = stop / period + 0.5;
         if cycles >= f64::from(u32::MAX) {
             return Err(ConfigError::OutOfRange {
@@ -369,6 +385,7 @@ impl Supervisor {
             state: State::Off,
             record: FaultRecord::default(),
             missing: 0,
+            saturated: 0,
             emcy_active: false,
             emcy_code: 0,
             active: FaultSet::EMPTY,
@@ -420,6 +437,17 @@ impl Supervisor {
         }
     }
 
+    /// Reports whether the command the daemon computed after the last [`step`](Self::step)
+    /// was clamped at the command limit; consecutive clamped cycles are counted into the next
+    /// step's conditions. Report `false` for cycles without a law step.
+    pub fn note_command(&mut self, saturated: bool) {
+        self.saturated = if saturated {
+            self.saturated.saturating_add(1)
+        } else {
+            0
+        };
+    }
+
     /// The fault conditions present in this input (independent of the state).
     fn conditions(&mut self, input: &CycleInput) -> FaultSet {
         let mut set = FaultSet::EMPTY;
@@ -438,6 +466,14 @@ impl Supervisor {
         }
         if self.missing >= self.config.sensor_missing_cycles {
             set.insert(FaultKind::SensorMissing);
+        }
+        if self
+            .config
+            .limits
+            .max_saturated_cycles
+            .is_some_and(|max| self.saturated >= max)
+        {
+            set.insert(FaultKind::CommandSaturated);
         }
         if input.heartbeat_age.is_nan() || input.heartbeat_age > self.config.heartbeat_timeout {
             set.insert(FaultKind::HeartbeatLost);

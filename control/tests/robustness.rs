@@ -205,6 +205,7 @@ proptest! {
                 max_force: 1500.0,
                 deflection: iv(-0.006, 0.006),
                 motor_position: iv(-0.1, 0.1),
+                max_saturated_cycles: None,
             },
         };
         let mut s = Supervisor::new(cfg).unwrap();

@@ -25,6 +25,7 @@ fn config() -> SupervisorConfig {
             max_force: 1000.0,
             deflection: Interval::symmetric("deflection", 0.005).unwrap(),
             motor_position: Interval::new("motor_position", -0.1, 0.2).unwrap(),
+            max_saturated_cycles: None,
         },
     }
 }
@@ -369,6 +370,62 @@ fn a_limit_fault_in_ready_disables_at_once_since_the_drive_is_not_enabled() {
     assert_eq!(out.directive, Directive::Disable);
 }
 
+/// A supervisor that faults after `n` consecutive saturated commands.
+fn with_saturation_limit(n: u32) -> SupervisorConfig {
+    let mut c = config();
+    c.limits.max_saturated_cycles = Some(n);
+    c
+}
+
+#[test]
+fn command_saturation_is_a_fault_only_after_the_configured_consecutive_cycles() {
+    let mut s = enabled(with_saturation_limit(5));
+    // 4 saturated cycles, one unsaturated: the count restarts.
+    for _ in 0..4 {
+        s.note_command(true);
+        assert_eq!(s.step(&healthy()).directive, Directive::Track);
+    }
+    s.note_command(false);
+    assert_eq!(s.step(&healthy()).directive, Directive::Track);
+    for i in 1..=5 {
+        s.note_command(true);
+        let out = s.step(&healthy());
+        if i < 5 {
+            assert_eq!(out.state, State::Enabled, "saturated cycle {i}");
+        } else {
+            assert_eq!(
+                out.state,
+                State::Fault,
+                "the 5th consecutive saturated cycle"
+            );
+            // A limit fault: zero force first (default limit reaction).
+            assert_eq!(out.directive, Directive::ZeroForce);
+            assert_eq!(out.faults.first, Some(FaultKind::CommandSaturated));
+        }
+    }
+    // While it persists it cannot be cleared; once the command is off the limit it can.
+    assert!(s.clear().is_err());
+    s.note_command(false);
+    s.step(&healthy());
+    s.clear().unwrap();
+}
+
+#[test]
+fn without_a_saturation_limit_saturation_is_never_a_fault() {
+    let mut s = enabled(config());
+    for _ in 0..10_000 {
+        s.note_command(true);
+        assert_eq!(s.step(&healthy()).state, State::Enabled);
+    }
+    assert!(matches!(
+        Supervisor::new(with_saturation_limit(0)),
+        Err(ConfigError::NotPositive {
+            field: "max_saturated_cycles",
+            ..
+        })
+    ));
+}
+
 #[test]
 fn a_disable_fault_during_the_zero_force_phase_disables_at_once() {
     let mut s = enabled(config());
@@ -621,7 +678,7 @@ fn fault_codes_are_stable_and_round_trip() {
         assert_eq!(FaultSet::of(kind).bits(), 1 << i);
         assert_eq!(FaultSet::of(kind).first(), Some(kind));
     }
-    assert_eq!(FaultKind::from_code(9), None);
+    assert_eq!(FaultKind::from_code(10), None);
     assert_eq!(FaultSet::EMPTY.first(), None);
 }
 

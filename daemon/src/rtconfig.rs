@@ -645,6 +645,12 @@ fn actuator_plan(
                 max_force: a.limits.force,
                 deflection: Interval::symmetric("deflection", a.limits.deflection)?,
                 motor_position,
+                // Whole cycles, at least one: a saturation limit shorter than a period
+                // means "the first saturated cycle".
+                max_saturated_cycles: a
+                    .limits
+                    .command_saturation_s
+                    .map(|s| (s / period).round().clamp(1.0, f64::from(u32::MAX)) as u32),
             })
         })
         .and_then(|limits| {

@@ -258,6 +258,7 @@ fn fault_flags(set: FaultSet) -> u32 {
         (FaultKind::ForceLimit, FaultFlags::FORCE_LIMIT),
         (FaultKind::DeflectionLimit, FaultFlags::DEFLECTION_LIMIT),
         (FaultKind::MotorPositionLimit, FaultFlags::POSITION_LIMIT),
+        (FaultKind::CommandSaturated, FaultFlags::COMMAND_LIMIT),
     ] {
         if set.contains(kind) {
             f |= flag;
@@ -504,6 +505,11 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
     /// The telemetry sink.
     pub fn telemetry(&self) -> &T {
         &self.telemetry
+    }
+
+    /// The telemetry sink, mutably (to finish a recording after the loop ended).
+    pub fn telemetry_mut(&mut self) -> &mut T {
+        &mut self.telemetry
     }
 
     /// The setpoint source (to feed an in-memory one).
@@ -853,16 +859,17 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             Directive::Track => a.setpoint.desired_force(fb_pos, fb_vel).unwrap_or(0.0),
             Directive::ZeroForce | Directive::Disable => 0.0,
         };
-        let (command, error) = match directive {
+        let (command, error, saturated) = match directive {
             Directive::Track | Directive::ZeroForce if estimate.is_some() => {
                 let o = a
                     .law
                     .step(&LawInput::new(desired, measured, period).with_gain_scale(scale));
-                (o.command, o.error)
+                (o.command, o.error, o.saturated)
             }
             // No measurement this cycle: hold zero (never extrapolate).
-            _ => (0.0, 0.0),
+            _ => (0.0, 0.0, false),
         };
+        a.supervisor.note_command(saturated);
         if let Some((_, est)) = estimate {
             a.measured = est.force;
             a.deflection = est.deflection;

@@ -51,7 +51,8 @@ impl FaultFlags {
     pub const FORCE_LIMIT: u32 = 1 << 0;
     /// Spring deflection beyond its limit (spring bottoming).
     pub const DEFLECTION_LIMIT: u32 = 1 << 1;
-    /// Command beyond its limit.
+    /// The command sat clamped at its limit for longer than the configured
+    /// `limits.command_saturation_s` (off unless configured).
     pub const COMMAND_LIMIT: u32 = 1 << 2;
     /// Motor position beyond its limit.
     pub const POSITION_LIMIT: u32 = 1 << 3;
