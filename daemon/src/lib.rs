@@ -11,6 +11,7 @@ pub mod budget;
 pub mod ipc;
 pub mod os;
 pub mod ports;
+pub mod record;
 pub mod rt;
 pub mod rtconfig;
 pub mod sim_mode;

@@ -1,8 +1,8 @@
 //! `sead`: the real-time daemon.
 //!
 //! ```text
-//! sead --config ROBOT.toml [--require-rt] [--lockstep]
-//! sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep]
+//! sead --config ROBOT.toml [--require-rt] [--lockstep] [--record FILE.mcap]
+//! sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep] [--record FILE.mcap]
 //! ```
 //!
 //! Start-up, in order: the robot file → the validated RT plan (every error with file, line
@@ -24,12 +24,13 @@ use sea_bus::{CanBus, SocketCanBus};
 use sea_config::{Pacing, RobotConfig};
 use sead::os;
 use sead::ports::{self, LoopStatus, SetpointSource, TelemetrySink};
+use sead::record::RecordingSink;
 use sead::rt::{CoreOptions, RtCore};
 use sead::rtconfig::RtPlan;
 use sead::sim_mode;
 
-const USAGE: &str = "usage: sead --config ROBOT.toml [--require-rt] [--lockstep]\n       \
-                     sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep]";
+const USAGE: &str = "usage: sead --config ROBOT.toml [--require-rt] [--lockstep] [--record FILE.mcap]\n       \
+                     sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep] [--record FILE.mcap]";
 
 /// The robot `--sim` runs without `--config`.
 const SIM_ROBOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/sim-robot.toml");
@@ -39,6 +40,7 @@ struct Args {
     sim: bool,
     require_rt: bool,
     lockstep: bool,
+    record: Option<std::path::PathBuf>,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -47,6 +49,7 @@ fn parse_args() -> Result<Args, String> {
         sim: false,
         require_rt: false,
         lockstep: false,
+        record: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
@@ -55,6 +58,9 @@ fn parse_args() -> Result<Args, String> {
                 args.config = Some(it.next().ok_or("--config needs a file")?);
             }
             "--sim" => args.sim = true,
+            "--record" => {
+                args.record = Some(it.next().ok_or("--record needs a file")?.into());
+            }
             "--require-rt" => args.require_rt = true,
             "--lockstep" => args.lockstep = true,
             "-h" | "--help" => return Err(String::new()),
@@ -133,7 +139,7 @@ fn main() -> ExitCode {
             }
         };
         let ports = std::mem::take(&mut sim.ports);
-        let code = run(&plan, ports, &names, locked, args.require_rt, stop);
+        let code = run(&plan, ports, &names, locked, &args, stop);
         let failed = sim.stop();
         if failed > 0 {
             eprintln!("sead: {failed} emulator(s) ended with a bus error");
@@ -154,7 +160,7 @@ fn main() -> ExitCode {
                 }
             }
         }
-        run(&plan, buses, &names, locked, args.require_rt, stop)
+        run(&plan, buses, &names, locked, &args, stop)
     }
 }
 
@@ -164,9 +170,10 @@ fn run<B: CanBus + Send + 'static>(
     buses: Vec<B>,
     names: &[String],
     locked: os::rt::RtBringUp,
-    require_rt: bool,
+    args: &Args,
     stop: os::signals::StopFlag,
 ) -> ExitCode {
+    let require_rt = args.require_rt;
     // The IPC layer (iceoryx2 services under sea/<instance>/, the control thread); the RT
     // thread opens its own ports on itself. Telemetry also feeds the status line's view.
     let (ipc_ports, rt_ports) = ports::ports(plan.description());
@@ -184,6 +191,26 @@ fn run<B: CanBus + Send + 'static>(
         return ExitCode::from(1);
     };
     let (status_sink, view) = sim_mode::status_telemetry();
+    // Every cycle into the MCAP file, from the RT thread through preallocated buffers.
+    let recording = match &args.record {
+        Some(path) => {
+            let info =
+                plan.description()
+                    .info(epoch, locked.degraded, &ports::Ownership::default());
+            match RecordingSink::start(path, &info, sead::rt::clock::now_ns()) {
+                Ok(r) => {
+                    eprintln!("sead: recording telemetry to {}", path.display());
+                    r
+                }
+                Err(e) => {
+                    eprintln!("sead: --record: {e}");
+                    ipc.shutdown();
+                    return ExitCode::from(1);
+                }
+            }
+        }
+        None => RecordingSink::off(),
+    };
     let notifier = match os::notify::Notifier::from_env() {
         Ok(n) => Some(Arc::new(n)),
         Err(e) => {
@@ -233,7 +260,7 @@ fn run<B: CanBus + Send + 'static>(
                     return;
                 }
             };
-            let sink = sim_mode::BothSinks(ipc_sink, status_sink);
+            let sink = sim_mode::BothSinks(sim_mode::BothSinks(ipc_sink, status_sink), recording);
             let mut core = match RtCore::new(
                 &plan_rt,
                 buses,
@@ -253,6 +280,9 @@ fn run<B: CanBus + Send + 'static>(
             };
             let _ = ready_tx.send(Ok(bring_up.warnings));
             run_core(&mut core, stop);
+            if let Some(line) = core.telemetry_mut().1.finish() {
+                eprintln!("sead: {line}");
+            }
         });
     let rt = match rt {
         Ok(h) => h,

@@ -23,7 +23,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 
 use sea_protocol::reference_node::DriveKind;
-use sea_protocol::shm::control::{ControlResult, GainBounds, Gains};
+use sea_protocol::shm::control::{ControlResult, DaemonInfo, GainBounds, Gains};
 use sea_protocol::shm::setpoint::{SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
 use sea_protocol::shm::{ActuatorMask, FixedName, MAX_ACTUATORS};
@@ -285,6 +285,32 @@ pub struct DaemonDescription {
     pub period_ns: u64,
     /// Per actuator index, in configuration order (at most [`MAX_ACTUATORS`]).
     pub actuators: Vec<ActuatorDescription>,
+}
+
+impl DaemonDescription {
+    /// The info clients get in every control response (and recordings in `/sea/info`): this
+    /// description with the run's epoch, degraded flags and current owners.
+    pub fn info(&self, daemon_epoch: u64, degraded: u32, ownership: &Ownership) -> DaemonInfo {
+        let mut info = DaemonInfo::EMPTY;
+        info.actuator_count = self.actuators.len() as u32;
+        info.period_ns = self.period_ns;
+        info.daemon_epoch = daemon_epoch;
+        info.daemon_pid = std::process::id();
+        info.degraded = degraded;
+        info.instance = self.instance;
+        for (i, a) in self.actuators.iter().enumerate() {
+            if let (Some(kind), Some(name), Some(owner)) = (
+                info.actuator_kinds.get_mut(i),
+                info.actuator_names.get_mut(i),
+                info.owners.get_mut(i),
+            ) {
+                *kind = a.kind as u8;
+                *name = a.name;
+                *owner = ownership.owner(i);
+            }
+        }
+        info
+    }
 }
 
 /// What the IPC layer receives from the daemon: its ends of the shared state.

@@ -2,7 +2,7 @@
 //! buffers, so the receiving side (a telemetry subscriber) never waits for compression or
 //! disk: finishing a chunk takes milliseconds (see the bench), and a push only copies.
 
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -11,15 +11,20 @@ use sea_protocol::shm::telemetry::TelemetryFrame;
 
 use crate::writer::{RecordError, Recorder, RecordingSummary};
 
+/// How often the recorder thread looks for queued frames.
+const POLL: Duration = Duration::from_millis(2);
+
 enum Job {
     Frame(Box<TelemetryFrame>),
     Info(Box<DaemonInfo>, u64),
 }
 
 /// A [`Recorder`] running on a thread of its own. [`push`](Self::push) copies the frame into
-/// one of `capacity` preallocated buffers and never blocks; with every buffer in flight the
-/// frame is dropped and counted ([`dropped`](Self::dropped)). While no frame comes the thread
-/// still finishes the open chunk once due.
+/// one of `capacity` preallocated buffers and never blocks, allocates or makes a syscall (the
+/// thread polls the queue every 2 ms instead of sleeping in it), so the daemon's RT thread
+/// can push; with every buffer in flight the frame is dropped and counted
+/// ([`dropped`](Self::dropped)). While no frame comes the thread still finishes the open
+/// chunk once due.
 pub struct RecorderThread {
     jobs: Option<SyncSender<Job>>,
     free: Receiver<Box<TelemetryFrame>>,
@@ -106,20 +111,25 @@ fn run(
     // Publish time of the last frame and when it arrived: the clock for idle flushes.
     let mut last: Option<(u64, Instant)> = None;
     loop {
-        match jobs.recv_timeout(Duration::from_millis(20)) {
+        // Polling, not a blocking receive: a receiver blocked in the channel would make each
+        // push wake it (a futex syscall on the pushing thread, which may be the daemon's RT
+        // thread). A poll every POLL of the queue is 2 frames at 1 kHz, far below any
+        // sensible capacity.
+        match jobs.try_recv() {
             Ok(Job::Frame(frame)) => {
                 recorder.write(&frame)?;
                 last = Some((frame.timestamp_ns, Instant::now()));
                 let _ = free.try_send(frame);
             }
             Ok(Job::Info(info, now_ns)) => recorder.set_info(&info, now_ns)?,
-            Err(RecvTimeoutError::Timeout) => {
+            Err(TryRecvError::Empty) => {
                 if let Some((t, at)) = last {
                     let now = t.saturating_add(at.elapsed().as_nanos() as u64);
                     recorder.flush_if_due(now)?;
                 }
+                std::thread::sleep(POLL);
             }
-            Err(RecvTimeoutError::Disconnected) => return recorder.finish(),
+            Err(TryRecvError::Disconnected) => return recorder.finish(),
         }
     }
 }

@@ -117,13 +117,19 @@ pub(super) fn run(
                 name: name.to_string(),
                 reason: format!("{e:?}"),
             })?;
-        let server = control
-            .server_builder()
-            .create()
-            .map_err(|e| IpcError::Port {
+        let server = control.server_builder().create().map_err(|e| match e {
+            // The service has room for one server: a live daemon of this instance holds it
+            // (a dead one's port was cleaned above).
+            iceoryx2::service::port_factory::server::ServerCreateError::ExceedsMaxSupportedServers => {
+                IpcError::AlreadyRunning {
+                    instance: instance.as_str().unwrap_or("?").to_string(),
+                }
+            }
+            e => IpcError::Port {
                 name: name.to_string(),
                 reason: format!("{e:?}"),
-            })?;
+            },
+        })?;
         Ok((node, (setpoints, telemetry, cycle, control), server))
     };
     let (node, _services, server) = match setup() {
@@ -176,26 +182,11 @@ pub(super) fn run(
 
 impl Control {
     fn info(&self) -> DaemonInfo {
-        let d = &self.ports.description;
-        let mut info = DaemonInfo::EMPTY;
-        info.actuator_count = d.actuators.len() as u32;
-        info.period_ns = d.period_ns;
-        info.daemon_epoch = self.epoch;
-        info.daemon_pid = std::process::id();
-        info.degraded = self.ports.status.degraded();
-        info.instance = d.instance;
-        for (i, a) in d.actuators.iter().enumerate() {
-            if let (Some(kind), Some(name), Some(owner)) = (
-                info.actuator_kinds.get_mut(i),
-                info.actuator_names.get_mut(i),
-                info.owners.get_mut(i),
-            ) {
-                *kind = a.kind as u8;
-                *name = a.name;
-                *owner = self.ports.ownership.owner(i);
-            }
-        }
-        info
+        self.ports.description.info(
+            self.epoch,
+            self.ports.status.degraded(),
+            &self.ports.ownership,
+        )
     }
 
     fn respond(

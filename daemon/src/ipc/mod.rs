@@ -134,6 +134,11 @@ pub enum IpcError {
     },
     /// The control thread could not start or died during start-up.
     Thread(String),
+    /// A live daemon already serves this instance (its control server holds the one slot).
+    AlreadyRunning {
+        /// The instance name.
+        instance: String,
+    },
 }
 
 impl fmt::Display for IpcError {
@@ -147,6 +152,12 @@ impl fmt::Display for IpcError {
             ),
             Self::Port { name, reason } => write!(f, "iceoryx2 port on {name}: {reason}"),
             Self::Thread(m) => write!(f, "IPC control thread: {m}"),
+            Self::AlreadyRunning { instance } => write!(
+                f,
+                "another sead already serves instance {instance:?} under this iceoryx2 root: \
+                 stop it first (`systemctl stop sead`, or SIGTERM its process), or give this \
+                 one another [instance] name in its robot file"
+            ),
         }
     }
 }
