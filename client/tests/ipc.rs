@@ -19,7 +19,7 @@ use sea_protocol::shm::control::{ControlResult, GainBounds, GainField, Gains, Ga
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds};
 use sea_protocol::shm::telemetry::{FaultFlags, TelemetryFrame};
 use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, FixedName};
-use sead::ipc::{IpcDaemon, IpcOptions};
+use sead::ipc::{IpcDaemon, IpcError, IpcOptions};
 use sead::ports::{
     ActuatorDescription, DaemonDescription, Ownership, ReleaseReason, RtCommand, RtReply,
     SetpointSource, TelemetrySink, ports,
@@ -105,7 +105,9 @@ impl Env {
     }
 }
 
-/// Reads child lines until one starts with `tag`; returns the rest of it.
+/// Reads child lines until one contains `tag`; returns what follows it. (Not "starts
+/// with": with one test thread libtest prints `test NAME ... ` without a newline before the
+/// test runs, so the child's first line of output is appended to it.)
 fn expect_line(out: &mut BufReader<std::process::ChildStdout>, tag: &str) -> String {
     let mut line = String::new();
     loop {
@@ -114,8 +116,8 @@ fn expect_line(out: &mut BufReader<std::process::ChildStdout>, tag: &str) -> Str
             out.read_line(&mut line).unwrap() > 0,
             "child exited before {tag}"
         );
-        if let Some(rest) = line.trim_end().strip_prefix(tag) {
-            return rest.trim().to_string();
+        if let Some(at) = line.find(tag) {
+            return line[at + tag.len()..].trim().to_string();
         }
     }
 }
@@ -448,7 +450,6 @@ fn another_contract_version_is_refused() {
 }
 
 #[test]
-#[ignore = "hangs waiting for the child process (not yet debugged): run with --ignored --exact"]
 fn a_killed_client_s_actuators_go_safe() {
     let env = Env::new("death");
     let daemon = Daemon::start(&env, 7);
@@ -483,6 +484,27 @@ fn a_killed_client_s_actuators_go_safe() {
     other.clear_faults(mask(&[2])).unwrap();
     other.enable(mask(&[2])).unwrap();
     daemon.stop();
+}
+
+#[test]
+fn a_second_daemon_of_the_same_instance_is_refused_with_a_clear_message() {
+    let env = Env::new("twice");
+    let first = Daemon::start(&env, 1);
+    let (ipc_ports, _rt_ports) = ports(description(&env.instance));
+    let err = match sead::ipc::start(ipc_ports, &env.ipc_options(), 2) {
+        Ok(_) => panic!("a second daemon of the same instance started"),
+        Err(e) => e,
+    };
+    assert_eq!(
+        err,
+        IpcError::AlreadyRunning {
+            instance: env.instance.clone()
+        }
+    );
+    assert!(err.to_string().contains("stop it first"), "{err}");
+    // The first one still serves.
+    env.connect();
+    first.stop();
 }
 
 #[test]
@@ -523,7 +545,6 @@ fn daemon_restart_is_noticed_and_the_client_reconnects() {
 }
 
 #[test]
-#[ignore = "hangs waiting for the child process (not yet debugged): run with --ignored --exact"]
 fn a_daemon_killed_with_sigkill_is_replaced_and_the_client_reconnects() {
     let env = Env::new("kill9");
     let (mut old, mut out) = env.spawn_child("zz_child_daemon");
