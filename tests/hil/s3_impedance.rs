@@ -24,9 +24,12 @@ use sea_plot::{FrequencyPlot, Series};
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
 
-/// (frequency Hz, amplitude m): the motor follows at ≤ 0.1 m/s (V_sat = 0.25 m/s), forces
-/// of 10–70 N.
-const MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (7.5, 0.002), (30.0, 0.0005)];
+/// (frequency Hz, amplitude m): the motor follows at ≤ 0.06 m/s (V_sat = 0.25 m/s), forces
+/// of 8–70 N. The motion runs from the emulator's start, also while the drive is not yet
+/// enabled: the passive actuator then resonates at ω_o = 7.5 Hz (open-loop ζ = 0.2, ×2.5),
+/// so 7.5 Hz gets 0.5 mm (a guest run with 2 mm latched the 5 mm deflection limit before
+/// enabling).
+const MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (7.5, 0.0005), (30.0, 0.0005)];
 
 #[test]
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]

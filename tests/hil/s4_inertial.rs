@@ -92,12 +92,16 @@ fn vcan_s4_inertial_load_pi_against_p() {
     };
     let mut csv = Vec::new();
     for (i, name) in ["PI", "P"].iter().enumerate() {
-        let m = model_of(&config, i);
+        // The PI actuator through to_model; the P one has the same drive and K with K_i = 0
+        // (sea-config's to_model refuses K_i = 0 as "marginally stable": its PI-form
+        // characteristic polynomial keeps a root at s = 0 that cancels; reported).
+        let m = model_of(&config, 0);
         let (Actuator::Hydraulic(p), Controller::PI { k, ki }) = (&m.actuator, &m.controller)
         else {
             panic!("hydraulic PI expected")
         };
-        let tf = load_force(p, *k, *ki, MASS).expect("eq. 4.25");
+        let ki = if i == 0 { *ki } else { 0.0 };
+        let tf = load_force(p, *k, ki, MASS).expect("eq. 4.25");
         let ours: Vec<SweepSample> = samples
             .iter()
             .map(|s| SweepSample {

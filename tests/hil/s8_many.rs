@@ -131,9 +131,12 @@ fn vcan_s8_twelve_actuators_on_four_buses_one_faults_alone() {
         samples.len(),
         samples.last().map_or(0, |s| s.cycle - start)
     );
+    // Not before its sensor frames had been missing MISSING_CYCLES cycles: a frame showing
+    // the fault earlier than that (with the 1-cycle SYNC-count alignment) is an early latch.
+    // (A guest run: TPDOs stop at SYNC 6000, last Enabled frame 6002, first Fault 6003.)
     assert!(
-        last_ok + 1 < fault_cycle + MISSING_CYCLES,
-        "not faulted before its sensor frames had been missing {MISSING_CYCLES} cycles"
+        fault_seen + 1 >= fault_cycle + MISSING_CYCLES,
+        "faulted before its sensor frames had been missing {MISSING_CYCLES} cycles"
     );
     results.check(
         "DESIGN §5 supervisor",

@@ -285,6 +285,19 @@ impl Rig {
             let Some(t) = client.telemetry().expect("telemetry") else {
                 continue;
             };
+            if let Some((i, a)) = t
+                .active()
+                .iter()
+                .enumerate()
+                .find(|(_, a)| a.state() == Some(ActuatorState::Fault))
+            {
+                panic!(
+                    "sea-hil: actuator {i} faulted during bring-up (faults {:#x}); sead's \
+                     output:\n{}",
+                    a.faults,
+                    self.sead_output()
+                );
+            }
             if t.active()
                 .iter()
                 .take(n)
