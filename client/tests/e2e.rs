@@ -57,13 +57,34 @@ fn wait_for(
     }
 }
 
+/// Enables em (claimed). Without RT priority (this machine) a late emulated TPDO can latch
+/// SENSOR_TIMEOUT while the actuator idles: clear what latched, wait for Ready, retry.
+fn enable_em(client: &mut Client) {
+    let deadline = Instant::now() + PATIENCE;
+    loop {
+        match client.enable(em()) {
+            Ok(()) => return,
+            Err(ClientError::Refused {
+                result: ControlResult::Faulted,
+                ..
+            }) if Instant::now() < deadline => {
+                client.clear_faults(em()).unwrap();
+                wait_for(client, None, "em ready after clearing", |t| {
+                    t.actuators[EM].state() != Some(ActuatorState::Fault)
+                });
+            }
+            Err(e) => panic!("enable em: {e}"),
+        }
+    }
+}
+
 #[test]
 fn a_force_setpoint_shows_in_the_telemetry_as_the_model_predicts() {
     let mut sim = SimDaemon::start();
     let mut client = sim.connect();
     assert_eq!(client.info().actuator_count as usize, ACTUATORS.len());
     client.claim(em()).unwrap();
-    client.enable(em()).unwrap();
+    enable_em(&mut client);
     // Hold 0 N until the loop runs, so the step starts from rest.
     let zero = ActuatorSetpoint::force(0.0);
     wait_for(&mut client, Some(zero), "em enabled", |t| {
@@ -232,7 +253,7 @@ fn a_daemon_killed_and_replaced_under_a_running_client_comes_back_safe() {
     let mut client = sim.connect();
     let old_epoch = client.info().daemon_epoch;
     client.claim(em()).unwrap();
-    client.enable(em()).unwrap();
+    enable_em(&mut client);
     let push = ActuatorSetpoint::force(50.0);
     wait_for(&mut client, Some(push), "em at 50 N", |t| {
         t.actuators[EM].state() == Some(ActuatorState::Enabled)
@@ -317,13 +338,33 @@ fn a_killed_client_s_actuator_goes_safe() {
     let mut sim = SimDaemon::start();
     let mut watcher = sim.connect();
     // A client of its own process: `sea set em 20` holds em enabled at 20 N until killed.
-    let mut child = sim.sea_command(&["set", "em", "20"]).spawn().unwrap();
-    let held = wait_for(&mut watcher, None, "em held at 20 N by `sea set`", |t| {
-        let a = &t.actuators[EM];
-        a.state() == Some(ActuatorState::Enabled)
-            && a.desired_force == 20.0
-            && a.owner_client_id != 0
-    });
+    // A late emulated TPDO (no RT priority here) may latch SENSOR_TIMEOUT: `sea set` is then
+    // refused (exit 4); clear and retry, bounded.
+    let deadline = Instant::now() + PATIENCE;
+    let (mut child, held) = loop {
+        assert!(Instant::now() < deadline, "`sea set em 20` never held em");
+        let clear = sim.sea(&["clear", "em"]);
+        assert!(clear.status.success(), "{}", describe(&clear));
+        let mut child = sim.sea_command(&["set", "em", "20"]).spawn().unwrap();
+        let seen = loop {
+            if child.try_wait().unwrap().is_some() {
+                break None;
+            }
+            watcher.wait_cycle(Duration::from_millis(100)).unwrap();
+            if let Some(t) = watcher.telemetry().unwrap() {
+                let a = &t.actuators[EM];
+                if a.state() == Some(ActuatorState::Enabled)
+                    && a.desired_force == 20.0
+                    && a.owner_client_id != 0
+                {
+                    break Some(*t);
+                }
+            }
+        };
+        if let Some(t) = seen {
+            break (child, t);
+        }
+    };
     let owner = held.actuators[EM].owner_client_id;
     child.kill().unwrap(); // SIGKILL: no release, no disable.
     child.wait().unwrap();

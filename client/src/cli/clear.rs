@@ -36,7 +36,13 @@ fn clear(args: &Args) -> Result<(), CliError> {
     let released = client.release(mask).map_err(CliError::from);
     done?;
     released?;
-    let after = next_frame(&mut client)?;
+    // The first frame after the answer may have been published before the request took
+    // effect: take one of a later cycle.
+    let first = next_frame(&mut client)?;
+    let mut after = next_frame(&mut client)?;
+    while after.sequence <= first.sequence {
+        after = next_frame(&mut client)?;
+    }
     let rows: Vec<_> = mask
         .iter()
         .map(|i| {

@@ -33,7 +33,13 @@ fn disable(args: &Args) -> Result<(), CliError> {
     let released = client.release(mask).map_err(CliError::from);
     done?;
     released?;
-    let frame = next_frame(&mut client)?;
+    // The first frame after the answer may have been published before the request took
+    // effect: take one of a later cycle.
+    let first = next_frame(&mut client)?;
+    let mut frame = next_frame(&mut client)?;
+    while frame.sequence <= first.sequence {
+        frame = next_frame(&mut client)?;
+    }
     let states: Vec<(String, String)> = mask
         .iter()
         .map(|i| (names[i].clone(), state_name(frame.actuators[i].state)))

@@ -89,7 +89,7 @@ pub struct HoldSummary {
 pub fn duration_arg(name: &str, seconds: Option<f64>) -> Result<Option<Duration>, CliError> {
     match seconds {
         None => Ok(None),
-        Some(s) if s.is_finite() && s >= 0.0 && s < 1e9 => Ok(Some(Duration::from_secs_f64(s))),
+        Some(s) if (0.0..1e9).contains(&s) => Ok(Some(Duration::from_secs_f64(s))),
         Some(s) => Err(CliError::Failed(format!(
             "{name} {s}: give a number of seconds ≥ 0"
         ))),

@@ -467,7 +467,9 @@ mod tests {
             (m.settling_time_s.unwrap() - tau * 50f64.ln()).abs() <= 1e-3 + 1e-9,
             "{m:?}"
         );
-        assert_eq!(m.overshoot_percent, 0.0);
+        // No overshoot: the peak (last sample) exceeds the tail mean only by the tail's own
+        // residue (< 1e-5 % of the step).
+        assert!(m.overshoot_percent < 1e-5, "{m:?}");
         // The tail mean (last 20 %: t ≥ 160 ms, e^(−16) residue) is 100 N within 1e-4.
         assert!((m.final_n - 100.0).abs() < 1e-4, "{m:?}");
     }
