@@ -116,7 +116,7 @@ fn every_subcommand_against_sead_sim() {
     let v = json(&sim.sea(&[
         "step",
         "em",
-        "100",
+        "5",
         "--duration",
         "0.4",
         "--csv",
@@ -127,18 +127,19 @@ fn every_subcommand_against_sead_sim() {
     ]));
     let m = &v["measured"];
     let p = &v["predicted"];
-    eprintln!("sea step em 100: measured {m}, predicted {p}");
+    eprintln!("sea step em 5 (small: linear, unsaturated): measured {m}, predicted {p}");
     // Rise time: within 30 % + 2 ms of the model's (one period of phase between the
     // emulated drive and the loop, and the step cycle is the first *received* frame).
     let (rm, rp) = (f(&m["rise_time_s"]), f(&p["rise_time_s"]));
     assert!((rm - rp).abs() <= 0.3 * rp + 2e-3, "rise {rm} s vs {rp} s");
-    // Overshoot within 5 percentage points; final value within 2 % + 2 N.
+    // Overshoot within 5 percentage points; final value within 2 % + 0.6 N (two sensor
+    // counts of 0.29 N).
     assert!(
         (f(&m["overshoot_percent"]) - f(&p["overshoot_percent"])).abs() <= 5.0,
         "{m} {p}"
     );
     assert!(
-        (f(&m["final_n"]) - f(&p["final_n"])).abs() <= 2.0 + 2.0,
+        (f(&m["final_n"]) - f(&p["final_n"])).abs() <= 0.02 * 5.0 + 0.6,
         "{m} {p}"
     );
     // The frames and the missed cycles add up to the step's length in cycles (0.4 s).

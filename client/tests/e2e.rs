@@ -92,7 +92,10 @@ fn a_force_setpoint_shows_in_the_telemetry_as_the_model_predicts() {
             && t.actuators[EM].desired_force == 0.0
     });
     // 200 N: 0.7 mm of spring deflection, far inside every limit of examples/sim-robot.toml.
-    let step = 200.0;
+    // Small enough for the loop to stay linear like the model: the PD command at the step
+    // (F_d + K_p·e + the derivative kick, ≈ 220·step through the 200 Hz filter) stays under
+    // the 1350 N clamp; a 200 N step saturates the motor and rises ~7× slower.
+    let step = 5.0;
     let period = client.info().period_ns as f64 * 1e-9;
     let n = 300; // 0.3 s: the PD loop (ω_c = 30 Hz, ζ = 1) settles in ~50 ms.
     let mut samples: Vec<(u64, f64)> = Vec::new();
@@ -135,9 +138,9 @@ fn a_force_setpoint_shows_in_the_telemetry_as_the_model_predicts() {
     // applied; with history 1 the real first one may be up to a few frames earlier (missed
     // frames), and the emulated drive samples on its own thread (up to one period of phase
     // against the loop). So each measured sample is compared with the prediction over
-    // k−1…k+1 (shifts of one period either way), with 3 % of the step plus 2 N beside that
-    // for the sensor's quantisation and the emulated drive's noise.
-    let tolerance = 0.03 * step + 2.0;
+    // k−1…k+1 (shifts of one period either way), with 3 % of the step plus 0.6 N beside
+    // that for the sensor's quantisation (1 µm = 0.29 N, two counts).
+    let tolerance = 0.03 * step + 0.6;
     let mut worst = 0.0f64;
     let mut checked = 0;
     for &(seq, measured) in &samples {
@@ -170,7 +173,7 @@ fn a_force_setpoint_shows_in_the_telemetry_as_the_model_predicts() {
     // At least half the cycles were seen (a client waking on the cycle event keeps up on an
     // idle machine; half is the bound on a loaded one).
     assert!(checked >= n / 2, "only {checked} of {n} cycles received");
-    // And the response settled where the model says: the last 100 ms within 2 % + 2 N.
+    // And the response settled where the model says: the last 100 ms within 2 % + 0.6 N.
     let tail: Vec<f64> = samples
         .iter()
         .filter(|(s, _)| s - k0 >= 200 && s - k0 < n as u64)
@@ -178,7 +181,7 @@ fn a_force_setpoint_shows_in_the_telemetry_as_the_model_predicts() {
         .collect();
     let mean = tail.iter().sum::<f64>() / tail.len() as f64;
     assert!(
-        (mean - predicted[n - 1]).abs() <= 0.02 * step + 2.0,
+        (mean - predicted[n - 1]).abs() <= 0.02 * step + 0.6,
         "settled at {mean:.2} N, predicted {:.2} N",
         predicted[n - 1]
     );

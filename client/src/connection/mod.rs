@@ -47,7 +47,7 @@ use sea_protocol::shm::control::{
     GainsRejection, NO_ACTUATOR,
 };
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service as ServiceKind, service_name};
-use sea_protocol::shm::setpoint::SetpointFrame;
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
 use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, validate_name};
 
@@ -453,8 +453,23 @@ impl Client {
         Ok(())
     }
 
-    /// Enables the force loop of owned `actuators`.
+    /// Enables the force loop of owned `actuators`, at zero force: the daemon enables only
+    /// on a fresh setpoint from the owner (a stale one is a fault condition, and the refusal
+    /// would read `Faulted`), so this first publishes zero force for them across two cycles
+    /// (the first may have drained its setpoints already) and then asks. Publish the wanted
+    /// setpoint right after.
     pub fn enable(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
+        // A cycle lasts a period; the bound only keeps a silent daemon from stalling us (the
+        // request below then reports it).
+        let wait = self.options.timeout.min(Duration::from_millis(100));
+        for _ in 0..2 {
+            self.publish(|frame| {
+                for i in actuators.iter() {
+                    frame.set(i, ActuatorSetpoint::force(0.0));
+                }
+            })?;
+            self.wait_cycle(wait)?;
+        }
         self.request(ControlRequestKind::Enable, actuators, Gains::default())
             .map(drop)
     }

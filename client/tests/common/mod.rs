@@ -155,6 +155,26 @@ pub struct SimDaemon {
     log: PathBuf,
     starts: u32,
     env: IpcEnv,
+    /// Held (an exclusive lock on a file shared by every test process) while this daemon
+    /// lives: one `sead --sim` at a time. Each runs three SCHED_FIFO threads (its RT loop and
+    /// the two emulated drives); several at once on two cores starve each other's drives
+    /// past the 0.5 ms sync window and latch sensor timeouts that have nothing to do with
+    /// the test. Released last, after the child has exited.
+    _serial: File,
+}
+
+/// Waits for the machine-wide `sead --sim` test slot (see [`SimDaemon`]).
+fn serial_slot() -> File {
+    let path = std::env::temp_dir().join("sea-client-tests-sead-sim.lock");
+    let f = File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .unwrap_or_else(|e| panic!("open {}: {e}", path.display()));
+    f.lock()
+        .unwrap_or_else(|e| panic!("lock {}: {e}", path.display()));
+    f
 }
 
 impl SimDaemon {
@@ -165,6 +185,7 @@ impl SimDaemon {
             log: PathBuf::new(),
             starts: 0,
             env: IpcEnv::new(),
+            _serial: serial_slot(),
         };
         d.spawn();
         d.wait_ready();
