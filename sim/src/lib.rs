@@ -32,6 +32,7 @@ pub mod fault;
 pub mod from_config;
 pub mod node;
 pub mod od;
+pub mod process;
 pub mod rng;
 pub mod sensor;
 

@@ -7,11 +7,8 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
 
-use sea_bus::{BusMode, SocketCanBus};
-use sea_config::RobotConfig;
-use sea_sim::{Emulator, FaultSpec, Options, Pacing};
+use sea_sim::{FaultSpec, Pacing};
 
 use super::common::{CliError, StopSignal, finish};
 
@@ -49,11 +46,7 @@ pub struct Args {
 }
 
 fn parse_pacing(s: &str) -> Result<Pacing, String> {
-    match s {
-        "lockstep" => Ok(Pacing::Lockstep),
-        "realtime" => Ok(Pacing::Realtime),
-        other => Err(format!("{other:?}: expected lockstep or realtime")),
-    }
+    sea_sim::process::parse_pacing(s)
 }
 
 fn parse_fault(s: &str) -> Result<FaultSpec, String> {
@@ -61,102 +54,22 @@ fn parse_fault(s: &str) -> Result<FaultSpec, String> {
 }
 
 fn parse_group(s: &str) -> Result<Vec<String>, String> {
-    let group: Vec<String> = s
-        .split(',')
-        .map(str::trim)
-        .filter(|n| !n.is_empty())
-        .map(str::to_owned)
-        .collect();
-    if group.len() < 2 {
-        return Err(format!(
-            "{s:?}: name at least two actuators, comma-separated"
-        ));
-    }
-    Ok(group)
-}
-
-/// The bus of the file to emulate: named, else the one on the interface, else the only one.
-fn choose_bus(config: &RobotConfig, args: &Args) -> Result<String, CliError> {
-    let buses = config.buses();
-    let names = || {
-        buses
-            .iter()
-            .map(|b| format!("{} (interface {})", b.name, b.interface))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    if let Some(name) = &args.bus_name {
-        return buses
-            .iter()
-            .find(|b| &b.name == name)
-            .map(|b| b.name.clone())
-            .ok_or_else(|| {
-                CliError::Failed(format!(
-                    "no bus {name:?} in the robot file; buses: {}",
-                    names()
-                ))
-            });
-    }
-    if let Some(b) = buses.iter().find(|b| b.interface == args.interface) {
-        return Ok(b.name.clone());
-    }
-    match buses {
-        [only] => Ok(only.name.clone()),
-        _ => Err(CliError::Failed(format!(
-            "no bus of the robot file is on interface {:?}: choose one with --bus-name; buses: {}",
-            args.interface,
-            names()
-        ))),
-    }
+    sea_sim::process::parse_group(s)
 }
 
 fn sim(args: &Args) -> Result<(), CliError> {
     let stop = StopSignal::install()?;
-    let config = RobotConfig::from_file(&args.config)
-        .map_err(|e| CliError::Failed(format!("{}: {e}", args.config.display())))?;
-    let bus_name = choose_bus(&config, args)?;
-    let fd_bus = config
-        .buses()
-        .iter()
-        .any(|b| b.name == bus_name && b.fd.is_some());
-    let mode = if args.fd || fd_bus {
-        BusMode::Fd
-    } else {
-        BusMode::Classic
+    let args = sea_sim::process::Args {
+        interface: args.interface.clone(),
+        config: args.config.clone(),
+        bus_name: args.bus_name.clone(),
+        pacing: args.pacing,
+        faults: args.faults.clone(),
+        coupled: args.coupled.clone(),
+        seed: args.seed,
+        fd: args.fd,
     };
-    let bus = SocketCanBus::open(&args.interface, mode).map_err(|e| {
-        CliError::Failed(format!(
-            "cannot open {:?} ({mode:?}): {e}; create it (`ip link add dev {0} type vcan && ip link set {0} up`), or run `sead --sim` for emulated buses without CAN",
-            args.interface
-        ))
-    })?;
-    let mut options = Options::new(args.pacing.unwrap_or(config.rt().pacing));
-    options.faults = args.faults.clone();
-    options.coupled = args.coupled.clone();
-    if let Some(seed) = args.seed {
-        options.seed = seed;
-    }
-    let pacing = options.pacing;
-    let mut emulator = Emulator::with_options(&config, &bus_name, bus, options)
-        .map_err(|e| CliError::Failed(e.to_string()))?;
-    let nodes: Vec<String> = emulator
-        .nodes()
-        .iter()
-        .map(|n| format!("{} (node {}, {:?})", n.name(), n.id().get(), n.kind()))
-        .collect();
-    eprintln!(
-        "sea sim: bus {bus_name:?} on {} ({mode:?}, {pacing:?}, T = {} s): {}",
-        args.interface,
-        emulator.period(),
-        nodes.join(", ")
-    );
-    // Slices of 20 ms: the exit latency after a signal.
-    while !stop.raised() {
-        emulator
-            .run_until(Instant::now() + Duration::from_millis(20))
-            .map_err(|e| CliError::Failed(format!("{}: {e}", args.interface)))?;
-    }
-    let c = emulator.counters();
+    let c = sea_sim::process::run(&args, &|| stop.raised(), "sea sim").map_err(CliError::Failed)?;
     eprintln!(
         "sea sim: stopping; frames received {}, sent {}, send failures {}, undecodable {}, SYNCs {}, garbage {}, flood {}",
         c.received, c.sent, c.send_failures, c.undecodable, c.syncs, c.garbage, c.flood
