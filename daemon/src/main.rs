@@ -131,20 +131,13 @@ fn main() -> ExitCode {
         if args.sim { ", simulated drives" } else { "" }
     );
     if args.sim {
-        let mut sim = match sim_mode::start(&config, &plan) {
-            Ok(s) => s,
+        match sim_mode::start(&config, &plan) {
+            Ok(buses) => run(&plan, buses, &names, locked, &args, stop),
             Err(e) => {
                 eprintln!("sead: --sim: {e}");
-                return ExitCode::from(2);
+                ExitCode::from(2)
             }
-        };
-        let ports = std::mem::take(&mut sim.ports);
-        let code = run(&plan, ports, &names, locked, &args, stop);
-        let failed = sim.stop();
-        if failed > 0 {
-            eprintln!("sead: {failed} emulator(s) ended with a bus error");
         }
-        code
     } else {
         let mut buses = Vec::with_capacity(plan.buses.len());
         for b in &plan.buses {

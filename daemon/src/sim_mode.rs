@@ -1,68 +1,97 @@
 //! `sead --sim`: the same daemon with only the I/O edge swapped. Every bus of the robot file
-//! becomes an in-process loopback hub with the emulated drives of `sea-sim` on it (each
-//! emulator on its own thread); the RT core gets one port per hub, exactly as it would get a
-//! SocketCAN endpoint per interface.
+//! becomes an in-process loopback hub with the emulated drives of `sea-sim` on it; the RT
+//! core gets one [`SimBus`] per hub, exactly as it would get a SocketCAN endpoint per
+//! interface.
+//!
+//! The emulated drives run on the RT thread, inside the bus: each receive first lets the
+//! emulator handle what the daemon sent (a SYNC: one period of physics, the TPDOs). Real
+//! drives keep their own time whatever the host does; emulated ones on threads of their own
+//! do not, and a host that stalls one thread for a few milliseconds (seen here: 9 ms on an
+//! idle 2-core VM, with SCHED_FIFO) made them miss the sync window three cycles running and
+//! latch SENSOR_TIMEOUT within seconds. Stepped inside the bus, a stall delays the daemon
+//! and its drives together and no frame is ever late; a drive that is meant not to answer
+//! (an injected fault) still leaves the daemon waiting out its sync window.
+//!
+//! The emulated physics advances one period per SYNC (the emulator's lockstep pacing) in
+//! both of the daemon's pacings: the simulated robot lives in the daemon's cycles, so the
+//! loop is exactly the sampled loop sea-model predicts even when the host stalls the daemon
+//! (physics that caught up with the wall clock after a stall advanced several periods under
+//! one held command, and step responses overshot by 2–3× the prediction).
 //!
 //! Also here: [`StatusTelemetry`], a lock-free [`TelemetrySink`] that keeps the few numbers
 //! the periodic status line prints, for runs without the IPC layer.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
 
-use sea_bus::{LoopbackHub, LoopbackPort};
+use sea_bus::{BusError, BusMode, BusStatus, CanBus, Frame, IdFilter, LoopbackHub, LoopbackPort};
 use sea_config::RobotConfig;
 use sea_protocol::shm::MAX_ACTUATORS;
 use sea_protocol::shm::telemetry::TelemetryFrame;
-use sea_sim::{Emulator, EmulatorError, Running};
+use sea_sim::{Emulator, EmulatorError, Pacing};
 
 use crate::ports::TelemetrySink;
 use crate::rtconfig::RtPlan;
 
-/// The emulated buses of a `--sim` run.
-pub struct SimBuses {
-    /// The RT core's endpoints, one per bus of the plan, in order.
-    pub ports: Vec<LoopbackPort>,
-    /// The emulators, running.
-    pub emulators: Vec<Running<LoopbackPort>>,
+/// One emulated bus: the daemon's endpoint on a loopback hub and the emulator of the bus's
+/// drives on the other, stepped by the daemon's receives (see the module docs).
+pub struct SimBus {
+    port: LoopbackPort,
+    emulator: Emulator<LoopbackPort>,
 }
 
-/// Starts one emulator per bus of `plan` (paced like the plan: realtime or lockstep).
-///
-/// The emulated drives must answer each SYNC inside the sync window, as real drives do. Where
-/// the RT thread gets SCHED_FIFO, the emulator threads get it one priority below, so ordinary
-/// load on the machine cannot delay them past the window (without it, `sead --sim` on a busy
-/// 2-core machine latched sensor timeouts within seconds). Without the privilege they stay
-/// ordinary threads: the RT thread is then not real-time either, and the daemon already
-/// reports that as degraded.
-pub fn start(config: &RobotConfig, plan: &RtPlan) -> Result<SimBuses, EmulatorError> {
-    let mut ports = Vec::with_capacity(plan.buses.len());
-    let mut emulators = Vec::with_capacity(plan.buses.len());
+impl SimBus {
+    /// Lets the emulator handle every frame the daemon sent and whatever timer is due;
+    /// its replies are then queued on the daemon's port.
+    fn step_drives(&mut self) -> Result<(), BusError> {
+        self.emulator.poll().map(|_| ())
+    }
+}
+
+impl CanBus for SimBus {
+    fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
+        self.port.send(frame)
+    }
+
+    fn try_recv(&mut self) -> Result<Frame, BusError> {
+        self.step_drives()?;
+        self.port.try_recv()
+    }
+
+    fn recv_until(&mut self, deadline: Instant) -> Result<Frame, BusError> {
+        self.step_drives()?;
+        match self.port.try_recv() {
+            // Nothing from the drives: nobody else can send on this hub, so this waits out
+            // the deadline like a silent bus.
+            Err(BusError::WouldBlock) => self.port.recv_until(deadline),
+            other => other,
+        }
+    }
+
+    fn status(&self) -> BusStatus {
+        self.port.status()
+    }
+
+    fn set_filters(&mut self, filters: &[IdFilter]) -> Result<(), BusError> {
+        self.port.set_filters(filters)
+    }
+
+    fn mode(&self) -> BusMode {
+        self.port.mode()
+    }
+}
+
+/// One [`SimBus`] per bus of `plan`, in order, each emulator advancing one period per SYNC.
+pub fn start(config: &RobotConfig, plan: &RtPlan) -> Result<Vec<SimBus>, EmulatorError> {
+    let mut buses = Vec::with_capacity(plan.buses.len());
     for bus in &plan.buses {
         let hub = LoopbackHub::default();
-        ports.push(hub.port(bus.mode));
-        let emulator = Emulator::new(config, &bus.name, hub.port(bus.mode), plan.pacing)?;
-        let running = emulator.spawn();
-        if plan.pacing == sea_config::Pacing::Realtime && plan.priority > 1 {
-            let priority = plan.priority - 1;
-            running.with(move |_| {
-                // Unprivileged: stays SCHED_OTHER (see above); nothing to report twice.
-                let _ = crate::os::rt::set_fifo(priority);
-            });
-        }
-        emulators.push(running);
+        let port = hub.port(bus.mode);
+        let emulator = Emulator::new(config, &bus.name, hub.port(bus.mode), Pacing::Lockstep)?;
+        buses.push(SimBus { port, emulator });
     }
-    Ok(SimBuses { ports, emulators })
-}
-
-impl SimBuses {
-    /// Stops the emulators; returns how many ended with a bus error.
-    pub fn stop(self) -> usize {
-        self.emulators
-            .into_iter()
-            .map(Running::stop)
-            .filter(Result::is_err)
-            .count()
-    }
+    Ok(buses)
 }
 
 /// The numbers of the status line, written by the RT thread with relaxed atomic stores.
