@@ -602,7 +602,9 @@ pub fn check_stability(
     filters: &Filters,
 ) -> Result<ContinuousStability, ConfigError> {
     let routh = match (actuator, *controller) {
-        (model::Actuator::Hydraulic(p), model::Controller::PI { k, ki }) => {
+        // Routh's condition is eq. 4.15's, the PI's third-order loop; with K_i = 0 (the P
+        // law, eqs. 4.22–4.23) the loop is second order and the poles below decide.
+        (model::Actuator::Hydraulic(p), model::Controller::PI { k, ki }) if ki > 0.0 => {
             let g =
                 hydraulic::groups(p, k, ki, None).map_err(|e| analysis_error(config, index, &e))?;
             let r =

@@ -153,6 +153,24 @@ fn hydro_elastic_prototype_converts_with_given_gains_and_passes_routh() {
 }
 
 #[test]
+fn hydro_elastic_prototype_under_p_alone_converts_as_a_stable_loop() {
+    // K_i = 0: the P law of eqs. 4.22–4.23 (fig. 4-17's "P"), a second-order loop that
+    // Routh's third-order condition (eq. 4.19, V > I) does not apply to.
+    let source = example_source("hydro-elastic-prototype.toml").replace("ki = 50.0", "ki = 0.0");
+    let config = parse(&source, "hydro.toml");
+    let m = ModelActuator::from_config(&config, 0).unwrap();
+    assert_eq!(
+        m.controller,
+        Controller::PI {
+            k: 7.494e-6,
+            ki: 0.0
+        }
+    );
+    assert!(m.stability.routh.is_none());
+    m.check_sampled(&config, m.period_s).unwrap();
+}
+
+#[test]
 fn every_example_converts() {
     for name in [
         "em-prototype.toml",

@@ -922,3 +922,67 @@ fn discrete_impedance_converges_and_matches_the_simulated_prescribed_motion() {
         "simulated {measured} vs predicted {predicted}"
     );
 }
+
+#[test]
+fn discrete_free_mass_force_converges_to_eq_4_25() {
+    // The hydro-elastic prototype's groups (fig. 4-5: κ = 2, V = 4.4; ω_o = 160 rad/s, K = 3
+    // as fig. 4-12) under PI and under P (K_i = 0), pushing the 18 kg mass of fig. 4-16.
+    let p = hydro_prototype(2.0, 4.4, 160.0, 3.0);
+    let k = 3.0;
+    for ki in [50.0, 0.0] {
+        let a = Actuator::Hydraulic(p.clone());
+        let c = Controller::PI { k, ki };
+        let cont = hydraulic::load_force(&p, k, ki, 18.0).unwrap();
+        for hz in [2.0, 8.0] {
+            let w = TAU * hz;
+            let mut last = f64::INFINITY;
+            for rate in [1000.0, 2000.0, 5000.0, 10_000.0, 20_000.0] {
+                let d = DiscreteLoop::new(&a, &c, &Filters::default(), 1.0 / rate).unwrap();
+                let got = d.free_mass_force(18.0).unwrap().at(w);
+                let err = (got - cont.at(w)).norm() / cont.at(w).norm();
+                // The sampled loop's delay is O(T): the error shrinks as T does, and at
+                // 20 kHz (0.07 % of a period of delay at 8 Hz) it is under 0.5 %.
+                assert!(
+                    err < last,
+                    "K_i {ki}, {hz} Hz, {rate} Hz: {err} after {last}"
+                );
+                last = err;
+            }
+            assert!(last < 5e-3, "K_i {ki}, {hz} Hz: {last}");
+        }
+    }
+    let d = DiscreteLoop::new(
+        &Actuator::Hydraulic(p),
+        &Controller::PI { k, ki: 50.0 },
+        &Filters::default(),
+        1e-3,
+    )
+    .unwrap();
+    assert!(d.free_mass_force(0.0).is_err());
+}
+
+#[test]
+fn p_only_hydraulic_loop_is_stable_without_a_cancelled_integrator_pole() {
+    // K_i = 0 is the proportional law of eqs. 4.22–4.23, F_l/F_d = 1/((A/(k_s K K_v)) s
+    // (τ_v s + 1) + 1): the valve's lag and the piston's integration, two poles. Its
+    // characteristic polynomial must not keep the PI form's root at s = 0, which cancels
+    // against the law's zero and would read as marginally stable.
+    let p = hydro_prototype(2.0, 4.4, 160.0, 3.0);
+    let a = Actuator::Hydraulic(p.clone());
+    let cont =
+        ContinuousLoop::new(&a, &Controller::PI { k: 3.0, ki: 0.0 }, &Filters::default()).unwrap();
+    let (poles, verdict) =
+        sea_model::analysis::stability::poles_verdict(&cont.characteristic().unwrap()).unwrap();
+    assert_eq!(verdict, Verdict::Stable, "poles {poles:?}");
+    assert_eq!(poles.len(), 2, "valve and piston: {poles:?}");
+    // Its force response is eq. 4.22's closed form.
+    let closed = hydraulic::closed_loop(&p, 3.0, 0.0).unwrap();
+    for hz in [1.0, 10.0, 50.0] {
+        let w = TAU * hz;
+        let got = cont.force_response().unwrap().at(w);
+        assert!(
+            (got - closed.at(w)).norm() < 1e-9 * closed.at(w).norm(),
+            "{hz} Hz"
+        );
+    }
+}

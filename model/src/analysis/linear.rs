@@ -92,6 +92,8 @@ impl ContinuousLoop {
         let wd = filters.derivative_filter_hz * std::f64::consts::TAU;
         let (controller, feedforward) = match *controller {
             Controller::P { k } => (Tf::gain(k), 0.0),
+            // K_i = 0 is the P-only law (eqs. 4.22–4.23): no integrator pole to cancel.
+            Controller::PI { k, ki: 0.0 } => (Tf::from_coeffs(&[k], &[1.0])?, 0.0),
             Controller::PI { k, ki } => (Tf::from_coeffs(&[k * ki, k], &[0.0, 1.0])?, 0.0),
             Controller::PD {
                 kp,

@@ -357,6 +357,20 @@ impl DiscreteLoop {
     pub fn impedance(&self) -> DiscreteImpedance<'_> {
         DiscreteImpedance(self)
     }
+
+    /// The sampled force response F_l/F_d with a free mass `mass` (kg, > 0) as the load:
+    /// F_l = G F_d + Z_d x_l ([`Self::force_response`], [`Self::impedance`]) with the mass
+    /// pushed by the spring force, m_l s² x_l = F_l (Z_d's x_l is positive the way F_l pushes:
+    /// at low frequency Z_d ≈ −m_eq s² = +m_eq ω², the load dragging the equivalent mass),
+    /// so F_l/F_d = G / (1 + Z_d/(m_l ω²)): the thesis's case 3 (eqs. 4.24–4.27, 5.30) as the
+    /// sampled loop runs it. Steady-state sinusoids; the mass's response to the hold's
+    /// ripple (images near multiples of 1/T, filtered by spring and mass) is neglected.
+    pub fn free_mass_force(&self, mass: f64) -> Result<DiscreteFreeMassForce<'_>, ParamError> {
+        Ok(DiscreteFreeMassForce {
+            lp: self,
+            mass: positive("load.mass", mass, "> 0 kg")?,
+        })
+    }
 }
 
 /// The sampled output impedance as a [`FrequencyResponse`] (ω in rad/s, N/m).
@@ -367,6 +381,22 @@ impl FrequencyResponse for DiscreteImpedance<'_> {
     fn at(&self, w: f64) -> Complex<f64> {
         let l = self.0.loop_gain().at(w);
         -self.0.plant_impedance.at(w) / (l + 1.0)
+    }
+}
+
+/// The sampled force response with a free-mass load as a [`FrequencyResponse`] (ω in rad/s,
+/// ω > 0; see [`DiscreteLoop::free_mass_force`]).
+#[derive(Debug, Clone, Copy)]
+pub struct DiscreteFreeMassForce<'a> {
+    lp: &'a DiscreteLoop,
+    mass: f64,
+}
+
+impl FrequencyResponse for DiscreteFreeMassForce<'_> {
+    fn at(&self, w: f64) -> Complex<f64> {
+        let g = self.lp.force_response().at(w);
+        let z = self.lp.impedance().at(w);
+        g / (1.0 + z / (self.mass * w * w))
     }
 }
 
