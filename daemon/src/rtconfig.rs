@@ -17,7 +17,12 @@
 //! - sea-control's own construction checks (estimator, law, supervisor, gain schedule);
 //! - design targets (`control.design`) are turned into gains by `sea-model`'s design rules
 //!   through sea-config's conversion ([`sea_config::to_model::ModelActuator`], eqs. 5.22–5.23
-//!   and their P/PI equivalents), which also refuses targets whose loop is unstable.
+//!   and their P/PI equivalents), which also refuses targets whose loop is unstable;
+//! - the loop as it will run, given gains or designed: stable in continuous time (Routh for
+//!   the hydraulic PI, the poles with the filters) and sampled at `rt.rate_hz` (sea-model's
+//!   discrete loop: one period of command delay, zero-order hold, the filters as sea-control
+//!   runs them), each refusal placed at the gains with what would be stable (for the sampled
+//!   loop the lowest rate that is).
 
 use sea_bus::BusMode;
 use sea_config::{self as config, ConfigError, ConfigErrors, Pacing, RobotConfig};
@@ -172,7 +177,16 @@ impl RtPlan {
         let mut actuators = Vec::with_capacity(config.actuators().len());
         for (i, a) in config.actuators().iter().enumerate() {
             match actuator_plan(config, i, a) {
-                Ok(plan) => actuators.push(plan),
+                Ok(plan) => {
+                    // The loop as it will run: sampled at the rate, one period of command
+                    // delay, the filters as sea-control discretises them.
+                    let sampled = sea_config::to_model::ModelActuator::from_config(config, i)
+                        .and_then(|m| m.check_sampled(config, rt.period_s));
+                    match sampled {
+                        Ok(()) => actuators.push(plan),
+                        Err(e) => errors.push(e),
+                    }
+                }
                 Err(mut e) => errors.append(&mut e),
             }
         }

@@ -100,6 +100,22 @@ fn cases() -> Vec<Case> {
             edits: vec![("heartbeat_s = 0.1", "heartbeat_s = 0.002".into())],
             must: &["0x1017", "heartbeat_s ≥ 0.003"],
         },
+        Case {
+            // κ = 7 (ω_c = 53 Hz) with ζ_c = 1 (eq. 5.23): stable in continuous time, but the
+            // 1 kHz loop's delay and filters leave a pole pair outside the unit circle.
+            title: "PD gains that are stable in continuous time but not sampled at 1 kHz",
+            edits: vec![(
+                "control = { law = \"pd\", kp = 16.0, kd = 0.16 }",
+                "control = { law = \"pd\", kp = 49.0, kd = 0.3082, derivative_filter_hz = 200.0 }"
+                    .into(),
+            )],
+            must: &["unstable when sampled", "rt.rate_hz to at least"],
+        },
+        Case {
+            title: "a PI integral gain above the valve bandwidth (Routh, eqs. 4.18–4.19)",
+            edits: vec![("ki = 50.0", "ki = 900.0".into())],
+            must: &["control.ki", "must lie below the valve bandwidth"],
+        },
     ]
 }
 
@@ -127,7 +143,8 @@ fn render(rows: &[(String, String, Vec<String>)]) -> String {
          table differ; `UPDATE_BAD_CONFIGS=1 cargo test -p sead --test bad_configs` rewrites \
          it). sea-config accepts each of these files (its own table is \
          `config/BAD_CONFIGS.md`); `RtPlan::from_config` refuses them with the checks only \
-         the daemon can make: the bus budget, the PDO ranges, the heartbeat producer time.\n\n\
+         the daemon can make: the bus budget, the PDO ranges, the heartbeat producer time, the \
+         stability of the loop as it will run (continuous and sampled).\n\n\
          ## The base file (`robot.toml`)\n\n```toml\n",
     );
     out.push_str(BASE);
