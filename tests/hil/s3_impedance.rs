@@ -24,16 +24,19 @@ use sea_plot::{FrequencyPlot, Series};
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
 
-/// (frequency Hz, amplitude m): the motor follows at ≤ 0.06 m/s (V_sat = 0.25 m/s), forces
-/// of 8–70 N. The motion runs from the emulator's start, also while the drive is not yet
-/// enabled: the passive actuator then resonates at ω_o = 7.5 Hz (open-loop ζ = 0.2, ×2.5),
-/// so 7.5 Hz gets 0.5 mm (a guest run with 2 mm latched the 5 mm deflection limit before
-/// enabling).
-const MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (7.5, 0.0005), (30.0, 0.0005)];
+/// (frequency Hz, amplitude m), each small enough that the motor, following the load to
+/// hold zero force, stays inside its force limit: it needs about m_m ω² a + b_m ω a of motor
+/// force (F_sat = 1350 N), 142 N at 7.5 Hz with 0.5 mm and 480 N at 30 Hz with 0.1 mm (a
+/// guest run with 0.5 mm at 30 Hz needed 2300 N: the command clamped, the motor lagged the
+/// load and |Z| came out 3.95e5 N/m, above k_s, against the linear model's 1.66e5). The
+/// motion runs from the emulator's start, also while the drive is not yet enabled: the
+/// passive actuator then resonates at ω_o = 7.5 Hz (open-loop ζ = 0.2, ×2.5), so 7.5 Hz
+/// gets 0.5 mm (a guest run with 2 mm latched the 5 mm deflection limit before enabling).
+const MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (7.5, 0.0005), (30.0, 0.0001)];
 
 #[test]
-#[ignore = "issue 7 open: fails in the guest at 30 Hz (|Z| 3.95e5 vs the sampled model 1.66e5 N/m; 1 and 7.5 Hz match), not yet diagnosed; run with tests/vm-exec <hil binary> --ignored open_s3 --test-threads=1"]
-fn open_s3_output_impedance_matches_the_model() {
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_s3_output_impedance_matches_the_model() {
     let _vcan = exclusive_vcan();
     let mut text = robot::header(
         "hil-s3",

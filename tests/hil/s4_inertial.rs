@@ -10,13 +10,18 @@
 //! least squares over exactly the frames received, each at its cycle index, with the F_d the
 //! daemon applied in that frame.
 //!
-//! Symmetric piston (A2 = A): the model has one area. The comparison stops at 8 Hz, where
-//! the continuous model and the 1 kHz loop with one period of command delay (1.5 T of
-//! delay with the hold: 4.3° at 8 Hz) agree to well under the tolerance; higher
-//! frequencies are plotted.
+//! The prediction each point is checked against is the loop sead runs: sea-model's sampled
+//! loop with the free mass (`DiscreteLoop::free_mass_force`: the fixed-load force response
+//! and the sampled output impedance closed through the mass), at every swept frequency;
+//! the continuous eq. 4.25 is checked at 2 Hz, where sampling is negligible. (A first
+//! version compared eq. 4.25 up to 8 Hz: P at 8 Hz came out 3.5 % below it, the 1.5 T of
+//! delay of the hold and the command's period, 4.3° at 8 Hz, acting on the P loop's damper
+//! impedance.)
+//!
+//! Symmetric piston (A2 = A): the model has one area.
 
 use sea_client::sweep::{Excitation, Sample as SweepSample, Timing};
-use sea_hil::analysis::model_of;
+use sea_hil::analysis::{discrete_loop, model_of};
 use sea_hil::results::Results;
 use sea_hil::rig::{Rig, SimSpec, claim_and_enable, drive};
 use sea_hil::robot::{self, BusDef};
@@ -32,13 +37,12 @@ use sea_protocol::shm::setpoint::ActuatorSetpoint;
 const MASS: f64 = 18.0;
 /// Sine amplitude, N: the mass moves ±F/(m ω²) = ±1.8 cm at 2 Hz.
 const AMPLITUDE: f64 = 50.0;
-/// Swept frequencies, Hz (thesis: 2–100 Hz); compared up to [`COMPARE_TO_HZ`].
+/// Swept frequencies, Hz (thesis: 2–100 Hz).
 const FREQS: [f64; 6] = [2.0, 3.0, 5.0, 8.0, 16.0, 32.0];
-const COMPARE_TO_HZ: f64 = 8.0;
 
 #[test]
-#[ignore = "issue 7 open: fails in the guest, P at 8 Hz 0.724 vs the model 0.750 (3.5 % tolerance), 7 of 8 checks pass; run with tests/vm-exec <hil binary> --ignored open_s4 --test-threads=1"]
-fn open_s4_inertial_load_pi_against_p() {
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_s4_inertial_load_pi_against_p() {
     let _vcan = exclusive_vcan();
     let mut text = robot::header("hil-s4", 1000.0, &[BusDef::new("fd", &vcan_fd(), true)]);
     let load = format!("kind = \"free_mass\", mass = {MASS:?}");
@@ -92,16 +96,15 @@ fn open_s4_inertial_load_pi_against_p() {
     };
     let mut csv = Vec::new();
     for (i, name) in ["PI", "P"].iter().enumerate() {
-        // The PI actuator through to_model; the P one has the same drive and K with K_i = 0
-        // (sea-config's to_model refuses K_i = 0 as "marginally stable": its PI-form
-        // characteristic polynomial keeps a root at s = 0 that cancels; reported).
-        let m = model_of(&config, 0);
+        // Each actuator through to_model (the P one is the PI law with K_i = 0).
+        let m = model_of(&config, i);
         let (Actuator::Hydraulic(p), Controller::PI { k, ki }) = (&m.actuator, &m.controller)
         else {
             panic!("hydraulic PI expected")
         };
-        let ki = if i == 0 { *ki } else { 0.0 };
-        let tf = load_force(p, *k, ki, MASS).expect("eq. 4.25");
+        let tf = load_force(p, *k, *ki, MASS).expect("eq. 4.25");
+        let dl = discrete_loop(&config, i);
+        let sampled = dl.free_mass_force(MASS).expect("free mass");
         let ours: Vec<SweepSample> = samples
             .iter()
             .map(|s| SweepSample {
@@ -112,9 +115,11 @@ fn open_s4_inertial_load_pi_against_p() {
             .collect();
         let points = ex.analyse(&ours);
         let mut measured_pts = Vec::new();
-        for (w, r) in ex.windows().iter().zip(points) {
+        for (j, (w, r)) in ex.windows().iter().zip(points).enumerate() {
             let r = r.unwrap_or_else(|e| panic!("{name} at {} Hz: {e}", w.freq_hz));
-            let model: Complex<f64> = tf.at(std::f64::consts::TAU * w.freq_hz);
+            let wr = std::f64::consts::TAU * w.freq_hz;
+            let model: Complex<f64> = sampled.at(wr);
+            let sigma = r.relative_std_error;
             measured_pts.push(BodePoint::from_complex(w.freq_hz, r.re, r.im));
             csv.push(vec![
                 i as f64,
@@ -126,37 +131,75 @@ fn open_s4_inertial_load_pi_against_p() {
                 r.coherence,
                 r.desired.samples as f64,
             ]);
-            if w.freq_hz <= COMPARE_TO_HZ {
-                let thesis = if i == 0 && w.freq_hz == FREQS[0] {
-                    "≈ 1/(1+20/18) = 0.47 (DC)"
-                } else if i == 1 {
-                    "rises 20 dB/dec"
-                } else {
-                    "—"
-                };
+            let thesis = if i == 1 && w.freq_hz <= 8.0 {
+                "rises 20 dB/dec"
+            } else {
+                "—"
+            };
+            results.check(
+                "fig. 4-17",
+                &format!("{name}: |F_l/F_d| at {} Hz", w.freq_hz),
+                thesis,
+                model.norm(),
+                r.magnitude(),
+                // 3 % of the model: the emulator integrates plant and mass in RK4 steps
+                // where the model is the exact ZOH and neglects the mass's response to the
+                // hold's ripple, and its flow law (50 N is 0.4 MPa, 2 % of P_s); plus 3
+                // standard errors of the fit.
+                0.03 * model.norm() + 3.0 * sigma * r.magnitude(),
+                "3 % (integration, flow law) + 3 σ of the fit",
+            );
+            let dphase = {
+                let d = r.phase_deg - model.arg().to_degrees();
+                (d + 180.0).rem_euclid(360.0) - 180.0
+            };
+            results.check(
+                "fig. 4-17",
+                &format!("{name}: ∠F_l/F_d − model at {} Hz (deg)", w.freq_hz),
+                "—",
+                0.0,
+                dphase,
+                // 2° + 3 σ (the relative standard error is the phase's in rad).
+                2.0 + 3.0 * sigma.to_degrees(),
+                "2° (integration) + 3 σ of the fit",
+            );
+            if j == 0 {
+                let c = tf.at(wr).norm();
+                eprintln!(
+                    "s4: {name} at {} Hz: sampled model {:.4}, continuous eq. 4.25 {c:.4} ({:+.2} %)",
+                    w.freq_hz,
+                    model.norm(),
+                    100.0 * (model.norm() / c - 1.0)
+                );
                 results.check(
                     "fig. 4-17, eq. 4.25",
-                    &format!("{name}: |F_l/F_d| at {} Hz", w.freq_hz),
-                    thesis,
-                    model.norm(),
+                    &format!(
+                        "{name}: |F_l/F_d| at {} Hz vs continuous eq. 4.25",
+                        w.freq_hz
+                    ),
+                    if i == 0 {
+                        "≈ 1/(1+20/18) = 0.47 (DC)"
+                    } else {
+                        "→ 0 at DC (free zero, eq. 4.28)"
+                    },
+                    c,
                     r.magnitude(),
-                    // 3 % of the model for the sampled loop against the continuous model
-                    // (delay and hold, ≤ 4.3° at 8 Hz) and the emulator's flow law (50 N is
-                    // 0.4 MPa, 2 % of P_s), plus 3 standard errors of the fit.
-                    0.03 * model.norm() + 3.0 * r.relative_std_error * r.magnitude(),
-                    "3 % (sampled loop vs continuous eq. 4.25, flow law) + 3 σ of the fit",
+                    // 3 % + 3 σ as above; at 2 Hz the sampled and continuous models differ
+                    // by well under 1 % (printed above).
+                    0.03 * c + 3.0 * sigma * r.magnitude(),
+                    "3 % (sampling is negligible at 2 Hz) + 3 σ of the fit",
                 );
             }
         }
         let model_pts: Vec<BodePoint> = (0..80)
             .map(|j| 1.0 * 64f64.powf(j as f64 / 79.0))
             .map(|f| {
-                let v = tf.at(std::f64::consts::TAU * f);
+                let v = sampled.at(std::f64::consts::TAU * f);
                 BodePoint::from_complex(f, v.re, v.im)
             })
             .collect();
         bode.series.push(BodeSeries::line(
-            format!("{name}: eq. 4.25 (sea-model)"),
+            format!("{name}: sea-model, sampled loop with the mass"),
             model_pts,
         ));
         bode.series.push(BodeSeries::markers(

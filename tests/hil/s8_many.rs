@@ -31,8 +31,8 @@ fn force(i: usize) -> f64 {
 }
 
 #[test]
-#[ignore = "issue 7 open: its last guest run failed on a test bound since fixed, not yet rerun in the guest; run with tests/vm-exec <hil binary> --ignored open_s8 --test-threads=1"]
-fn open_s8_twelve_actuators_on_four_buses_one_faults_alone() {
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_s8_twelve_actuators_on_four_buses_one_faults_alone() {
     let _vcan = exclusive_vcan();
     let buses: Vec<BusDef> = ALL_VCAN
         .iter()
