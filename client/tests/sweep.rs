@@ -298,13 +298,13 @@ fn sea_sweep_on_the_emulated_em_actuator_matches_the_discrete_model() {
     let sim = common::SimDaemon::start();
     let out_dir = sim.env().root.join("sweep-out");
     let out_dir_s = out_dir.display().to_string();
-    // 4 frequencies 1–16 Hz, ≥ 2 periods and ≥ 0.1 s each after 0.1 s settling: ~3.5 s.
+    // 5 frequencies 1–40 Hz, ≥ 2 periods and ≥ 0.1 s each after 0.1 s settling: ~3.6 s.
     // 25 N keeps the loop linear: below the large-force envelope F_max·(ω_o/ω)² (fig. 5-16:
-    // 300 N at 16 Hz; only 47 N at 40 Hz, where 50 N visibly saturates the motor), 0.1 mm of
-    // the 5 mm deflection limit. Not 40 Hz: near the loop's resonance (~46 Hz) the real-time
-    // emulation on this shared machine shows the cycle jitter (wake latencies of ms add delay
-    // and raise the peak: measured 5–7 dB against the model's 3.6 dB, varying run to run);
-    // below 20 Hz the delay's effect is a fraction of a degree.
+    // 300 N at 16 Hz, 47 N at 40 Hz, where 50 N visibly saturates the motor), 0.1 mm of
+    // the 5 mm deflection limit. 40 Hz sits near the loop's resonance (~46 Hz), where a
+    // cycle's delay shows most; since `sead --sim` steps its emulated drives one period per
+    // cycle on the RT thread, wake-up jitter no longer enters the loop (with the drives on
+    // their own threads this point read 5–7 dB against the model's 3.6 dB).
     let out = sim.sea(&[
         "sweep",
         "em",
@@ -313,9 +313,9 @@ fn sea_sweep_on_the_emulated_em_actuator_matches_the_discrete_model() {
         "--from",
         "1",
         "--to",
-        "16",
+        "40",
         "--points",
-        "4",
+        "5",
         "--periods",
         "2",
         "--min-time",
@@ -336,7 +336,7 @@ fn sea_sweep_on_the_emulated_em_actuator_matches_the_discrete_model() {
     let stats = &doc["stats"];
     eprintln!("stats: {stats}");
     let points = doc["points"].as_array().expect("points");
-    assert_eq!(points.len(), 4);
+    assert_eq!(points.len(), 5);
     for p in points {
         let f = p["freq_hz"].as_f64().unwrap();
         let m = &p["measured"];
@@ -358,8 +358,8 @@ fn sea_sweep_on_the_emulated_em_actuator_matches_the_discrete_model() {
         // own steps and read through 1-count PDO quantisation; the model is its exact linear
         // discretisation (they agree to half a PDO count in the lockstep tests). In real time
         // on a loaded machine, 3–6 % of the setpoints were held and as many frames missed
-        // (the fit tolerates both: tests above) and cycle jitter adds delay. Measured
-        // deviations (4 runs): ≤ 0.03 dB, 0.6° up to 6.3 Hz; ≤ 0.25 dB, 0.7° at 16 Hz.
+        // (the fit tolerates both: tests above). Measured deviations (3 runs): ≤ 0.01 dB and
+        // 0.2° at every point, 40 Hz included (3.63 dB, −36.6° against 3.627 dB, −36.63°).
         // 0.5 dB and 3° (6 %, 0.05 rad) is "on the prediction" for a Bode plot and still
         // fails for a wrong loop: a missing derivative filter or a cycle more delay moves the
         // 16 Hz point by > 3°; a wrong K_p by ≥ 1 dB there.
