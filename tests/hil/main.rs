@@ -3,6 +3,7 @@
 
 mod s0_bringup;
 mod s1_bode;
+mod s2_large_force;
 mod s3_impedance;
 mod s4_inertial;
 mod s5_stiction;

@@ -3,7 +3,11 @@
 
 use sea_config::RobotConfig;
 use sea_config::to_model::ModelActuator;
+use sea_control::LawInput;
 use sea_model::discrete::DiscreteLoop;
+use sea_model::plant::LoadInput;
+use sea_model::sim::Simulator;
+use sead::rtconfig::RtPlan;
 
 /// `actuator[index]` of `config` in sea-model's terms (panics with the config error).
 pub fn model_of(config: &RobotConfig, index: usize) -> ModelActuator {
@@ -29,6 +33,38 @@ pub fn predicted_step(config: &RobotConfig, index: usize, step: f64, n: usize) -
         x = &ss.a * &x + &ss.b * step;
     }
     y
+}
+
+/// sea-model's nonlinear prediction of the loop for `actuator[index]`: the force law sead
+/// builds from the file (`RtPlan`: gains, command limits, anti-windup) driving sea-model's
+/// nonlinear plant (the `Simulator` sea-sim runs, with its 50 µs RK4 sub-steps: saturation,
+/// back-EMF, the flow law), the command applied one period after the sample it answers as on
+/// the wire. F_l[k] for F_d[k] = `desired(k)`, k = 0..n. Sensor quantisation and the wire's
+/// scaling are left out (≤ 0.5 µm of deflection).
+pub fn predicted_nonlinear(
+    config: &RobotConfig,
+    index: usize,
+    desired: impl Fn(u64) -> f64,
+    n: u64,
+) -> Vec<f64> {
+    let plan = RtPlan::from_config(config).unwrap_or_else(|e| panic!("RtPlan: {e}"));
+    let mut law = plan.actuators[index].law;
+    let m = model_of(config, index);
+    let period = config.rt().period_s;
+    let substeps = ((period / 50e-6).ceil() as usize).max(1);
+    let mut sim = Simulator::new(m.actuator.clone(), m.load, period, substeps)
+        .unwrap_or_else(|e| panic!("simulator: {e}"));
+    let mut applied = 0.0;
+    let mut out = Vec::with_capacity(n as usize);
+    for k in 0..n {
+        let y = sim.outputs().spring_force;
+        out.push(y);
+        let u = law.step(&LawInput::new(desired(k), y, period)).command;
+        sim.step(applied, &LoadInput::default())
+            .unwrap_or_else(|e| panic!("simulator step {k}: {e}"));
+        applied = u;
+    }
+    out
 }
 
 /// Measures of a step response.

@@ -34,25 +34,39 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
          model.",
     ),
     (
+        "s2_large_force",
+        "Scenario 2 — large-force bandwidth, load fixed (figs. 4-14, 5-16)",
+        "Both prototypes commanded to oscillate at their maximum force (EM F_sat = 1350 N, \
+         hydro-elastic 2000 N = 75 % of P_s A) from ω_o/4 to 4 ω_o: the amplitude reached \
+         against sea-model's nonlinear prediction (sead's law on sea-model's nonlinear plant, \
+         offline), the commanded maximum below ω_o, and above it the thesis's envelope \
+         (eqs. 5.18, 4.12 with the valve's lag) times 4/π (the bang-bang drive's \
+         fundamental) and its fall from 2 ω_o to 4 ω_o.",
+    ),
+    (
         "s3_impedance",
         "Scenario 3 — output impedance with the load moved (eqs. 5.8/5.14, fig. 5-8)",
         "The EM prototype at zero desired force while the emulator moves its output \
-         sinusoidally at 1, 7.5 and 30 Hz: |F_l/x_l| against sea-model's sampled impedance \
-         and, at 1 Hz, the continuous eq. 5.8.",
+         sinusoidally at 1, 7.5 and 30 Hz (amplitudes small enough for the motor to follow \
+         unsaturated): |F_l/x_l| against sea-model's sampled impedance and, at 1 Hz, the \
+         continuous eq. 5.8.",
     ),
     (
         "s4_inertial",
         "Scenario 4 — inertial load, PI against P (fig. 4-17)",
-        "The hydro-elastic prototype pushing an 18 kg free mass; sines of desired force at low \
-         frequency under PI and under P. The ratio |F_l/F_d| against eq. 4.25 with the valve \
-         (sea-model `load_force`).",
+        "The hydro-elastic prototype pushing an 18 kg free mass; sines of desired force from 2 \
+         to 32 Hz under PI and under P. F_l/F_d against sea-model's sampled loop with the mass \
+         (`DiscreteLoop::free_mass_force`), and at 2 Hz against eq. 4.25 with the valve \
+         (`load_force`).",
     ),
     (
         "s5_stiction",
         "Scenario 5 — internal force-error rejection (fig. 5-10)",
-        "The EM prototype with static friction F_s = F_c = 100 N, six gains K_p at once (six \
-         actuators on two buses): steady-state error after a step against F_s/(K_p+1) (eq. \
-         5.28).",
+        "The EM prototype with static friction F_s = F_c = 100 N, five gains K_p = κ² (κ = \
+         2…6) at once (five actuators on two buses): the steady-state error after a step sits \
+         at the stick band's edge F_s/(K_p+1) (eq. 5.28) where the sampled loop is well damped \
+         (least pole ζ ≥ 0.1), inside the band where it is not (K_p = 36, ζ = 0.019). κ = 7 \
+         is unstable when sampled at 1 kHz: sead refuses it.",
     ),
     (
         "s6_drop",
@@ -138,8 +152,7 @@ fn main() -> ExitCode {
          so a missed frame is a missing sample, never a shifted one; tolerances on instants \
          (rise, settling) include the spacing of the received samples around them. A step's \
          cycle is dated exactly from the setpoint age in telemetry (the step is published \
-         once). sead's MCAP recorder (every cycle) is not wired into the daemon yet; with it \
-         the analyses could use every cycle.\n",
+         once). (`sead --record` writes every cycle to MCAP; the suite does not use it yet.)\n",
         rows.len()
     );
     for (scenario, rows) in &by {
