@@ -7,7 +7,7 @@
 use sea_bus::BusMode;
 use sea_hil::results::Results;
 use sea_hil::rig::{Rig, SimSpec, claim_and_enable, drive};
-use sea_hil::robot::{self, BusDef};
+use sea_hil::robot;
 use sea_hil::sniff::Sniffer;
 use sea_hil::{exclusive_vcan, vcan_classic, vcan_fd};
 use sea_protocol::frame::Frame;
@@ -61,34 +61,8 @@ fn node_wire(frames: &[Frame], node: u8, kind: DriveKind, format: PdoFormat, k_s
 fn vcan_s0_bring_up_and_shutdown_as_processes() {
     let _vcan = exclusive_vcan();
     let (classic, fd) = (vcan_classic(), vcan_fd());
-    let mut text = robot::header(
-        "hil-s0",
-        1000.0,
-        &[
-            BusDef::new("em-bus", &classic, false),
-            BusDef::new("hydro-bus", &fd, true),
-        ],
-    );
-    text += &robot::em("em", "em-bus", 1, robot::EM_PD, "kind = \"fixed\"", "");
-    text += &robot::hydro(
-        "hydro",
-        "hydro-bus",
-        1,
-        robot::HYDRO_PI,
-        "kind = \"fixed\"",
-        1.2903e-4,
-        "",
-    );
-    let sims = [
-        SimSpec {
-            bus: "em-bus".into(),
-            faults: vec![],
-        },
-        SimSpec {
-            bus: "hydro-bus".into(),
-            faults: vec![],
-        },
-    ];
+    let text = robot::em_and_hydro("hil-s0", &classic, &fd);
+    let sims = robot::EM_AND_HYDRO_BUSES.map(SimSpec::plain);
     let mut rig = Rig::start("s0_bringup", &text, &sims);
     let mut client = rig.client();
     let ready_cycle = rig.wait_ready(&mut client);

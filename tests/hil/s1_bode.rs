@@ -9,17 +9,15 @@
 
 use std::f64::consts::TAU;
 
-use sea_client::sweep::{Excitation, Sample as SweepSample, Timing};
+use sea_client::sweep::{Excitation, Timing};
 use sea_hil::analysis::{discrete_loop, model_of};
 use sea_hil::results::Results;
-use sea_hil::rig::{Rig, SimSpec, claim_and_enable, drive};
-use sea_hil::robot::{self, BusDef};
+use sea_hil::rig::{Rig, SimSpec, run_excitations, sweep_samples};
+use sea_hil::robot;
 use sea_hil::{exclusive_vcan, vcan_classic, vcan_fd};
 use sea_model::analysis::ContinuousLoop;
 use sea_model::tf::FrequencyResponse;
 use sea_plot::{BodePlot, BodePoint, BodeSeries};
-use sea_protocol::shm::ActuatorMask;
-use sea_protocol::shm::setpoint::ActuatorSetpoint;
 
 /// Swept frequencies, Hz (EM ω_c = 30 Hz, hydro ≈ 35–40 Hz; Nyquist 500 Hz).
 const FREQS: [f64; 8] = [2.0, 5.0, 10.0, 20.0, 30.0, 50.0, 80.0, 120.0];
@@ -32,29 +30,9 @@ const AMPLITUDE: [f64; 2] = [5.0, 20.0];
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_s1_small_force_bode_matches_the_discrete_prediction() {
     let _vcan = exclusive_vcan();
-    let mut text = robot::header(
-        "hil-s1",
-        1000.0,
-        &[
-            BusDef::new("em-bus", &vcan_classic(), false),
-            BusDef::new("hydro-bus", &vcan_fd(), true),
-        ],
-    );
-    text += &robot::em("em", "em-bus", 1, robot::EM_PD, "kind = \"fixed\"", "");
-    text += &robot::hydro(
-        "hydro",
-        "hydro-bus",
-        1,
-        robot::HYDRO_PI,
-        "kind = \"fixed\"",
-        1.2903e-4,
-        "",
-    );
-    let sims = ["em-bus", "hydro-bus"].map(|b| SimSpec {
-        bus: b.into(),
-        faults: vec![],
-    });
-    let mut rig = Rig::start("s1_bode", &text, &sims);
+    let text = robot::em_and_hydro("hil-s1", &vcan_classic(), &vcan_fd());
+    let sims = robot::EM_AND_HYDRO_BUSES.map(SimSpec::plain);
+    let rig = Rig::start("s1_bode", &text, &sims);
     let period = rig.config().rt().period_s;
     let timing = Timing {
         settle_s: 0.15,
@@ -65,23 +43,8 @@ fn vcan_s1_small_force_bode_matches_the_discrete_prediction() {
         .iter()
         .map(|a| Excitation::stepped(&FREQS, *a, 0.0, period, &timing).expect("excitation"))
         .collect();
-    let mut client = rig.client();
-    rig.wait_ready(&mut client);
-    let mask = ActuatorMask::first(2);
-    claim_and_enable(&mut client, mask);
-    let mut start = None;
-    let samples = drive(&mut client, ex[0].cycles() + 1, |cycle, _| {
-        let c0 = *start.get_or_insert(cycle);
-        Some(
-            (0..2)
-                .map(|i| (i, ActuatorSetpoint::force(ex[i].force_at(cycle + 1 - c0))))
-                .collect(),
-        )
-    });
+    let (samples, config) = run_excitations(rig, &[&ex[0], &ex[1]]);
     let c0 = samples[0].cycle;
-    let config = rig.config().clone();
-    drop(client);
-    rig.stop();
 
     let mut results = Results::new("s1_bode");
     let mut csv = Vec::new();
@@ -94,14 +57,7 @@ fn vcan_s1_small_force_bode_matches_the_discrete_prediction() {
         let cont = ContinuousLoop::new(&m.actuator, &m.controller, &m.filters)
             .and_then(|c| c.force_response())
             .expect("continuous loop");
-        let ours: Vec<SweepSample> = samples
-            .iter()
-            .map(|s| SweepSample {
-                cycle: s.cycle - c0,
-                desired: s.actuators[i].desired_force,
-                measured: s.actuators[i].measured_force,
-            })
-            .collect();
+        let ours = sweep_samples(&samples, i, c0);
         let mut measured_pts = Vec::new();
         for (j, (w, r)) in ex[i].windows().iter().zip(ex[i].analyse(&ours)).enumerate() {
             let r = r.unwrap_or_else(|e| panic!("{name} at {} Hz: {e}", w.freq_hz));
@@ -118,31 +74,16 @@ fn vcan_s1_small_force_bode_matches_the_discrete_prediction() {
                 r.coherence,
                 r.desired.samples as f64,
             ]);
-            results.check(
+            // 3 % of the model: the emulator integrates its plant in 50 µs RK4 steps where
+            // the model is the exact ZOH (sead's in-process step tests: ≤ 3 %), and quantises
+            // the deflection (0.5 µm).
+            results.check_response(
                 figure,
-                &format!("{name}: |F_l/F_d| at {} Hz", w.freq_hz),
+                name,
                 "—",
-                p.norm(),
-                r.magnitude(),
-                // 3 % of the model: the emulator integrates its plant in 50 µs RK4 steps
-                // where the model is the exact ZOH (sead's in-process step tests: ≤ 3 %),
-                // and quantises the deflection (0.5 µm); plus 3 standard errors of the fit.
-                0.03 * p.norm() + 3.0 * sigma * r.magnitude(),
-                "3 % (emulator integration vs exact ZOH) + 3 σ of the fit",
-            );
-            let dphase = {
-                let d = r.phase_deg - p.arg().to_degrees();
-                (d + 180.0).rem_euclid(360.0) - 180.0
-            };
-            results.check(
-                figure,
-                &format!("{name}: ∠F_l/F_d − model at {} Hz (deg)", w.freq_hz),
-                "—",
-                0.0,
-                dphase,
-                // 2° + 3 σ (the relative standard error is the phase's in rad).
-                2.0 + 3.0 * sigma.to_degrees(),
-                "2° (integration) + 3 σ of the fit",
+                p,
+                &r,
+                "emulator integration vs exact ZOH",
             );
             if j == 0 {
                 let c = cont.at(TAU * w.freq_hz);

@@ -4,34 +4,35 @@
 //! ω_o the drive saturates and the amplitude it reaches falls off with the open-loop power
 //! domain, independent of the controller (eqs. 4.12, 5.18).
 //!
-//! Two predictions:
-//! - sea-model's nonlinear one (`analysis::predicted_nonlinear`: the law sead builds from the
-//!   file on sea-model's nonlinear plant, which sea-sim also runs), fitted exactly as the
-//!   measurement is: the stack must reproduce the saturated loop, harmonics and all.
-//! - the thesis's profile: below ω_o the actuator delivers the commanded maximum; above it
-//!   the amplitude falls like the envelope, F_sat/|S² + BS + 1| for the EM prototype (eq.
-//!   5.18, back-EMF in B, eq. 5.17) and P_s A/|s/ω_o + 1| for the hydro-elastic one (eq.
-//!   4.12) — times the servo valve's first-order lag, which the thesis names as the cause of
-//!   its measured extra roll-off (fig. 4-14) and which our valve has. The envelope is the
-//!   amplitude under a sinusoidal drive at the limit; saturated, the drive is bang-bang and
-//!   the fundamental of its square wave is 4/π of that. Checked: the amplitude at 2 ω_o and
-//!   4 ω_o against 4/π × the profile, and the fall from 2 ω_o to 4 ω_o against the profile's
-//!   (the 4/π cancels in it).
+//! Two comparisons:
+//! - the stack against sea-model's nonlinear prediction (`analysis::predicted_nonlinear`:
+//!   the law sead builds from the file on sea-model's nonlinear plant, which sea-sim also
+//!   runs), driven by the F_d sead applied and fitted exactly as the measurement is: the
+//!   stack must reproduce the saturated loop, harmonics and all.
+//! - the thesis's experiment, run on the same model with the clean sine (the client in the
+//!   guest can be late with a setpoint, sead then holds the previous one, and a saturated
+//!   loop does not let that be divided out), against the thesis's profile: below ω_o the
+//!   actuator delivers the commanded maximum; above it the amplitude falls like the
+//!   envelope, F_sat/|S² + BS + 1| for the EM prototype (eq. 5.18, back-EMF in B, eq. 5.17)
+//!   and P_s A/|s/ω_o + 1| for the hydro-elastic one (eq. 4.12) — times the servo valve's
+//!   first-order lag, which the thesis names as the cause of its measured extra roll-off
+//!   (fig. 4-14) and which our valve has. The envelope is the amplitude under a sinusoidal
+//!   drive at the limit; saturated, the drive is bang-bang and the fundamental of its square
+//!   wave is 4/π of that. Checked: the amplitude at 2 ω_o and 4 ω_o against 4/π × the
+//!   profile, and the fall from 2 ω_o to 4 ω_o against the profile's (the 4/π cancels in it).
 
 use std::f64::consts::{PI, TAU};
 
 use sea_client::sweep::{Excitation, Sample as SweepSample, Timing};
 use sea_hil::analysis::{model_of, predicted_nonlinear};
 use sea_hil::results::Results;
-use sea_hil::rig::{Rig, SimSpec, claim_and_enable, drive};
-use sea_hil::robot::{self, BusDef};
+use sea_hil::rig::{Rig, SimSpec, run_excitations, sweep_samples};
+use sea_hil::robot;
 use sea_hil::{exclusive_vcan, vcan_classic, vcan_fd};
 use sea_model::analysis::{em, hydraulic};
 use sea_model::params::Actuator;
 use sea_model::tf::FrequencyResponse;
 use sea_plot::{FrequencyPlot, Marker, Series};
-use sea_protocol::shm::ActuatorMask;
-use sea_protocol::shm::setpoint::ActuatorSetpoint;
 
 /// Per actuator: frequencies (ω_o/4 … 4 ω_o, ω_o = 7.5 and 25 Hz, table 5.1 and table 4.1)
 /// and the commanded amplitude. EM: F_sat = 1350 N, as the thesis commands (§5.3). Hydro:
@@ -53,31 +54,11 @@ const EM_LIMITS: (&str, &str) = (
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
     let _vcan = exclusive_vcan();
-    let mut text = robot::header(
-        "hil-s2",
-        1000.0,
-        &[
-            BusDef::new("em-bus", &vcan_classic(), false),
-            BusDef::new("hydro-bus", &vcan_fd(), true),
-        ],
-    );
-    let em_block = robot::em("em", "em-bus", 1, robot::EM_PD, "kind = \"fixed\"", "");
-    assert!(em_block.contains(EM_LIMITS.0), "robot::em's limits changed");
-    text += &em_block.replace(EM_LIMITS.0, EM_LIMITS.1);
-    text += &robot::hydro(
-        "hydro",
-        "hydro-bus",
-        1,
-        robot::HYDRO_PI,
-        "kind = \"fixed\"",
-        1.2903e-4,
-        "",
-    );
-    let sims = ["em-bus", "hydro-bus"].map(|b| SimSpec {
-        bus: b.into(),
-        faults: vec![],
-    });
-    let mut rig = Rig::start("s2_large_force", &text, &sims);
+    let text = robot::em_and_hydro("hil-s2", &vcan_classic(), &vcan_fd());
+    assert!(text.contains(EM_LIMITS.0), "robot::em's limits changed");
+    let text = text.replacen(EM_LIMITS.0, EM_LIMITS.1, 1);
+    let sims = robot::EM_AND_HYDRO_BUSES.map(SimSpec::plain);
+    let rig = Rig::start("s2_large_force", &text, &sims);
     let period = rig.config().rt().period_s;
     // 0.4 s for each saturated transient to die out before a window (the slowest is the
     // EM loop at ω_c = 30 Hz, ζ_c = 1), then 3 periods or 0.3 s.
@@ -91,24 +72,8 @@ fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
         Excitation::stepped(&HYDRO_FREQS, AMPLITUDE[1], 0.0, period, &timing),
     ]
     .map(|e| e.expect("excitation"));
-    let cycles = ex.iter().map(Excitation::cycles).max().unwrap_or(0);
-    let mut client = rig.client();
-    rig.wait_ready(&mut client);
-    let mask = ActuatorMask::first(2);
-    claim_and_enable(&mut client, mask);
-    let mut start = None;
-    let samples = drive(&mut client, cycles + 1, |cycle, _| {
-        let c0 = *start.get_or_insert(cycle);
-        Some(
-            (0..2)
-                .map(|i| (i, ActuatorSetpoint::force(ex[i].force_at(cycle + 1 - c0))))
-                .collect(),
-        )
-    });
+    let (samples, config) = run_excitations(rig, &[&ex[0], &ex[1]]);
     let c0 = samples[0].cycle;
-    let config = rig.config().clone();
-    drop(client);
-    rig.stop();
 
     let mut results = Results::new("s2_large_force");
     let mut csv = Vec::new();
@@ -137,40 +102,68 @@ fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
             }
             other => panic!("unexpected actuator {other:?}"),
         };
-        let ours: Vec<SweepSample> = samples
-            .iter()
-            .map(|s| SweepSample {
-                cycle: s.cycle - c0,
-                desired: s.actuators[i].desired_force,
-                measured: s.actuators[i].measured_force,
-            })
+        let ours: Vec<SweepSample> = sweep_samples(&samples, i, c0)
+            .into_iter()
+            .filter(|s| s.cycle <= e.cycles())
             .collect();
-        // The nonlinear prediction over the same excitation, every cycle, fitted the same way.
-        let predicted = predicted_nonlinear(&config, i, |k| e.force_at(k), e.cycles() + 1);
-        let theirs: Vec<SweepSample> = predicted
+        // The nonlinear model, every cycle, fitted as the measurement is, run twice. Driven by
+        // the F_d sead applied, it is what the stack must reproduce: saturated, the loop is
+        // not linear, so a setpoint the client published late (sead then holds the previous
+        // one; under load up to half of them) cannot be divided out as in the small-force
+        // scenarios. Each received frame carries the applied F_d; for a cycle whose frame
+        // was missed, the excitation's value. Driven by the clean sine, it is the thesis's
+        // experiment, checked against the thesis's profile below.
+        let mut applied: Vec<f64> = (0..=e.cycles()).map(|k| e.force_at(k)).collect();
+        for s in &ours {
+            applied[s.cycle as usize] = s.desired;
+        }
+        let run_model = |desired: &[f64]| -> Vec<SweepSample> {
+            let n = desired.len() as u64;
+            predicted_nonlinear(&config, i, |k| desired[k as usize], n)
+                .into_iter()
+                .zip(desired)
+                .enumerate()
+                .map(|(k, (y, &d))| SweepSample {
+                    cycle: k as u64,
+                    desired: d,
+                    measured: y,
+                })
+                .collect()
+        };
+        let clean: Vec<f64> = (0..=e.cycles()).map(|k| e.force_at(k)).collect();
+        let (as_applied, as_commanded) = (run_model(&applied), run_model(&clean));
+        let held = ours
             .iter()
-            .enumerate()
-            .map(|(k, &y)| SweepSample {
-                cycle: k as u64,
-                desired: e.force_at(k as u64),
-                measured: y,
-            })
-            .collect();
+            .filter(|s| (s.desired - e.force_at(s.cycle)).abs() > 1e-3)
+            .count();
+        eprintln!(
+            "s2: {name}: {} of {} frames received, {held} of them with a held setpoint",
+            ours.len(),
+            applied.len()
+        );
+        // (Hz, measured, model as applied, model with the clean sine, thesis profile), N.
         let mut amplitudes = Vec::new();
-        for ((w, r), p) in e
-            .windows()
-            .iter()
-            .zip(e.analyse(&ours))
-            .zip(e.analyse(&theirs))
-        {
-            let r = r.unwrap_or_else(|err| panic!("{name} at {} Hz: {err}", w.freq_hz));
-            let p = p.unwrap_or_else(|err| panic!("{name} model at {} Hz: {err}", w.freq_hz));
-            let (measured, model) = (r.measured.amplitude, p.measured.amplitude);
+        let fits = e
+            .analyse(&ours)
+            .into_iter()
+            .zip(e.analyse(&as_applied))
+            .zip(e.analyse(&as_commanded));
+        for (w, ((r, p), q)) in e.windows().iter().zip(fits) {
+            let hz = w.freq_hz;
+            let r = r.unwrap_or_else(|err| panic!("{name} measured at {hz} Hz: {err}"));
+            let p = p.unwrap_or_else(|err| panic!("{name} model at {hz} Hz: {err}"));
+            let q = q.unwrap_or_else(|err| panic!("{name} clean model at {hz} Hz: {err}"));
+            let (measured, model, ideal) = (
+                r.measured.amplitude,
+                p.measured.amplitude,
+                q.measured.amplitude,
+            );
             let sigma = r.relative_std_error;
             let thesis = profile(TAU * w.freq_hz);
             eprintln!(
-                "s2: {name} at {} Hz: {measured:.1} N (nonlinear model {model:.1} N, thesis \
-                 profile {thesis:.1} N, ×4/π {:.1} N), coherence {:.3}",
+                "s2: {name} at {} Hz: {measured:.1} N (nonlinear model {model:.1} N; with the \
+                 clean sine {ideal:.1} N; thesis profile {thesis:.1} N, ×4/π {:.1} N), \
+                 coherence {:.3}",
                 w.freq_hz,
                 thesis * 4.0 / PI,
                 r.coherence
@@ -187,31 +180,33 @@ fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
                 0.03 * model + 3.0 * sigma * measured,
                 "3 % (same plant and law offline; quantisation, switching) + 3 σ of the fit",
             );
-            amplitudes.push((w.freq_hz, measured, model, thesis));
+            amplitudes.push((w.freq_hz, measured, model, ideal, thesis));
             csv.push(vec![
                 i as f64,
                 w.freq_hz,
                 measured,
                 model,
+                ideal,
                 thesis,
                 r.coherence,
             ]);
         }
-        // Below ω_o: the commanded maximum is delivered (ω_o/4 and ω_o/2).
-        for &(f, measured, _, _) in amplitudes.iter().filter(|a| TAU * a.0 < 0.6 * wo) {
+        // The thesis's experiment, on the model run with the clean sine (the stack is shown
+        // equal to the model above). Below ω_o: the commanded maximum is delivered.
+        for &(f, _, _, ideal, _) in amplitudes.iter().filter(|a| TAU * a.0 < 0.6 * wo) {
             results.check(
                 figure,
-                &format!("{name}: amplitude / commanded at {f} Hz (below ω_o)"),
+                &format!("{name}: amplitude / commanded at {f} Hz (below ω_o), clean sine"),
                 "1: the maximum force below ω_o",
                 1.0,
-                measured / AMPLITUDE[i],
+                ideal / AMPLITUDE[i],
                 // 5 %: the closed loop's own response at ω_o/2 (EM PD: |F_l/F_d| = 1.02 at
                 // 5 Hz, scenario 1) and the back-EMF's toll near the velocity limit.
                 0.05,
                 "5 % (closed-loop response below ω_c, back-EMF)",
             );
         }
-        // Above ω_o: the fall from 2 ω_o to 4 ω_o against the profile's.
+        // Above ω_o: the level and the fall from 2 ω_o to 4 ω_o against the profile's.
         let at = |ratio: f64| {
             amplitudes
                 .iter()
@@ -224,13 +219,13 @@ fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
         // envelope (a square wave of F_sat through the EM plant; for the valve a square wave
         // of the rated flow, the piston's force a triangle whose fundamental is 8/π² of its
         // peak, (π/2)(ω_o/ω) P_s A).
-        for (ratio, (f, measured, _, thesis)) in [(2.0, two), (4.0, four)] {
+        for (ratio, (f, _, _, ideal, thesis)) in [(2.0, two), (4.0, four)] {
             results.check(
                 figure,
-                &format!("{name}: amplitude at {f} Hz = {ratio} ω_o (N)"),
+                &format!("{name}: amplitude at {f} Hz = {ratio} ω_o, clean sine (N)"),
                 &format!("profile {thesis:.0} × 4/π (saturated drive)"),
                 thesis * 4.0 / PI,
-                measured,
+                ideal,
                 // 10 %: partial saturation (the loop leaves the limit near the zero
                 // crossings) and, for the EM motor, eq. 5.15's force-speed line in the
                 // quadrant where force opposes speed both lower the fundamental.
@@ -240,18 +235,21 @@ fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
         }
         results.check(
             figure,
-            &format!("{name}: A({} Hz)/A({} Hz), saturated", four.0, two.0),
+            &format!(
+                "{name}: A({} Hz)/A({} Hz), saturated, clean sine",
+                four.0, two.0
+            ),
             if i == 0 {
                 "second order above ω_o (eq. 5.18)"
             } else {
                 "first order above ω_o (eq. 4.12) and the valve"
             },
+            four.4 / two.4,
             four.3 / two.3,
-            four.1 / two.1,
             // 15 %: the drive is bang-bang at both points but the describing function of a
             // saturated loop is not exactly the envelope's: for the EM motor eq. 5.15's
             // force-speed line is a damper only while force and speed have the same sign.
-            0.15 * four.3 / two.3,
+            0.15 * four.4 / two.4,
             "15 % (describing function vs the linear envelope)",
         );
         let mut plot = FrequencyPlot {
@@ -298,7 +296,8 @@ fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
             "actuator_0em_1hydro",
             "freq_hz",
             "measured_n",
-            "model_n",
+            "model_as_applied_n",
+            "model_clean_sine_n",
             "thesis_profile_n",
             "coherence",
         ],

@@ -20,18 +20,16 @@
 //!
 //! Symmetric piston (A2 = A): the model has one area.
 
-use sea_client::sweep::{Excitation, Sample as SweepSample, Timing};
+use sea_client::sweep::{Excitation, Timing};
 use sea_hil::analysis::{discrete_loop, model_of};
 use sea_hil::results::Results;
-use sea_hil::rig::{Rig, SimSpec, claim_and_enable, drive};
+use sea_hil::rig::{Rig, SimSpec, run_excitations, sweep_samples};
 use sea_hil::robot::{self, BusDef};
 use sea_hil::{exclusive_vcan, vcan_fd};
 use sea_model::analysis::hydraulic::load_force;
 use sea_model::params::{Actuator, Controller};
 use sea_model::tf::{Complex, FrequencyResponse};
 use sea_plot::{BodePlot, BodePoint, BodeSeries};
-use sea_protocol::shm::ActuatorMask;
-use sea_protocol::shm::setpoint::ActuatorSetpoint;
 
 /// Load mass, kg (fig. 4-16).
 const MASS: f64 = 18.0;
@@ -56,7 +54,7 @@ fn vcan_s4_inertial_load_pi_against_p() {
         1.2903e-4,
         "",
     );
-    let mut rig = Rig::start(
+    let rig = Rig::start(
         "s4_inertial",
         &text,
         &[SimSpec {
@@ -71,23 +69,8 @@ fn vcan_s4_inertial_load_pi_against_p() {
         measure_min_s: 0.5,
     };
     let ex = Excitation::stepped(&FREQS, AMPLITUDE, 0.0, period, &timing).expect("excitation");
-    let mut client = rig.client();
-    rig.wait_ready(&mut client);
-    let mask = ActuatorMask::first(2);
-    claim_and_enable(&mut client, mask);
-    let mut start = None;
-    let samples = drive(&mut client, ex.cycles() + 1, |cycle, _| {
-        let c0 = *start.get_or_insert(cycle);
-        let f = ex.force_at(cycle + 1 - c0);
-        Some(vec![
-            (0, ActuatorSetpoint::force(f)),
-            (1, ActuatorSetpoint::force(f)),
-        ])
-    });
+    let (samples, config) = run_excitations(rig, &[&ex, &ex]);
     let c0 = samples[0].cycle;
-    let config = rig.config().clone();
-    drop(client);
-    rig.stop();
 
     let mut results = Results::new("s4_inertial");
     let mut bode = BodePlot {
@@ -105,14 +88,7 @@ fn vcan_s4_inertial_load_pi_against_p() {
         let tf = load_force(p, *k, *ki, MASS).expect("eq. 4.25");
         let dl = discrete_loop(&config, i);
         let sampled = dl.free_mass_force(MASS).expect("free mass");
-        let ours: Vec<SweepSample> = samples
-            .iter()
-            .map(|s| SweepSample {
-                cycle: s.cycle - c0,
-                desired: s.actuators[i].desired_force,
-                measured: s.actuators[i].measured_force,
-            })
-            .collect();
+        let ours = sweep_samples(&samples, i, c0);
         let points = ex.analyse(&ours);
         let mut measured_pts = Vec::new();
         for (j, (w, r)) in ex.windows().iter().zip(points).enumerate() {
@@ -136,32 +112,16 @@ fn vcan_s4_inertial_load_pi_against_p() {
             } else {
                 "—"
             };
-            results.check(
+            // 3 % of the model: the emulator integrates plant and mass in RK4 steps where the
+            // model is the exact ZOH and neglects the mass's response to the hold's ripple,
+            // and its flow law (50 N is 0.4 MPa, 2 % of P_s).
+            results.check_response(
                 "fig. 4-17",
-                &format!("{name}: |F_l/F_d| at {} Hz", w.freq_hz),
+                name,
                 thesis,
-                model.norm(),
-                r.magnitude(),
-                // 3 % of the model: the emulator integrates plant and mass in RK4 steps
-                // where the model is the exact ZOH and neglects the mass's response to the
-                // hold's ripple, and its flow law (50 N is 0.4 MPa, 2 % of P_s); plus 3
-                // standard errors of the fit.
-                0.03 * model.norm() + 3.0 * sigma * r.magnitude(),
-                "3 % (integration, flow law) + 3 σ of the fit",
-            );
-            let dphase = {
-                let d = r.phase_deg - model.arg().to_degrees();
-                (d + 180.0).rem_euclid(360.0) - 180.0
-            };
-            results.check(
-                "fig. 4-17",
-                &format!("{name}: ∠F_l/F_d − model at {} Hz (deg)", w.freq_hz),
-                "—",
-                0.0,
-                dphase,
-                // 2° + 3 σ (the relative standard error is the phase's in rad).
-                2.0 + 3.0 * sigma.to_degrees(),
-                "2° (integration) + 3 σ of the fit",
+                model,
+                &r,
+                "integration, flow law",
             );
             if j == 0 {
                 let c = tf.at(wr).norm();

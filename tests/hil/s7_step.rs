@@ -17,7 +17,7 @@
 use sea_hil::analysis::{SETTLING_BAND, predicted_step, step_measures};
 use sea_hil::results::Results;
 use sea_hil::rig::{Rig, Sample, SimSpec, all, claim_and_enable, drive};
-use sea_hil::robot::{self, BusDef};
+use sea_hil::robot;
 use sea_hil::{exclusive_vcan, vcan_classic, vcan_fd};
 use sea_plot::{Series, TimePlot};
 use sea_protocol::shm::ActuatorMask;
@@ -39,34 +39,8 @@ const STEP: [f64; 2] = [5.0, 100.0];
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_s7_step_response_matches_the_discrete_prediction() {
     let _vcan = exclusive_vcan();
-    let mut text = robot::header(
-        "hil-s7",
-        1000.0,
-        &[
-            BusDef::new("em-bus", &vcan_classic(), false),
-            BusDef::new("hydro-bus", &vcan_fd(), true),
-        ],
-    );
-    text += &robot::em("em", "em-bus", 1, robot::EM_PD, "kind = \"fixed\"", "");
-    text += &robot::hydro(
-        "hydro",
-        "hydro-bus",
-        1,
-        robot::HYDRO_PI,
-        "kind = \"fixed\"",
-        1.2903e-4,
-        "",
-    );
-    let sims = [
-        SimSpec {
-            bus: "em-bus".into(),
-            faults: vec![],
-        },
-        SimSpec {
-            bus: "hydro-bus".into(),
-            faults: vec![],
-        },
-    ];
+    let text = robot::em_and_hydro("hil-s7", &vcan_classic(), &vcan_fd());
+    let sims = robot::EM_AND_HYDRO_BUSES.map(SimSpec::plain);
     let mut rig = Rig::start("s7_step", &text, &sims);
     let mut client = rig.client();
     rig.wait_ready(&mut client);

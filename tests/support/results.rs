@@ -8,6 +8,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use sea_client::sweep::ResponsePoint;
+use sea_model::tf::Complex;
 use serde::{Deserialize, Serialize};
 
 /// `results/hil/` of the repository (writable in the guest), or `SEA_HIL_RESULTS`.
@@ -138,6 +140,42 @@ impl Results {
             plots: Vec::new(),
         });
         pass
+    }
+
+    /// Checks one measured point of F_l/F_d against the model's `model` at it: the magnitude
+    /// within 3 % of the model plus 3 standard errors of the fit (`magnitude_reason` names
+    /// what the 3 % covers: the emulator's integration against the model's exact ZOH, …),
+    /// and the phase difference within 2° plus 3 standard errors (the relative standard
+    /// error is the phase's in rad). `thesis` goes in the magnitude row.
+    pub fn check_response(
+        &mut self,
+        figure: &str,
+        name: &str,
+        thesis: &str,
+        model: Complex<f64>,
+        r: &ResponsePoint,
+        magnitude_reason: &str,
+    ) {
+        let sigma = r.relative_std_error;
+        self.check(
+            figure,
+            &format!("{name}: |F_l/F_d| at {} Hz", r.freq_hz),
+            thesis,
+            model.norm(),
+            r.magnitude(),
+            0.03 * model.norm() + 3.0 * sigma * r.magnitude(),
+            &format!("3 % ({magnitude_reason}) + 3 σ of the fit"),
+        );
+        let d = r.phase_deg - model.arg().to_degrees();
+        self.check(
+            figure,
+            &format!("{name}: ∠F_l/F_d − model at {} Hz (deg)", r.freq_hz),
+            "—",
+            0.0,
+            (d + 180.0).rem_euclid(360.0) - 180.0,
+            2.0 + 3.0 * sigma.to_degrees(),
+            "2° (integration) + 3 σ of the fit",
+        );
     }
 
     /// Writes the rows (`<scenario>.rows.json`), merges every scenario's rows into

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
+use sea_client::sweep::{Excitation, Sample as SweepSample};
 use sea_client::{Client, ConnectError, ConnectOptions};
 use sea_config::RobotConfig;
 use sea_protocol::shm::ActuatorMask;
@@ -41,6 +42,16 @@ pub struct SimSpec {
     pub bus: String,
     /// `--fault` specs (see `sim/README.md`).
     pub faults: Vec<String>,
+}
+
+impl SimSpec {
+    /// The `sea-sim` of bus `bus` without faults.
+    pub fn plain(bus: &str) -> Self {
+        Self {
+            bus: bus.to_owned(),
+            faults: Vec::new(),
+        }
+    }
 }
 
 struct Proc {
@@ -380,6 +391,45 @@ pub struct Sample {
     pub cycle: u64,
     /// The active actuators' telemetry.
     pub actuators: Vec<ActuatorTelemetry>,
+}
+
+/// Waits for the drives, claims and enables actuators 0..`ex.len()`, plays excitation i on
+/// actuator i (each desired force published for the cycle after the frame it answers) for as
+/// long as the longest lasts, then stops the rig (asserting clean exits). Returns the frames
+/// received, the first at the excitations' cycle 0, and the robot file.
+pub fn run_excitations(mut rig: Rig, ex: &[&Excitation]) -> (Vec<Sample>, RobotConfig) {
+    let cycles = ex.iter().map(|e| e.cycles()).max().unwrap_or(0);
+    let mut client = rig.client();
+    rig.wait_ready(&mut client);
+    let mask = ActuatorMask::first(ex.len());
+    claim_and_enable(&mut client, mask);
+    let mut start = None;
+    let samples = drive(&mut client, cycles + 1, |cycle, _| {
+        let c0 = *start.get_or_insert(cycle);
+        Some(
+            ex.iter()
+                .enumerate()
+                .map(|(i, e)| (i, ActuatorSetpoint::force(e.force_at(cycle + 1 - c0))))
+                .collect(),
+        )
+    });
+    let config = rig.config().clone();
+    drop(client);
+    rig.stop();
+    (samples, config)
+}
+
+/// Actuator `index`'s (F_d, F_l) of each sample, as `sea_client::sweep`'s samples with the
+/// cycle counted from `first_cycle` (the excitation's start).
+pub fn sweep_samples(samples: &[Sample], index: usize, first_cycle: u64) -> Vec<SweepSample> {
+    samples
+        .iter()
+        .map(|s| SweepSample {
+            cycle: s.cycle - first_cycle,
+            desired: s.actuators[index].desired_force,
+            measured: s.actuators[index].measured_force,
+        })
+        .collect()
 }
 
 /// After every telemetry frame received, publishes the setpoints `setpoint(cycle, frame)`

@@ -107,3 +107,33 @@ pub fn hydro(
 /// The hydro-elastic prototype's PI: K = 7.494e-6 A/N (κ = 2, fig. 4-5), K_i = 50 1/s
 /// (fig. 4-12).
 pub const HYDRO_PI: &str = "law = \"pi\", kp = 7.494e-6, ki = 50.0";
+
+/// The buses of [`em_and_hydro`], in order: the EM prototype's classic bus, the hydro-elastic
+/// prototype's CAN FD bus.
+pub const EM_AND_HYDRO_BUSES: [&str; 2] = ["em-bus", "hydro-bus"];
+
+/// The robot file of the scenarios that run both prototypes side by side at 1 kHz, load
+/// fixed: `em` (node 1, [`EM_PD`]) on a classic bus on `classic`, `hydro` (node 1,
+/// [`HYDRO_PI`], symmetric piston) on a CAN FD bus on `fd`.
+pub fn em_and_hydro(instance: &str, classic: &str, fd: &str) -> String {
+    let [em_bus, hydro_bus] = EM_AND_HYDRO_BUSES;
+    let mut text = header(
+        instance,
+        1000.0,
+        &[
+            BusDef::new(em_bus, classic, false),
+            BusDef::new(hydro_bus, fd, true),
+        ],
+    );
+    text += &em("em", em_bus, 1, EM_PD, "kind = \"fixed\"", "");
+    text += &hydro(
+        "hydro",
+        hydro_bus,
+        1,
+        HYDRO_PI,
+        "kind = \"fixed\"",
+        1.2903e-4,
+        "",
+    );
+    text
+}
