@@ -24,7 +24,7 @@
 use std::f64::consts::{PI, TAU};
 
 use sea_client::sweep::{Excitation, Sample as SweepSample, Timing};
-use sea_hil::analysis::{model_of, predicted_nonlinear};
+use sea_hil::analysis::{applied_desired, model_of, nonlinear_samples};
 use sea_hil::results::Results;
 use sea_hil::rig::{Rig, SimSpec, run_excitations, sweep_samples};
 use sea_hil::robot;
@@ -113,29 +113,10 @@ fn vcan_s2_large_force_amplitude_breaks_at_omega_o() {
         // scenarios. Each received frame carries the applied F_d; for a cycle whose frame
         // was missed, the excitation's value. Driven by the clean sine, it is the thesis's
         // experiment, checked against the thesis's profile below.
-        let mut applied: Vec<f64> = (0..=e.cycles()).map(|k| e.force_at(k)).collect();
-        for s in &ours {
-            applied[s.cycle as usize] = s.desired;
-        }
-        let run_model = |desired: &[f64]| -> Vec<SweepSample> {
-            let n = desired.len() as u64;
-            predicted_nonlinear(&config, i, |k| desired[k as usize], n)
-                .into_iter()
-                .zip(desired)
-                .enumerate()
-                .map(|(k, (y, &d))| SweepSample {
-                    cycle: k as u64,
-                    desired: d,
-                    measured: y,
-                })
-                .collect()
-        };
+        let (applied, held) = applied_desired(&ours, e);
         let clean: Vec<f64> = (0..=e.cycles()).map(|k| e.force_at(k)).collect();
-        let (as_applied, as_commanded) = (run_model(&applied), run_model(&clean));
-        let held = ours
-            .iter()
-            .filter(|s| (s.desired - e.force_at(s.cycle)).abs() > 1e-3)
-            .count();
+        let as_applied = nonlinear_samples(&config, i, &applied);
+        let as_commanded = nonlinear_samples(&config, i, &clean);
         eprintln!(
             "s2: {name}: {} of {} frames received, {held} of them with a held setpoint",
             ours.len(),

@@ -10,10 +10,12 @@
 //! least squares over exactly the frames received, each at its cycle index, with the F_d the
 //! daemon applied in that frame.
 //!
-//! The prediction each point is checked against is the loop sead runs: sea-model's sampled
-//! loop with the free mass (`DiscreteLoop::free_mass_force`: the fixed-load force response
-//! and the sampled output impedance closed through the mass), at every swept frequency;
-//! the continuous eq. 4.25 is checked at 2 Hz, where sampling is negligible. (A first
+//! Each point is checked twice: the stack against sea-model's nonlinear loop (sead's law on
+//! sea-model's plant with the mass, offline) driven by the F_d sead applied, and the same
+//! model driven by the clean sine — the thesis's experiment — against the sampled loop with
+//! the free mass (`DiscreteLoop::free_mass_force`: the fixed-load force response and the
+//! sampled output impedance closed through the mass), at every swept frequency, and at
+//! 2 Hz against the continuous eq. 4.25, where sampling is negligible. (A first
 //! version compared eq. 4.25 up to 8 Hz: P at 8 Hz came out 3.5 % below it, the 1.5 T of
 //! delay of the hold and the command's period, 4.3° at 8 Hz, acting on the P loop's damper
 //! impedance.)
@@ -21,7 +23,7 @@
 //! Symmetric piston (A2 = A): the model has one area.
 
 use sea_client::sweep::{Excitation, Timing};
-use sea_hil::analysis::{discrete_loop, model_of};
+use sea_hil::analysis::{applied_desired, discrete_loop, model_of, nonlinear_samples};
 use sea_hil::results::Results;
 use sea_hil::rig::{Rig, SimSpec, run_excitations, sweep_samples};
 use sea_hil::robot::{self, BusDef};
@@ -89,17 +91,35 @@ fn vcan_s4_inertial_load_pi_against_p() {
         let dl = discrete_loop(&config, i);
         let sampled = dl.free_mass_force(MASS).expect("free mass");
         let ours = sweep_samples(&samples, i, c0);
-        let points = ex.analyse(&ours);
+        // The stack against sea-model's nonlinear loop driven by the F_d sead applied (the
+        // mass remembers: a setpoint the client published late, which sead held, bends the
+        // response for cycles; under load, up to half of them were, and the ratio of the fits
+        // no longer divided it out: −8° at 2 Hz under P). The thesis's experiment, the clean
+        // sine, on the same model against the sampled loop with the mass and eq. 4.25.
+        let (applied, held) = applied_desired(&ours, &ex);
+        eprintln!(
+            "s4: {name}: {} of {} frames received, {held} of them with a held setpoint",
+            ours.len(),
+            applied.len()
+        );
+        let clean: Vec<f64> = (0..=ex.cycles()).map(|k| ex.force_at(k)).collect();
+        let fits = ex
+            .analyse(&ours)
+            .into_iter()
+            .zip(ex.analyse(&nonlinear_samples(&config, i, &applied)))
+            .zip(ex.analyse(&nonlinear_samples(&config, i, &clean)));
         let mut measured_pts = Vec::new();
-        for (j, (w, r)) in ex.windows().iter().zip(points).enumerate() {
-            let r = r.unwrap_or_else(|e| panic!("{name} at {} Hz: {e}", w.freq_hz));
-            let wr = std::f64::consts::TAU * w.freq_hz;
+        for (j, (w, ((r, p), q))) in ex.windows().iter().zip(fits).enumerate() {
+            let hz = w.freq_hz;
+            let r = r.unwrap_or_else(|e| panic!("{name} at {hz} Hz: {e}"));
+            let p = p.unwrap_or_else(|e| panic!("{name} model at {hz} Hz: {e}"));
+            let q = q.unwrap_or_else(|e| panic!("{name} clean model at {hz} Hz: {e}"));
+            let wr = std::f64::consts::TAU * hz;
             let model: Complex<f64> = sampled.at(wr);
-            let sigma = r.relative_std_error;
-            measured_pts.push(BodePoint::from_complex(w.freq_hz, r.re, r.im));
+            measured_pts.push(BodePoint::from_complex(hz, r.re, r.im));
             csv.push(vec![
                 i as f64,
-                w.freq_hz,
+                hz,
                 r.magnitude(),
                 r.phase_deg,
                 model.norm(),
@@ -107,47 +127,53 @@ fn vcan_s4_inertial_load_pi_against_p() {
                 r.coherence,
                 r.desired.samples as f64,
             ]);
-            let thesis = if i == 1 && w.freq_hz <= 8.0 {
+            // 3 % of the model: the same plant and law, but the emulator quantises the
+            // deflection (0.5 µm) and the wire scales the command.
+            results.check_response(
+                "fig. 4-17",
+                &format!("{name} through sead vs the nonlinear model as applied"),
+                "—",
+                Complex::new(p.re, p.im),
+                &r,
+                "same plant and law offline; quantisation",
+            );
+            let thesis = if i == 1 && hz <= 8.0 {
                 "rises 20 dB/dec"
             } else {
                 "—"
             };
-            // 3 % of the model: the emulator integrates plant and mass in RK4 steps where the
-            // model is the exact ZOH and neglects the mass's response to the hold's ripple,
-            // and its flow law (50 N is 0.4 MPa, 2 % of P_s).
+            // 3 % of the model: the nonlinear plant integrated in RK4 steps against the
+            // sampled linear loop's exact ZOH (which neglects the mass's response to the
+            // hold's ripple), and the flow law (50 N is 0.4 MPa, 2 % of P_s).
             results.check_response(
                 "fig. 4-17",
-                name,
+                &format!("{name}, clean sine (model) vs the sampled loop with the mass"),
                 thesis,
                 model,
-                &r,
+                &q,
                 "integration, flow law",
             );
             if j == 0 {
                 let c = tf.at(wr).norm();
                 eprintln!(
-                    "s4: {name} at {} Hz: sampled model {:.4}, continuous eq. 4.25 {c:.4} ({:+.2} %)",
-                    w.freq_hz,
+                    "s4: {name} at {hz} Hz: sampled model {:.4}, continuous eq. 4.25 {c:.4} ({:+.2} %)",
                     model.norm(),
                     100.0 * (model.norm() / c - 1.0)
                 );
                 results.check(
                     "fig. 4-17, eq. 4.25",
-                    &format!(
-                        "{name}: |F_l/F_d| at {} Hz vs continuous eq. 4.25",
-                        w.freq_hz
-                    ),
+                    &format!("{name}: |F_l/F_d| at {hz} Hz, clean sine, vs continuous eq. 4.25"),
                     if i == 0 {
                         "≈ 1/(1+20/18) = 0.47 (DC)"
                     } else {
                         "→ 0 at DC (free zero, eq. 4.28)"
                     },
                     c,
-                    r.magnitude(),
-                    // 3 % + 3 σ as above; at 2 Hz the sampled and continuous models differ
-                    // by well under 1 % (printed above).
-                    0.03 * c + 3.0 * sigma * r.magnitude(),
-                    "3 % (sampling is negligible at 2 Hz) + 3 σ of the fit",
+                    q.magnitude(),
+                    // 3 % as above; at 2 Hz the sampled and continuous models differ by well
+                    // under 1 % (printed above).
+                    0.03 * c,
+                    "3 % (sampling is negligible at 2 Hz)",
                 );
             }
         }

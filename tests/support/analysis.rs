@@ -1,6 +1,7 @@
 //! The model's predictions for a scenario's robot file (sea-config's `to_model` into
 //! sea-model) and the step-response measures compared against them.
 
+use sea_client::sweep::{Excitation, Sample as SweepSample};
 use sea_config::RobotConfig;
 use sea_config::to_model::ModelActuator;
 use sea_control::LawInput;
@@ -65,6 +66,38 @@ pub fn predicted_nonlinear(
         applied = u;
     }
     out
+}
+
+/// The F_d sead applied in each cycle 0..=`e.cycles()` of an excitation played through
+/// [`crate::rig::run_excitations`]: what the frames received carry (a setpoint the client
+/// published late was held by sead, and the frame shows it), the excitation's own value for
+/// a cycle whose frame was missed. Also returns how many received frames show a held value.
+pub fn applied_desired(received: &[SweepSample], e: &Excitation) -> (Vec<f64>, usize) {
+    let mut applied: Vec<f64> = (0..=e.cycles()).map(|k| e.force_at(k)).collect();
+    let mut held = 0;
+    for s in received {
+        if let Some(a) = applied.get_mut(s.cycle as usize) {
+            held += usize::from((s.desired - *a).abs() > 1e-3);
+            *a = s.desired;
+        }
+    }
+    (applied, held)
+}
+
+/// [`predicted_nonlinear`] driven by `desired` (N, one per cycle from 0), as sweep samples
+/// of every cycle, to be fitted exactly as the frames received are.
+pub fn nonlinear_samples(config: &RobotConfig, index: usize, desired: &[f64]) -> Vec<SweepSample> {
+    let n = desired.len() as u64;
+    predicted_nonlinear(config, index, |k| desired[k as usize], n)
+        .into_iter()
+        .zip(desired)
+        .enumerate()
+        .map(|(k, (y, &d))| SweepSample {
+            cycle: k as u64,
+            desired: d,
+            measured: y,
+        })
+        .collect()
 }
 
 /// Measures of a step response.

@@ -55,9 +55,10 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
         "s4_inertial",
         "Scenario 4 — inertial load, PI against P (fig. 4-17)",
         "The hydro-elastic prototype pushing an 18 kg free mass; sines of desired force from 2 \
-         to 32 Hz under PI and under P. F_l/F_d against sea-model's sampled loop with the mass \
-         (`DiscreteLoop::free_mass_force`), and at 2 Hz against eq. 4.25 with the valve \
-         (`load_force`).",
+         to 32 Hz under PI and under P. F_l/F_d through sead against sea-model's nonlinear \
+         loop driven by the F_d sead applied; the same model with the clean sine against the \
+         sampled loop with the mass (`DiscreteLoop::free_mass_force`) and at 2 Hz against \
+         eq. 4.25 with the valve (`load_force`).",
     ),
     (
         "s5_stiction",
