@@ -194,14 +194,17 @@ fn main() -> ExitCode {
     }
     md.push_str(
         "## Not covered yet\n\n\
-         - Scenario 2 (large-force bandwidth at the saturation force, figs. 4-14, 5-16): not \
-         written yet.\n\
          - Hydraulic PI hunting under stiction and its removal by dither (fig. 4-13): the \
          emulator's piston stiction is a dead band whose sliding friction equals the static \
          one (sea-model `plant`), which cannot make a stick-slip limit cycle.\n\
          - The drop test's impulse through the spring (figs. 4-20, 4-21): the emulator's end \
          stop is under the load, so the impact goes into the stop, not the spring; scenario 6 \
-         checks the fall (eq. 4.31) and records the spring's force and power.\n\
+         checks the fall (eq. 4.31) and records the spring's force and power; the comparison \
+         with a stiff load cell needs the same stop at the end of the piston's stroke.\n\
+         - The hydro-elastic prototype's output impedance and equivalent mass with the load \
+         moved (fig. 4-6): the emulator's prescribed motion starts with the emulator, before \
+         the drive is enabled, and against the closed valve it loads the spring past its \
+         deflection limit.\n\
          - A scenario missing above did not produce rows in the last guest run.\n",
     );
     let out = docs.join("validation.md");
