@@ -1,7 +1,8 @@
 //! A counting global allocator proves that the RT core's cycle allocates nothing in steady
 //! state (DESIGN.md §2): the allocations made on this thread while the core runs its three
-//! phases are counted; the emulator's own work between the phases is not (it is the drives,
-//! not the daemon).
+//! phases are counted. The emulated drives' work between the phases is counted apart: it is
+//! the drives, not the daemon, but `sead --sim` steps them on the RT thread
+//! (sim_mode::SimBus), so it must allocate nothing in steady state too.
 
 mod common;
 
@@ -81,6 +82,9 @@ fn steady_state_cycles_allocate_nothing() {
     }
     ALLOCATIONS.store(0, Ordering::Relaxed);
     let cycles = 2000;
+    // Counted apart: `sead --sim` steps the emulated drives on the RT thread
+    // (sim_mode::SimBus), so they must not allocate either.
+    let mut emulated = 0;
     for k in 0..cycles {
         h.send_setpoints(
             CLIENT,
@@ -100,19 +104,28 @@ fn steady_state_cycles_allocate_nothing() {
                 .unwrap();
         }
         counted(|| h.core.begin_cycle(clock::now_ns()));
-        for e in &mut h.emulators {
-            e.poll().unwrap();
-        }
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        counted(|| {
+            for e in &mut h.emulators {
+                e.poll().unwrap();
+            }
+        });
+        emulated += ALLOCATIONS.load(Ordering::Relaxed) - before;
         counted(|| {
             h.core.collect(Instant::now());
             h.core.end_cycle();
         });
         while h.ipc.replies.recv().is_some() {}
     }
-    let n = ALLOCATIONS.load(Ordering::Relaxed);
+    let n = ALLOCATIONS.load(Ordering::Relaxed) - emulated;
     assert_eq!(
         n, 0,
         "{n} allocations in {cycles} steady-state cycles of the RT core"
+    );
+    assert_eq!(
+        emulated, 0,
+        "{emulated} allocations in {cycles} cycles of the emulated drives (sead --sim steps \
+         them on the RT thread)"
     );
     let t = h.tele(0);
     assert_eq!(
