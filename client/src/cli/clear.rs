@@ -7,42 +7,20 @@ use std::process::ExitCode;
 use serde_json::json;
 
 use super::common::{
-    CliError, InstanceArgs, actuator_names, fault_names, finish, print_json, resolve_mask,
-    state_name,
+    ActuatorArgs, CliError, actuator_names, claimed_request, fault_names, finish, print_json,
+    resolve_mask, state_name,
 };
 use super::status::next_frame;
 
 /// Arguments of `sea clear`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct Args {
-    /// The instance.
-    #[command(flatten)]
-    pub instance: InstanceArgs,
-    /// The actuators (names or indices).
-    #[arg(required = true)]
-    pub actuators: Vec<String>,
-    /// Print a JSON summary instead of text.
-    #[arg(long)]
-    pub json: bool,
-}
+pub type Args = ActuatorArgs;
 
 fn clear(args: &Args) -> Result<(), CliError> {
     let mut client = args.instance.connect()?;
     let mask = resolve_mask(client.info(), &args.actuators)?;
     let names = actuator_names(client.info());
     let before = next_frame(&mut client)?;
-    client.claim(mask)?;
-    let done = client.clear_faults(mask).map_err(CliError::from);
-    let released = client.release(mask).map_err(CliError::from);
-    done?;
-    released?;
-    // The first frame after the answer may have been published before the request took
-    // effect: take one of a later cycle.
-    let first = next_frame(&mut client)?;
-    let mut after = next_frame(&mut client)?;
-    while after.sequence <= first.sequence {
-        after = next_frame(&mut client)?;
-    }
+    let after = claimed_request(&mut client, mask, |c, m| c.clear_faults(m))?;
     let rows: Vec<_> = mask
         .iter()
         .map(|i| {

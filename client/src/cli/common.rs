@@ -12,10 +12,11 @@ use sea_protocol::cia402::DriveState;
 use sea_protocol::reference_node::DriveKind;
 use sea_protocol::shm::control::{ControlResult, DaemonInfo};
 use sea_protocol::shm::setpoint::SetpointMode;
-use sea_protocol::shm::telemetry::{ActuatorState, DegradedFlags, FaultFlags};
+use sea_protocol::shm::telemetry::{ActuatorState, DegradedFlags, FaultFlags, TelemetryFrame};
 use sea_protocol::shm::{ActuatorMask, MAX_ACTUATORS};
 use serde_json::{Value, json};
 
+use super::status::next_frame;
 use crate::{Client, ClientError, ConnectError, ConnectOptions};
 
 /// Environment variable with the default instance of `--instance`.
@@ -37,6 +38,42 @@ pub const EXIT_NO_DAEMON: u8 = 3;
 pub const EXIT_REFUSED: u8 = 4;
 /// Exit status: the daemon speaks another contract version.
 pub const EXIT_VERSION: u8 = 5;
+
+/// The arguments of the one-shot actuator commands (`sea clear`, `sea disable`): which
+/// actuators, and the output form.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ActuatorArgs {
+    /// The instance.
+    #[command(flatten)]
+    pub instance: InstanceArgs,
+    /// The actuators (names or indices).
+    #[arg(required = true)]
+    pub actuators: Vec<String>,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Claims `mask`, makes `request` on it and releases it (also when the request was
+/// refused), then returns a telemetry frame of a cycle after the answer: the first frame
+/// received afterwards may have been published before the request took effect.
+pub fn claimed_request(
+    client: &mut Client,
+    mask: ActuatorMask,
+    request: impl FnOnce(&mut Client, ActuatorMask) -> Result<(), ClientError>,
+) -> Result<TelemetryFrame, CliError> {
+    client.claim(mask)?;
+    let done = request(client, mask).map_err(CliError::from);
+    let released = client.release(mask).map_err(CliError::from);
+    done?;
+    released?;
+    let first = next_frame(client)?;
+    let mut after = next_frame(client)?;
+    while after.sequence <= first.sequence {
+        after = next_frame(client)?;
+    }
+    Ok(after)
+}
 
 /// The instance option of every daemon-facing subcommand.
 #[derive(Debug, Clone, clap::Args)]

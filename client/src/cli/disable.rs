@@ -6,40 +6,19 @@ use std::process::ExitCode;
 
 use serde_json::json;
 
-use super::common::state_name;
-use super::common::{CliError, InstanceArgs, actuator_names, finish, print_json, resolve_mask};
-use super::status::next_frame;
+use super::common::{
+    ActuatorArgs, CliError, actuator_names, claimed_request, finish, print_json, resolve_mask,
+    state_name,
+};
 
 /// Arguments of `sea disable`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct Args {
-    /// The instance.
-    #[command(flatten)]
-    pub instance: InstanceArgs,
-    /// The actuators (names or indices).
-    #[arg(required = true)]
-    pub actuators: Vec<String>,
-    /// Print a JSON summary instead of text.
-    #[arg(long)]
-    pub json: bool,
-}
+pub type Args = ActuatorArgs;
 
 fn disable(args: &Args) -> Result<(), CliError> {
     let mut client = args.instance.connect()?;
     let mask = resolve_mask(client.info(), &args.actuators)?;
     let names = actuator_names(client.info());
-    client.claim(mask)?;
-    let done = client.disable(mask).map_err(CliError::from);
-    let released = client.release(mask).map_err(CliError::from);
-    done?;
-    released?;
-    // The first frame after the answer may have been published before the request took
-    // effect: take one of a later cycle.
-    let first = next_frame(&mut client)?;
-    let mut frame = next_frame(&mut client)?;
-    while frame.sequence <= first.sequence {
-        frame = next_frame(&mut client)?;
-    }
+    let frame = claimed_request(&mut client, mask, |c, m| c.disable(m))?;
     let states: Vec<(String, String)> = mask
         .iter()
         .map(|i| (names[i].clone(), state_name(frame.actuators[i].state)))
