@@ -103,15 +103,17 @@ fn peaks(gain_scheduling: bool) -> (f64, f64) {
     (soft, stiff)
 }
 
-#[test]
-fn scheduled_gains_keep_the_loop_s_speed_at_a_stiffer_operating_point() {
-    let (soft, stiff) = peaks(true);
+/// Runs [`peaks`] and checks both first peaks against the linearised model (the stiff point
+/// with gains `stiff_gains` = (K_p, K_d) as the law applies them there); returns stiff/soft.
+fn peak_ratio_against_the_model(scheduled: bool, stiff_gains: (f64, f64)) -> f64 {
+    let (soft, stiff) = peaks(scheduled);
     let (p_soft, p_stiff) = (
         predicted_peak(143_000.0, 16.0, 0.08),
-        predicted_peak(572_000.0, 4.0, 0.02),
+        predicted_peak(572_000.0, stiff_gains.0, stiff_gains.1),
     );
     println!(
-        "scheduled: first peak at cycle {soft} soft (model {p_soft}), {stiff} stiff (model {p_stiff})"
+        "scheduled {scheduled}: first peak at cycle {soft} soft (model {p_soft}), {stiff} stiff \
+         (model {p_stiff})"
     );
     // ±1 cycle: the top of the peak is flat for a few cycles, and where the sensor's 1 µm
     // steps (0.14 N soft, 0.57 N stiff) cut it moves its middle by up to one.
@@ -123,31 +125,20 @@ fn scheduled_gains_keep_the_loop_s_speed_at_a_stiffer_operating_point() {
         (stiff - p_stiff).abs() <= 1.0,
         "stiff: {stiff} vs model {p_stiff}"
     );
+    stiff / soft
+}
+
+#[test]
+fn scheduled_gains_keep_the_loop_s_speed_at_a_stiffer_operating_point() {
+    // Scheduled, the stiff point runs K_p and K_d scaled by 143/572.
+    let ratio = peak_ratio_against_the_model(true, (4.0, 0.02));
     // The point of scheduling: within 15 % of the soft loop's speed (the unscaled +1).
-    let ratio = stiff / soft;
     assert!((0.85..=1.15).contains(&ratio), "ratio {ratio}");
 }
 
 #[test]
 fn without_scheduling_the_stiffer_point_rings_twice_as_fast() {
-    let (soft, stiff) = peaks(false);
-    let (p_soft, p_stiff) = (
-        predicted_peak(143_000.0, 16.0, 0.08),
-        predicted_peak(572_000.0, 16.0, 0.08),
-    );
-    println!(
-        "unscheduled: first peak at cycle {soft} soft (model {p_soft}), {stiff} stiff (model {p_stiff})"
-    );
-    // ±1 cycle, as above.
-    assert!(
-        (soft - p_soft).abs() <= 1.0,
-        "soft: {soft} vs model {p_soft}"
-    );
-    assert!(
-        (stiff - p_stiff).abs() <= 1.0,
-        "stiff: {stiff} vs model {p_stiff}"
-    );
+    let ratio = peak_ratio_against_the_model(false, (16.0, 0.08));
     // And the difference scheduling removes is large: well outside the 15 % above.
-    let ratio = stiff / soft;
     assert!(ratio < 0.7, "ratio {ratio}");
 }
