@@ -61,22 +61,7 @@ fn sensor_timeout_disables_only_that_actuator() {
 
 #[test]
 fn heartbeat_loss_latches() {
-    let mut h = Harness::example("sim-robot.toml");
-    h.bring_up();
-    let at = h.emulators[0].time() + 0.001;
-    h.emulators[0]
-        .inject(FaultSpec {
-            node: Some(1),
-            at,
-            duration: 10.0,
-            kind: FaultKind::HeartbeatStop,
-        })
-        .unwrap();
-    // Timeout 0.1 s (default) after the last beat; beats every 33 ms: by 0.15 s at most.
-    let n = h.run_until(200, |h| h.faults(0).contains(FaultFlags::HEARTBEAT_LOST));
-    assert!(n >= 60, "not before the timeout: {n} cycles");
-    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
-    assert_eq!(h.tele(1).state(), Some(ActuatorState::Ready));
+    scenarios::heartbeat_loss_latches(Harness::example("sim-robot.toml"));
 }
 
 #[test]

@@ -14,8 +14,7 @@ mod common;
 
 use common::{CLIENT, Harness, robots, scenarios, step};
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
-use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags};
-use sea_sim::{FaultKind, FaultSpec};
+use sea_protocol::shm::telemetry::ActuatorState;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -63,24 +62,7 @@ fn vcan_sensor_timeout_disables_only_that_actuator() {
 #[test]
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_heartbeat_loss_latches() {
-    // The heartbeat consumer over the wire: beats every 33 ms stop, the 0.1 s timeout
-    // latches the fault on that actuator only.
-    let mut h = Harness::vcan_example("sim-robot.toml");
-    h.bring_up();
-    let at = h.emulators[0].time() + 0.001;
-    h.emulators[0]
-        .inject(FaultSpec {
-            node: Some(1),
-            at,
-            duration: 10.0,
-            kind: FaultKind::HeartbeatStop,
-        })
-        .unwrap();
-    let n = h.run_until(200, |h| h.faults(0).contains(FaultFlags::HEARTBEAT_LOST));
-    assert!(n >= 60, "not before the timeout: {n} cycles");
-    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
-    assert_eq!(h.tele(1).state(), Some(ActuatorState::Ready));
-    h.assert_no_lost_frames();
+    scenarios::heartbeat_loss_latches(Harness::vcan_example("sim-robot.toml"));
 }
 
 /// What one cycle left: per bus the frames on the wire (sorted by COB-ID and payload: the

@@ -199,6 +199,26 @@ pub fn sensor_timeout_disables_only_that_actuator<B: CanBus>(mut h: Harness<B>) 
     h.assert_no_lost_frames();
 }
 
+/// examples/sim-robot.toml: the EM drive's heartbeats (every 33 ms) stop; the 0.1 s consumer
+/// timeout (default) latches HEARTBEAT_LOST on that actuator only, by 0.15 s at most.
+pub fn heartbeat_loss_latches<B: CanBus>(mut h: Harness<B>) {
+    h.bring_up();
+    let at = h.emulators[0].time() + 0.001;
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at,
+            duration: 10.0,
+            kind: FaultKind::HeartbeatStop,
+        })
+        .unwrap();
+    let n = h.run_until(200, |h| h.faults(0).contains(FaultFlags::HEARTBEAT_LOST));
+    assert!(n >= 60, "not before the timeout: {n} cycles");
+    assert_eq!(h.tele(0).state(), Some(ActuatorState::Fault));
+    assert_eq!(h.tele(1).state(), Some(ActuatorState::Ready));
+    h.assert_no_lost_frames();
+}
+
 /// examples/sim-robot.toml, the EM actuator enabled and loaded: shutdown is zero force,
 /// then disable voltage, then NMT stop, each on the wire, in a bounded number of cycles.
 pub fn shutdown_sequence_on_the_wire<B: CanBus>(mut h: Harness<B>) {
