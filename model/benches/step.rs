@@ -39,6 +39,8 @@ fn hydraulic() -> Actuator {
         flow_saturation: FlowSaturation::Sqrt,
         current_limit: 0.01,
         static_friction: 20.0,
+        coulomb_friction: 20.0,
+        stroke: None,
     })
 }
 

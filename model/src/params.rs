@@ -375,8 +375,26 @@ pub struct HydraulicParams {
     pub flow_saturation: FlowSaturation,
     /// A: rated (largest) valve current.
     pub current_limit: f64,
-    /// N: piston stiction (the hunting of fig. 4-13).
+    /// N: piston stiction, the friction to overcome to start the piston moving (the hunting
+    /// of fig. 4-13).
     pub static_friction: f64,
+    /// N: the piston's sliding (Coulomb) friction. Below `static_friction` the piston sticks
+    /// and slips (breaking loose it jumps to the speed the lower friction allows, the limit
+    /// cycle an integrator makes of it in fig. 4-13); equal to it, the friction is a dead band
+    /// in the valve flow.
+    pub coulomb_friction: f64,
+    /// The piston's end stops, if modelled (the drop test of §4.4.3 runs the piston to the
+    /// bottom of its stroke).
+    pub stroke: Option<Stroke>,
+}
+
+/// The travel of a piston between its end stops, m (piston position x_p, +x extends).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stroke {
+    /// m: the retracted end (x_p cannot go below it).
+    pub min: f64,
+    /// m: the extended end (x_p cannot go above it).
+    pub max: f64,
 }
 
 impl HydraulicParams {
@@ -405,6 +423,30 @@ impl HydraulicParams {
         positive("hydraulic.max_flow", self.max_flow, "> 0 m³/s")?;
         positive("hydraulic.current_limit", self.current_limit, "> 0 A")?;
         non_negative("hydraulic.static_friction", self.static_friction, ">= 0 N")?;
+        non_negative(
+            "hydraulic.coulomb_friction",
+            self.coulomb_friction,
+            ">= 0 N",
+        )?;
+        if let Some(stroke) = self.stroke {
+            finite("hydraulic.stroke_min", stroke.min, "finite m, <= 0")?;
+            finite("hydraulic.stroke_max", stroke.max, "finite m, >= 0")?;
+            // The piston starts at x_p = 0 (the spring relaxed), so the stroke must hold it.
+            if stroke.min > 0.0 {
+                return Err(ParamError {
+                    field: "hydraulic.stroke_min",
+                    problem: ParamProblem::OutOfRange(stroke.min),
+                    valid: "<= 0 m (the piston starts at x_p = 0)",
+                });
+            }
+            if stroke.max <= 0.0 {
+                return Err(ParamError {
+                    field: "hydraulic.stroke_max",
+                    problem: ParamProblem::OutOfRange(stroke.max),
+                    valid: "> 0 m (the piston starts at x_p = 0)",
+                });
+            }
+        }
         Ok(())
     }
 

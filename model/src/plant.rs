@@ -28,14 +28,15 @@
 //!   extending (q ≥ 0) and −F_l/A₂ when retracting: linear law (eq. 4.10)
 //!   Q = q (1 − P_L/P_s), at full flow Q_o the line K_sat (P_s − P_L); square-root law (eq. 4.9)
 //!   Q = q √(1 − P_L/P_s) (signed, so flow reverses past the supply pressure). The piston
-//!   moves at Q/A₁ or Q/A₂. Piston stiction (`static_friction` F_s): overcoming the friction
-//!   takes the valve opening whose blocked-port pressure on the eq. 4.10 line, P_s |q|/Q_o,
-//!   equals F_s/A, i.e. the breakaway flow q_b = Q_o F_s/(P_s A): the piston is held
-//!   (exactly still) while |q| ≤ q_b and slides with q − q_b·sign(q) in place of q beyond it.
-//!   The friction while sliding equals the static friction (the parameters carry no separate
-//!   Coulomb value for the piston), so this is a dead band: it delays and offsets the valve
-//!   but cannot make the stick-slip limit cycle of fig. 4-13, which needs a kinetic friction
-//!   below the static one.
+//!   moves at Q/A₁ or Q/A₂. Piston friction: overcoming a friction F takes the valve
+//!   opening whose blocked-port pressure on the eq. 4.10 line, P_s |q|/Q_o, equals F/A, i.e.
+//!   the friction flow q_F = Q_o F/(P_s A). A stuck piston (exactly still) breaks loose when
+//!   |q| exceeds the static friction's flow q_s (`static_friction`) and slides with
+//!   q − q_c·sign(q) in place of q, q_c the Coulomb friction's flow (`coulomb_friction`); it
+//!   sticks again when |q| falls to q_c. With F_c = F_s that is a dead band; with F_c < F_s
+//!   the piston jumps when it breaks loose (stick-slip), which a PI controller's integrator
+//!   turns into the hunting of fig. 4-13. The optional stroke stops the piston at its ends
+//!   (the velocity into a stop is zero; the valve's flow is blocked).
 //! - EM: m_m v̇_m = F_m − b_m v_m − F_l − F_f (eq. 5.2). The motor force is the command limited
 //!   to the amplifier's ±F_sat and to the back-EMF line of eq. 5.15: in the quadrant where
 //!   the motor drives, |F_m| ≤ F_sat (1 − |v_m|/V_sat); the line continues past V_sat as a
@@ -269,7 +270,12 @@ enum Kind {
         max_flow: f64,
         law: FlowSaturation,
         current_limit: f64,
-        static_friction: f64,
+        /// max(F_s, F_c): the breakaway threshold.
+        breakaway: f64,
+        /// F_c, the friction while sliding.
+        coulomb: f64,
+        /// (min, max) of the piston's stroke.
+        stroke: Option<(f64, f64)>,
     },
     Em {
         mass: f64,
@@ -367,9 +373,7 @@ impl Plant {
     pub(crate) fn has_friction(&self) -> bool {
         match self.kind {
             Kind::VelocitySource { .. } => false,
-            Kind::Hydraulic {
-                static_friction, ..
-            } => static_friction > 0.0,
+            Kind::Hydraulic { breakaway, .. } => breakaway > 0.0,
             Kind::Em { breakaway, .. } => breakaway > 0.0,
         }
     }
@@ -404,7 +408,7 @@ impl Plant {
         let on_stop = self.end_stop().filter(|&(p, _)| p >= 0.0);
         let position = on_stop.map_or(0.0, |(p, _)| p);
         State {
-            motor_position: position,
+            motor_position: self.clamp_to_stroke(position),
             load_position: position,
             motor_motion: if self.has_friction() {
                 Motion::Stuck
@@ -460,15 +464,15 @@ impl Plant {
         }
     }
 
-    /// The hydraulic breakaway flow Q_o F_s/(P_s A) for the direction of `flow`, m³/s.
-    fn hydraulic_breakaway_flow(&self, flow: f64) -> f64 {
+    /// The valve flow Q_o F/(P_s A) whose blocked-port force equals the hydraulic piston's
+    /// friction `friction`, for the direction of `flow`, m³/s (zero for the other kinds).
+    fn hydraulic_friction_flow(&self, flow: f64, friction: f64) -> f64 {
         match self.kind {
             Kind::Hydraulic {
                 area_extend,
                 area_retract,
                 supply_pressure,
                 max_flow,
-                static_friction,
                 ..
             } => {
                 let area = if flow >= 0.0 {
@@ -476,22 +480,79 @@ impl Plant {
                 } else {
                     area_retract
                 };
-                max_flow * static_friction / (supply_pressure * area)
+                max_flow * friction / (supply_pressure * area)
             }
             _ => 0.0,
         }
     }
 
-    /// Whether the hydraulic piston is held by its stiction (the valve's no-load flow within
-    /// the breakaway flow) or sliding, and which way.
-    pub(crate) fn hydraulic_motion(&self, x: &Vector) -> Motion {
+    /// The hydraulic piston's (breakaway, sliding) friction forces, N.
+    fn hydraulic_frictions(&self) -> (f64, f64) {
+        match self.kind {
+            Kind::Hydraulic {
+                breakaway, coulomb, ..
+            } => (breakaway, coulomb),
+            _ => (0.0, 0.0),
+        }
+    }
+
+    /// The hydraulic piston's next stick/slip state from `current`, decided on the valve's
+    /// no-load flow q: a stuck piston breaks loose past the static friction's flow; a sliding
+    /// one sticks when |q| falls to the Coulomb friction's (or breaks loose the other way).
+    pub(crate) fn hydraulic_motion(&self, x: &Vector, current: Motion) -> Motion {
         let q = self.valve_no_load_flow(x);
-        if q.abs() <= self.hydraulic_breakaway_flow(q) {
-            Motion::Stuck
-        } else if q > 0.0 {
-            Motion::Forward
+        let (breakaway, coulomb) = self.hydraulic_frictions();
+        let stick = self.hydraulic_friction_flow(q, breakaway);
+        let slide = self.hydraulic_friction_flow(q, coulomb);
+        let sliding = match current {
+            Motion::Forward => q > slide,
+            Motion::Backward => q < -slide,
+            Motion::Stuck => false,
+        };
+        if sliding {
+            current
+        } else if q.abs() > stick {
+            if q > 0.0 {
+                Motion::Forward
+            } else {
+                Motion::Backward
+            }
         } else {
-            Motion::Backward
+            Motion::Stuck
+        }
+    }
+
+    /// The flow left to move the hydraulic piston from the valve's no-load flow `spool` in
+    /// `motion`: held within the breakaway flow while stuck (so breaking loose inside a
+    /// sub-step is continuous), reduced by the Coulomb friction's flow while sliding (never
+    /// reversing: sticking is decided at the next sub-step).
+    fn hydraulic_flow_past_friction(&self, spool: f64, motion: Motion) -> f64 {
+        if !self.has_friction() {
+            return spool;
+        }
+        let (breakaway, coulomb) = self.hydraulic_frictions();
+        match motion {
+            Motion::Stuck => {
+                let held = self.hydraulic_friction_flow(spool, breakaway);
+                if spool.abs() <= held {
+                    0.0
+                } else {
+                    spool - held.copysign(spool)
+                }
+            }
+            Motion::Forward => (spool - self.hydraulic_friction_flow(spool, coulomb)).max(0.0),
+            Motion::Backward => (spool + self.hydraulic_friction_flow(spool, coulomb)).min(0.0),
+        }
+    }
+
+    /// `position` limited to the hydraulic piston's stroke (unchanged without one).
+    pub(crate) fn clamp_to_stroke(&self, position: f64) -> f64 {
+        match self.kind {
+            Kind::Hydraulic {
+                stroke: Some((lo, hi)),
+                ..
+            } => position.clamp(lo, hi),
+            _ => position,
         }
     }
 
@@ -539,6 +600,7 @@ impl Plant {
                 supply_pressure,
                 law,
                 current_limit,
+                stroke,
                 ..
             } => {
                 let current = command.clamp(-current_limit, current_limit);
@@ -550,14 +612,7 @@ impl Plant {
                 } else {
                     x[Q1]
                 };
-                // Stiction: the friction takes the breakaway flow's worth of the opening
-                // (zero when static_friction is zero); within it the piston is held.
-                let held = self.hydraulic_breakaway_flow(spool);
-                let q = if spool.abs() <= held {
-                    0.0
-                } else {
-                    spool - held.copysign(spool)
-                };
+                let q = self.hydraulic_flow_past_friction(spool, modes.motion);
                 let (area, load_pressure) = if q >= 0.0 {
                     (area_extend, spring_force / area_extend)
                 } else {
@@ -568,7 +623,15 @@ impl Plant {
                     FlowSaturation::Linear => q * margin,
                     FlowSaturation::Sqrt => q * margin.signum() * margin.abs().sqrt(),
                 };
-                let v = flow / area;
+                let (v, flow) = match stroke {
+                    // Driven into an end stop: the piston stays, the valve's flow is blocked.
+                    Some((lo, hi))
+                        if (x[XM] <= lo && flow < 0.0) || (x[XM] >= hi && flow > 0.0) =>
+                    {
+                        (0.0, 0.0)
+                    }
+                    _ => (flow / area, flow),
+                };
                 dx[XM] = v;
                 (v, flow)
             }
@@ -809,7 +872,9 @@ fn hydraulic_kind(p: &HydraulicParams) -> Kind {
         max_flow: p.max_flow,
         law: p.flow_saturation,
         current_limit: p.current_limit,
-        static_friction: p.static_friction,
+        breakaway: p.static_friction.max(p.coulomb_friction),
+        coulomb: p.coulomb_friction,
+        stroke: p.stroke.map(|s| (s.min, s.max)),
     }
 }
 

@@ -14,7 +14,8 @@
 //!   end stop (its velocity is reversed and scaled by the restitution; a rebound too slow to
 //!   leave the stop for a whole sub-step leaves the load resting on it). Breakaway from
 //!   sticking and a resting load leaving its stop are decided at the start of each sub-step
-//!   (the hydraulic piston's stiction is a dead band in the flow and needs no event).
+//!   (so is the hydraulic piston's sticking and breaking loose, decided on its valve flow; its
+//!   stroke's ends cut its velocity and clamp its position after each sub-step).
 //! - [`Simulator::linear`]: one plant linearised at rest ([`Plant::linearise`]),
 //!   discretised exactly ([`crate::expm::ramp_hold`]): exact for the linear plant whatever
 //!   the period, with the command held over the period and a prescribed load moving as a
@@ -245,13 +246,21 @@ impl Model {
         }
     }
 
-    /// The hydraulic pistons' held/sliding state follows from the valve flow; refresh it
-    /// (the EM motors' is a mode of its own).
+    /// The hydraulic pistons' stick/slip transitions, decided on the valve flow (the EM
+    /// motors' are events of their own).
     fn refresh_hydraulic_motion(&mut self, x: &[Vector]) {
         for (i, plant) in self.plants.iter().enumerate() {
             if plant.has_friction() && !plant.is_em() {
-                self.motion[i] = plant.hydraulic_motion(&x[i]);
+                self.motion[i] = plant.hydraulic_motion(&x[i], self.motion[i]);
             }
+        }
+    }
+
+    /// Keeps the hydraulic pistons inside their strokes (a sub-step may carry one a little
+    /// past its end before its velocity is cut).
+    fn clamp_to_strokes(&self, x: &mut [Vector]) {
+        for (plant, xi) in self.plants.iter().zip(x.iter_mut()) {
+            xi[XM] = plant.clamp_to_stroke(xi[XM]);
         }
     }
 
@@ -426,6 +435,7 @@ impl Model {
         work.x0 = x0;
         work.x1 = x1;
         self.clamp_to_stop(x);
+        self.clamp_to_strokes(x);
     }
 }
 

@@ -7,7 +7,7 @@ use nalgebra::{Complex, DMatrix};
 use sea_model::expm::{ExpmError, expm, ramp_hold, zoh};
 use sea_model::params::{
     Actuator, EmParams, EndStop, FlowSaturation, HydraulicParams, Load, Spring, SpringCurve,
-    ValveSecondOrder, VelocitySourceParams,
+    Stroke, ValveSecondOrder, VelocitySourceParams,
 };
 use sea_model::plant::{
     INPUT_COMMAND, INPUT_LOAD, LoadInput, Motion, OUTPUT_LOAD_POSITION, OUTPUT_MOTOR_VELOCITY,
@@ -99,6 +99,8 @@ fn hydraulic(
         flow_saturation: law,
         current_limit: 0.01,
         static_friction: 0.0,
+        coulomb_friction: 0.0,
+        stroke: None,
     }
 }
 
@@ -654,8 +656,10 @@ fn em_stiction_holds_exactly_below_breakaway_and_slips_above() {
 fn hydraulic_stiction_needs_its_breakaway_flow() {
     // F_s = 26.7 N is 1 % of P_s·A: the piston is held while the valve's no-load flow is
     // within 1 % of Q_o (0.1 mA of the 10 mA rated current), and sliding costs that flow.
+    // Coulomb friction equal to the static: a dead band, no stick-slip.
     let mut p = hydraulic(None, None, FlowSaturation::Linear);
     p.static_friction = 0.01 * p.supply_pressure * p.piston_area;
+    p.coulomb_friction = p.static_friction;
     let breakaway = 0.01 * p.max_flow;
     let mut sim = Simulator::new(Actuator::Hydraulic(p.clone()), Load::Fixed, 1e-3, 2).unwrap();
     for _ in 0..500 {
@@ -681,6 +685,152 @@ fn hydraulic_stiction_needs_its_breakaway_flow() {
         "{} vs {want}",
         out.motor_velocity
     );
+}
+
+#[test]
+fn hydraulic_piston_sticks_and_slips_when_its_sliding_friction_is_lower() {
+    // F_s = 1 % and F_c = 0.5 % of P_s·A: the piston breaks loose when the valve's no-load
+    // flow passes 1 % of Q_o (0.1 mA), then slides on the lower friction (q − 0.5 % Q_o) and
+    // keeps sliding while the flow stays above 0.5 % (hysteresis); below it, it sticks.
+    let mut p = hydraulic(None, None, FlowSaturation::Linear);
+    p.spring = Spring::Linear { stiffness: 1000.0 }; // soft: the load pressure stays ≈ 0
+    p.static_friction = 0.01 * p.supply_pressure * p.piston_area;
+    p.coulomb_friction = 0.005 * p.supply_pressure * p.piston_area;
+    let sliding_flow = 0.005 * p.max_flow;
+    let mut sim = Simulator::new(Actuator::Hydraulic(p.clone()), Load::Fixed, 1e-3, 4).unwrap();
+    // Runs `steps` periods at `current` (the valve settles: τ_v = 1.4 ms) and returns the
+    // last outputs.
+    let mut run = |current: f64, steps: usize| {
+        let mut out = Outputs::default();
+        for _ in 0..steps {
+            out = sim.step(current, &still()).unwrap();
+        }
+        (out, sim.state().motor_motion)
+    };
+    let (out, motion) = run(0.75e-4, 50);
+    assert_eq!(
+        motion,
+        Motion::Stuck,
+        "0.75 % of Q_o does not break it loose"
+    );
+    assert_eq!(out.motor_velocity, 0.0);
+    let sliding = |out: &Outputs, current: f64| {
+        let q = p.valve_flow_gain * current;
+        let margin = 1.0 - out.spring_force / p.piston_area / p.supply_pressure;
+        (q - sliding_flow) * margin / p.piston_area
+    };
+    let (out, motion) = run(1.5e-4, 50);
+    assert_eq!(motion, Motion::Forward);
+    // Tolerance: the valve lag has decayed to e^(−35); the rest is rounding.
+    let want = sliding(&out, 1.5e-4);
+    assert!(
+        (out.motor_velocity / want - 1.0).abs() < 1e-9,
+        "{} vs {want}",
+        out.motor_velocity
+    );
+    // Back to 0.75 % of Q_o: below the breakaway flow but above the sliding one, so it slides on.
+    let (out, motion) = run(0.75e-4, 50);
+    assert_eq!(motion, Motion::Forward, "hysteresis: it keeps sliding");
+    let want = sliding(&out, 0.75e-4);
+    assert!(
+        (out.motor_velocity / want - 1.0).abs() < 1e-9,
+        "{} vs {want}",
+        out.motor_velocity
+    );
+    let (out, motion) = run(0.25e-4, 50);
+    assert_eq!(
+        motion,
+        Motion::Stuck,
+        "below the sliding friction's flow it sticks"
+    );
+    assert_eq!(out.motor_velocity, 0.0);
+}
+
+#[test]
+fn hydraulic_piston_stops_at_the_ends_of_its_stroke() {
+    let mut p = hydraulic(None, None, FlowSaturation::Linear);
+    p.stroke = Some(Stroke {
+        min: -0.001,
+        max: 0.002,
+    });
+    let k = 1600.0 * LB_PER_IN;
+    let mut sim = Simulator::new(Actuator::Hydraulic(p), Load::Fixed, 1e-3, 8).unwrap();
+    // Half the rated current retracts at ≈ 30 mm/s: the 1 mm takes ≈ 35 ms; 200 ms is plenty.
+    let mut out = Outputs::default();
+    for _ in 0..200 {
+        out = sim.step(-0.005, &still()).unwrap();
+        assert!(
+            out.motor_position >= -0.001,
+            "past the stop: {}",
+            out.motor_position
+        );
+    }
+    assert_eq!(out.motor_position, -0.001);
+    assert_eq!(out.motor_velocity, 0.0);
+    assert_eq!(out.drive, 0.0, "the valve's flow is blocked");
+    assert!((out.spring_force + k * 0.001).abs() < 1e-9 * k);
+    for _ in 0..400 {
+        out = sim.step(0.005, &still()).unwrap();
+        assert!(
+            out.motor_position <= 0.002,
+            "past the stop: {}",
+            out.motor_position
+        );
+    }
+    assert_eq!(out.motor_position, 0.002);
+    assert_eq!(out.motor_velocity, 0.0);
+}
+
+#[test]
+fn a_mass_falling_onto_the_bottom_of_the_stroke_is_stopped_by_the_spring() {
+    // The drop test of §4.4.3: the piston at the bottom of its stroke, the 18 kg mass still
+    // falling at v = 0.76 m/s with the spring pulling F₀ = m g / 2 upwards. From then on the
+    // mass and spring oscillate about m g: F(t) = m g + (F₀ − m g) cos ωt + v √(k m) sin ωt,
+    // ω = √(k/m), so the peak is m g + √((F₀ − m g)² + k m v²) at ωt = atan2(v √(k m), F₀ − m g).
+    let (m, g, v) = (18.0, 9.81, 0.76);
+    let k = 1600.0 * LB_PER_IN;
+    let f0 = 0.5 * m * g;
+    let mut p = hydraulic(None, None, FlowSaturation::Linear);
+    p.stroke = Some(Stroke { min: 0.0, max: 0.1 });
+    let current = -0.002; // the valve keeps pushing the piston into its stop
+    let load = Load::MassGravity {
+        mass: m,
+        gravity: g,
+        end_stop: None,
+    };
+    let period = 1e-5;
+    let mut sim = Simulator::new(Actuator::Hydraulic(p.clone()), load, period, 4).unwrap();
+    sim.set_state(&State {
+        motor_position: 0.0,
+        valve_flow: p.valve_flow_gain * current,
+        load_position: -f0 / k,
+        load_velocity: -v,
+        ..State::default()
+    })
+    .unwrap();
+    let (mut peak, mut at) = (0.0f64, 0.0);
+    for i in 1..=3000 {
+        let out = sim.step(current, &still()).unwrap();
+        assert_eq!(out.motor_position, 0.0, "the piston stays on its stop");
+        if out.spring_force > peak {
+            (peak, at) = (out.spring_force, i as f64 * period);
+        }
+    }
+    let w = (k / m).sqrt();
+    let want = m * g + ((f0 - m * g).powi(2) + k * m * v * v).sqrt();
+    let want_at = (v * (k * m).sqrt()).atan2(f0 - m * g) / w;
+    // Tolerances: the peak sampled every 10 µs of a 50 ms period (cos 2π·10⁻⁴ ≈ 1 − 2·10⁻⁷)
+    // and RK4's error at 2.5 µs; the time to one sample.
+    assert!(
+        (peak / want - 1.0).abs() < 1e-6,
+        "peak {peak} N vs {want} N"
+    );
+    assert!(
+        (at - want_at).abs() <= period,
+        "peak at {at} s vs {want_at} s"
+    );
+    // About 1.9 kN, 9.6 ms after the piston stopped: the order of fig. 4-20's spike.
+    assert!((1800.0..2000.0).contains(&peak), "{peak}");
 }
 
 #[test]

@@ -54,6 +54,8 @@ fn hydro_prototype(kappa: f64, valve: f64, omega_o: f64, k: f64) -> HydraulicPar
         flow_saturation: FlowSaturation::Linear, // eq. 4.10
         current_limit: 0.01,
         static_friction: 0.0,
+        coulomb_friction: 0.0,
+        stroke: None,
     }
 }
 

@@ -183,6 +183,8 @@ mod tests {
             flow_saturation: FlowSaturation::Linear,
             current_limit: 0.01,
             static_friction: 0.0,
+            coulomb_friction: 0.0,
+            stroke: None,
         }
     }
 
