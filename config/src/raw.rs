@@ -80,6 +80,9 @@ pub(crate) struct RawHydraulic {
     pub flow_saturation: Option<String>,
     pub current_limit: Option<f64>,
     pub static_friction: Option<f64>,
+    pub coulomb_friction: Option<f64>,
+    pub stroke_min: Option<f64>,
+    pub stroke_max: Option<f64>,
 }
 
 pub(crate) struct RawVelocitySource {
@@ -253,6 +256,9 @@ fn read_actuator<'a>(r: &mut Reader<'a>, s: &mut Section<'a>) -> RawActuator {
             flow_saturation: r.string(s, "flow_saturation"),
             current_limit: r.number(s, "current_limit"),
             static_friction: r.number(s, "static_friction"),
+            coulomb_friction: r.number(s, "coulomb_friction"),
+            stroke_min: r.number(s, "stroke_min"),
+            stroke_max: r.number(s, "stroke_max"),
         }),
         velocity_source: sub(r, s, "velocity_source", |r, s| RawVelocitySource {
             motor_gain: r.number(s, "motor_gain"),

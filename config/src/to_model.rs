@@ -365,6 +365,11 @@ pub fn actuator_params(config: &RobotConfig, index: usize) -> Result<model::Actu
             },
             current_limit: d.current_limit,
             static_friction: d.static_friction,
+            coulomb_friction: d.coulomb_friction,
+            stroke: d.stroke.map(|s| model::Stroke {
+                min: s.min,
+                max: s.max,
+            }),
         }),
         Drive::Em(d) => model::Actuator::Em(model::EmParams {
             spring,

@@ -232,8 +232,24 @@ pub struct HydraulicDrive {
     pub flow_saturation: FlowSaturation,
     /// Rated valve current in A, > 0: the drive's current limit.
     pub current_limit: f64,
-    /// Piston static friction in N, ≥ 0 (default 0).
+    /// Piston static friction in N, ≥ 0 (default 0): what it takes to start the piston.
     pub static_friction: f64,
+    /// Piston sliding (Coulomb) friction in N, 0 ≤ it ≤ `static_friction` (default: equal to
+    /// it, a dead band in the valve flow; below it the piston sticks and slips).
+    pub coulomb_friction: f64,
+    /// The piston's end stops (`stroke_min`, `stroke_max`), if the emulator should model them.
+    pub stroke: Option<PistonStroke>,
+}
+
+/// The travel of a hydraulic piston between its end stops, m from where it starts (the
+/// spring relaxed, x_p = 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct PistonStroke {
+    /// The retracted end in m, ≤ 0.
+    pub min: f64,
+    /// The extended end in m, > 0.
+    pub max: f64,
 }
 
 /// The EM actuator's motor as seen through the transmission (thesis ch. 5).

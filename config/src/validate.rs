@@ -908,6 +908,30 @@ fn hydraulic_drive(c: &mut Check<'_>, path: &str, raw: RawHydraulic) -> Option<H
         Bound::NonNegative,
         q("N", "piston static friction"),
     );
+    let coulomb = match (
+        c.optional_number(
+            &p("coulomb_friction"),
+            raw.coulomb_friction,
+            Bound::NonNegative,
+            q("N", "piston sliding (Coulomb) friction"),
+        ),
+        stiction,
+    ) {
+        (Some(Some(k)), Some(s)) if k > s => {
+            c.error(
+                &p("coulomb_friction"),
+                format!(
+                    "must be ≤ static_friction {s} N (the friction of a sliding piston cannot \
+                     exceed what holds it still), got {k}"
+                ),
+            );
+            None
+        }
+        (Some(Some(k)), _) => Some(k),
+        (Some(None), s) => s,
+        (None, _) => None,
+    };
+    let stroke = piston_stroke(c, path, &raw);
     let area = area?;
     Some(HydraulicDrive {
         piston_area: area,
@@ -920,7 +944,63 @@ fn hydraulic_drive(c: &mut Check<'_>, path: &str, raw: RawHydraulic) -> Option<H
         flow_saturation: saturation?,
         current_limit: current?,
         static_friction: stiction?,
+        coulomb_friction: coulomb?,
+        stroke: stroke?,
     })
+}
+
+/// The optional piston stroke: `stroke_min` ≤ 0 < `stroke_max`, both or neither (the piston
+/// starts at x_p = 0, so the stroke must hold that).
+fn piston_stroke(
+    c: &mut Check<'_>,
+    path: &str,
+    raw: &RawHydraulic,
+) -> Option<Option<PistonStroke>> {
+    let p = |key: &str| join(path, key);
+    let min = c.optional_number(
+        &p("stroke_min"),
+        raw.stroke_min,
+        Bound::Any,
+        q("m", "the piston's retracted end"),
+    )?;
+    let max = c.optional_number(
+        &p("stroke_max"),
+        raw.stroke_max,
+        Bound::Any,
+        q("m", "the piston's extended end"),
+    )?;
+    match (min, max) {
+        (None, None) => Some(None),
+        (Some(_), None) => {
+            c.error(
+                &p("stroke_max"),
+                "missing; stroke_min needs stroke_max (m, > 0) beside it",
+            );
+            None
+        }
+        (None, Some(_)) => {
+            c.error(
+                &p("stroke_min"),
+                "missing; stroke_max needs stroke_min (m, ≤ 0) beside it",
+            );
+            None
+        }
+        (Some(lo), _) if lo > 0.0 => {
+            c.error(
+                &p("stroke_min"),
+                format!("must be ≤ 0 m (the piston starts at 0, the spring relaxed), got {lo}"),
+            );
+            None
+        }
+        (_, Some(hi)) if hi <= 0.0 => {
+            c.error(
+                &p("stroke_max"),
+                format!("must be > 0 m (the piston starts at 0, the spring relaxed), got {hi}"),
+            );
+            None
+        }
+        (Some(min), Some(max)) => Some(Some(PistonStroke { min, max })),
+    }
 }
 
 fn velocity_source_drive(

@@ -432,6 +432,36 @@ const CASES: &[Case] = &[
         ],
     },
     Case {
+        name: "piston sliding friction above its static friction",
+        edits: &[(
+            "current_limit = 0.01\n",
+            "current_limit = 0.01\n  static_friction = 10.0\n  coulomb_friction = 20.0\n",
+        )],
+        expected: &[
+            "robot.toml:53:22: actuator[1].hydraulic.coulomb_friction: must be ≤ static_friction 10 N (the friction of a sliding piston cannot exceed what holds it still), got 20",
+        ],
+    },
+    Case {
+        name: "piston stroke that does not hold the piston's start",
+        edits: &[(
+            "current_limit = 0.01\n",
+            "current_limit = 0.01\n  stroke_min = 0.01\n  stroke_max = 0.05\n",
+        )],
+        expected: &[
+            "robot.toml:52:16: actuator[1].hydraulic.stroke_min: must be ≤ 0 m (the piston starts at 0, the spring relaxed), got 0.01",
+        ],
+    },
+    Case {
+        name: "piston stroke with one end only",
+        edits: &[(
+            "current_limit = 0.01\n",
+            "current_limit = 0.01\n  stroke_max = 0.05\n",
+        )],
+        expected: &[
+            "robot.toml:45:3: actuator[1].hydraulic.stroke_min: missing; stroke_max needs stroke_min (m, ≤ 0) beside it",
+        ],
+    },
+    Case {
         name: "valve resonance without its damping ratio",
         edits: &[(
             "current_limit = 0.01\n",
