@@ -6,6 +6,7 @@ mod s1_bode;
 mod s2_large_force;
 mod s3_impedance;
 mod s4_inertial;
+mod s5_hunting;
 mod s5_stiction;
 mod s6_drop;
 mod s7_step;

@@ -19,10 +19,8 @@
 //! The 0.1 threshold lies between the gains whose guest runs reached the edge (ζ ≥ 0.125) and
 //! the one that did not (0.019); the classification is the model's, made before the run.
 //!
-//! The hydraulic half of the item 5 (PI hunting under stiction, removed by dither,
-//! fig. 4-13) is not reproducible with this emulator: its piston stiction is a dead band
-//! with sliding friction equal to the static (sea-model `plant` docs), which cannot make the
-//! stick-slip limit cycle.
+//! The hydraulic half (PI hunting under piston stiction, removed by dither, fig. 4-13) is
+//! `s5_hunting`.
 
 use sea_hil::analysis::{discrete_loop, model_of};
 use sea_hil::results::Results;

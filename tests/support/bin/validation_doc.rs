@@ -70,6 +70,16 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
          is unstable when sampled at 1 kHz: sead refuses it.",
     ),
     (
+        "s5_hunting",
+        "Scenario 5, hydraulic — PI hunting under piston stiction, removed by dither (fig. 4-13)",
+        "Two hydro-elastic prototypes under PI, load fixed, piston static friction 15 N and \
+         sliding friction 3 N (stick-slip), a 100 N step; the second with the thesis's dither \
+         (1 % of rated current at 100 Hz). The force's mean over each dither period in the \
+         last second: without dither it hunts (peak-to-peak against sea-model's nonlinear \
+         loop, each slip moving at least (q_s − q_c)/(K_v K)), with dither the hunting is \
+         gone.",
+    ),
+    (
         "s6_drop",
         "Scenario 6 — impact: the drop test (§4.4.3, figs. 4-18 to 4-21)",
         "18 kg held against gravity by the hydro-elastic actuator, desired force set to zero, \
@@ -194,9 +204,6 @@ fn main() -> ExitCode {
     }
     md.push_str(
         "## Not covered yet\n\n\
-         - Hydraulic PI hunting under stiction and its removal by dither (fig. 4-13): the \
-         emulator's piston stiction is a dead band whose sliding friction equals the static \
-         one (sea-model `plant`), which cannot make a stick-slip limit cycle.\n\
          - The drop test's impulse through the spring (figs. 4-20, 4-21): the emulator's end \
          stop is under the load, so the impact goes into the stop, not the spring; scenario 6 \
          checks the fall (eq. 4.31) and records the spring's force and power; the comparison \
