@@ -264,6 +264,14 @@ impl Spring {
         }
     }
 
+    /// Deflection at which the spring carries `force` (the inverse of [`Self::force`]), m.
+    pub fn deflection(&self, force: f64) -> f64 {
+        match self {
+            Self::Linear { stiffness } => force / stiffness,
+            Self::Curve(c) => c.deflection(force),
+        }
+    }
+
     /// Local stiffness dF/dx at deflection `x`, N/m.
     pub fn stiffness(&self, x: f64) -> f64 {
         match self {

@@ -401,21 +401,35 @@ impl Plant {
         matches!(self.kind, Kind::Em { .. })
     }
 
-    /// The state at rest: the spring relaxed, everything still, the motor stuck if it has
-    /// friction; motor and load at x = 0, or on the end stop if the stop is at or above 0 (a
-    /// mass load never starts below its stop).
+    /// The state at rest, everything still, the motor stuck if it has friction: the motor at
+    /// x = 0 and the spring relaxed with the load at 0, or on its end stop if the stop is at or
+    /// above 0 (a mass load never starts below its stop). A mass under gravity without an end
+    /// stop on an actuator that holds still by itself (a closed valve, a velocity source at
+    /// zero) hangs from the spring instead, at x_l = −δ(m g) with the spring carrying its
+    /// weight (the drop rig of §4.4.3 with the piston at the bottom of its stroke). An EM motor
+    /// under a hanging mass is not at rest (its motor falls too): its load starts at 0 as
+    /// without gravity.
     pub fn rest_state(&self) -> State {
         let on_stop = self.end_stop().filter(|&(p, _)| p >= 0.0);
         let position = on_stop.map_or(0.0, |(p, _)| p);
+        let motor_position = self.clamp_to_stroke(position);
+        let hanging = match (self.end_stop(), self.mass_load()) {
+            (None, Some((mass, gravity))) if !self.is_em() && gravity != 0.0 => {
+                Some(motor_position - self.spring().deflection(mass * gravity))
+            }
+            _ => None,
+        };
+        let load_position = hanging.unwrap_or(position);
+        let load_on_stop = on_stop.is_some();
         State {
-            motor_position: self.clamp_to_stroke(position),
-            load_position: position,
+            motor_position,
+            load_position,
             motor_motion: if self.has_friction() {
                 Motion::Stuck
             } else {
                 Motion::Forward
             },
-            load_on_stop: on_stop.is_some(),
+            load_on_stop,
             ..State::default()
         }
     }

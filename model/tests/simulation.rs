@@ -782,6 +782,35 @@ fn hydraulic_piston_stops_at_the_ends_of_its_stroke() {
 }
 
 #[test]
+fn a_mass_without_an_end_stop_starts_hanging_from_the_closed_valve() {
+    // At rest the piston is held by the closed valve at the bottom of its stroke and the
+    // 18 kg mass hangs from the spring, which carries its weight: nothing moves.
+    let (m, g) = (18.0, 9.81);
+    let k = 1600.0 * LB_PER_IN;
+    let mut p = hydraulic(None, None, FlowSaturation::Linear);
+    p.stroke = Some(Stroke { min: 0.0, max: 0.1 });
+    let load = Load::MassGravity {
+        mass: m,
+        gravity: g,
+        end_stop: None,
+    };
+    let mut sim = Simulator::new(Actuator::Hydraulic(p), load, 1e-3, 4).unwrap();
+    let rest = sim.state();
+    assert_eq!(rest.motor_position, 0.0);
+    assert!(
+        (rest.load_position + m * g / k).abs() < 1e-15,
+        "{}",
+        rest.load_position
+    );
+    for _ in 0..100 {
+        let out = sim.step(0.0, &still()).unwrap();
+        // Rounding only: the spring force equals m g to the last bits.
+        assert!((out.load_position - rest.load_position).abs() < 1e-12);
+        assert!((out.spring_force - m * g).abs() < 1e-9);
+    }
+}
+
+#[test]
 fn a_mass_falling_onto_the_bottom_of_the_stroke_is_stopped_by_the_spring() {
     // The drop test of §4.4.3: the piston at the bottom of its stroke, the 18 kg mass still
     // falling at v = 0.76 m/s with the spring pulling F₀ = m g / 2 upwards. From then on the
