@@ -115,6 +115,37 @@ pub struct Stopped {
     pub sead_output: String,
     /// Each emulator's output, in the order of the buses.
     pub sim_outputs: Vec<String>,
+    /// sead's own recording of every cycle ([`Rig::start_recorded`]), if it made one.
+    pub recording: Option<PathBuf>,
+}
+
+impl Stopped {
+    /// Every cycle sead recorded, as samples in cycle order (the client's telemetry misses
+    /// the cycles it was descheduled for; sead's recorder, fed from the RT thread, does not).
+    /// Panics when the run was not recorded or the file does not read back whole.
+    pub fn recorded_samples(&self) -> Vec<Sample> {
+        let path = self
+            .recording
+            .as_ref()
+            .expect("the run was started recorded");
+        let mut out = Vec::new();
+        let summary = sea_record::read_file(path, |r| {
+            if let sea_record::Recorded::Telemetry { frame, .. } = r {
+                out.push(Sample {
+                    cycle: frame.timing.cycle,
+                    actuators: frame.active().to_vec(),
+                });
+            }
+        })
+        .unwrap_or_else(|e| panic!("sea-hil: {}: {e}", path.display()));
+        assert!(
+            summary.tail_error.is_none(),
+            "sea-hil: {} is cut short: {:?}",
+            path.display(),
+            summary.tail_error
+        );
+        out
+    }
 }
 
 /// One scenario's running stack.
@@ -127,6 +158,8 @@ pub struct Rig {
     options: ConnectOptions,
     sims: Vec<Proc>,
     sead: Option<Proc>,
+    /// Where sead records every cycle, if it does.
+    recording: Option<PathBuf>,
 }
 
 impl Rig {
@@ -134,6 +167,20 @@ impl Rig {
     /// `sims` (lockstep pacing) and waits until each has opened its interface, then starts
     /// `sead --lockstep` with its own iceoryx2 root and prefix.
     pub fn start(scenario: &str, robot: &str, sims: &[SimSpec]) -> Self {
+        Self::launch(scenario, robot, sims, None)
+    }
+
+    /// [`Rig::start`] with sead recording every cycle (`sead --record`) to
+    /// `results/hil/<scenario>_sead.mcap`, read back by [`Stopped::recorded_samples`]: for
+    /// scenarios whose event is too short to trust to the client's telemetry, which misses
+    /// the cycles the client was descheduled for.
+    pub fn start_recorded(scenario: &str, robot: &str, sims: &[SimSpec]) -> Self {
+        let path = crate::results::results_dir().join(format!("{scenario}_sead.mcap"));
+        std::fs::create_dir_all(crate::results::results_dir()).expect("the results directory");
+        Self::launch(scenario, robot, sims, Some(path))
+    }
+
+    fn launch(scenario: &str, robot: &str, sims: &[SimSpec], recording: Option<PathBuf>) -> Self {
         let name = format!("sea-hil-{}-{scenario}", std::process::id());
         // The system's temporary directory, else (a read-only guest) one beside the results.
         let dir = [
@@ -165,6 +212,7 @@ impl Rig {
             options,
             sims: Vec::new(),
             sead: None,
+            recording,
         };
         let sim_bin = workspace_bin("sea-sim");
         for (i, s) in sims.iter().enumerate() {
@@ -221,6 +269,9 @@ impl Rig {
         } else {
             Command::new(&sead)
         };
+        if let Some(path) = &rig.recording {
+            cmd.arg("--record").arg(path);
+        }
         cmd.arg("--config")
             .arg(&rig.config_path)
             .arg("--lockstep")
@@ -354,6 +405,7 @@ impl Rig {
         Stopped {
             sead_output,
             sim_outputs,
+            recording: self.recording.clone(),
         }
     }
 }

@@ -82,9 +82,14 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
     (
         "s6_drop",
         "Scenario 6 — impact: the drop test (§4.4.3, figs. 4-18 to 4-21)",
-        "18 kg held against gravity by the hydro-elastic actuator, desired force set to zero, \
-         the mass falls onto the end stop: impulse against the momentum at impact, peak force \
-         and peak spring power.",
+        "18 kg hanging from the hydro-elastic actuator's spring, its piston at the bottom of \
+         its stroke; lifted 5 cm by an impedance setpoint, then the desired force set to zero: \
+         mass and piston fall, the piston stops at the end of its stroke and the spring stops \
+         the mass. From sead's own recording of every cycle: the velocity at impact against \
+         eq. 4.31, the impulse that stops the mass against its momentum (fig. 4-20), the peak \
+         force, its time and the peak spring power against the spring–mass closed form \
+         (fig. 4-21); the same impact on a stiff load cell (LBO-500, table 3.1) on the \
+         emulator's plant offline (1 kHz frames cannot sample a 0.7 ms impact).",
     ),
     (
         "s7_step",
@@ -204,10 +209,6 @@ fn main() -> ExitCode {
     }
     md.push_str(
         "## Not covered yet\n\n\
-         - The drop test's impulse through the spring (figs. 4-20, 4-21): the emulator's end \
-         stop is under the load, so the impact goes into the stop, not the spring; scenario 6 \
-         checks the fall (eq. 4.31) and records the spring's force and power; the comparison \
-         with a stiff load cell needs the same stop at the end of the piston's stroke.\n\
          - The hydro-elastic prototype's output impedance and equivalent mass with the load \
          moved (fig. 4-6): the emulator's prescribed motion starts with the emulator, before \
          the drive is enabled, and against the closed valve it loads the spring past its \
