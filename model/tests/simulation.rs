@@ -719,23 +719,22 @@ fn hydraulic_piston_sticks_and_slips_when_its_sliding_friction_is_lower() {
         let margin = 1.0 - out.spring_force / p.piston_area / p.supply_pressure;
         (q - sliding_flow) * margin / p.piston_area
     };
-    let (out, motion) = run(1.5e-4, 50);
-    assert_eq!(motion, Motion::Forward);
-    // Tolerance: the valve lag has decayed to e^(−35); the rest is rounding.
-    let want = sliding(&out, 1.5e-4);
-    assert!(
-        (out.motor_velocity / want - 1.0).abs() < 1e-9,
-        "{} vs {want}",
-        out.motor_velocity
-    );
-    // Back to 0.75 % of Q_o: below the breakaway flow but above the sliding one, so it slides on.
-    let (out, motion) = run(0.75e-4, 50);
-    assert_eq!(motion, Motion::Forward, "hysteresis: it keeps sliding");
-    let want = sliding(&out, 0.75e-4);
-    assert!(
-        (out.motor_velocity / want - 1.0).abs() < 1e-9,
-        "{} vs {want}",
-        out.motor_velocity
+    // Slides at `current`, at the velocity of the flow past the sliding friction. Tolerance:
+    // the valve lag has decayed to e^(−35); the rest is rounding.
+    let mut slides_at = |current: f64, why: &str| {
+        let (out, motion) = run(current, 50);
+        assert_eq!(motion, Motion::Forward, "{why}");
+        let want = sliding(&out, current);
+        assert!(
+            (out.motor_velocity / want - 1.0).abs() < 1e-9,
+            "{why}: {} vs {want}",
+            out.motor_velocity
+        );
+    };
+    slides_at(1.5e-4, "1.5 % of Q_o breaks it loose");
+    slides_at(
+        0.75e-4,
+        "back to 0.75 % of Q_o, below the breakaway flow but above the sliding one: hysteresis",
     );
     let (out, motion) = run(0.25e-4, 50);
     assert_eq!(
