@@ -315,9 +315,15 @@ fn bad_and_unowned_setpoints_are_rejected_and_counted() {
     let mut h = Harness::example("sim-robot.toml");
     h.bring_up();
     h.enable(0);
+    let mut good = 0;
     for _ in 0..5 {
-        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(50.0))]);
+        good = h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(50.0))]);
         h.cycle();
+        assert_eq!(
+            h.tele(0).setpoint_sequence,
+            good,
+            "telemetry names the frame applied"
+        );
     }
     assert_eq!(h.tele(0).rejected_setpoints, 0);
     let cases = [
@@ -335,6 +341,10 @@ fn bad_and_unowned_setpoints_are_rejected_and_counted() {
         let t = h.tele(0);
         assert_eq!(t.rejected_setpoints, n as u64 + 1, "case {n}: {bad:?}");
         assert_eq!(t.desired_force, 50.0, "case {n}: never applied");
+        assert_eq!(
+            t.setpoint_sequence, good,
+            "case {n}: still the last good frame's"
+        );
     }
     // Another client's setpoint for an owned actuator, and one for an unowned actuator.
     h.send_setpoints(9, &[(0, ActuatorSetpoint::force(-50.0))]);
@@ -373,6 +383,7 @@ fn client_death_goes_to_the_safe_state_and_latches() {
     assert!(h.faults(0).contains(FaultFlags::CLIENT_LOST));
     assert_eq!(t.command, 0.0);
     assert_eq!(t.desired_force, 0.0);
+    assert_eq!(t.setpoint_sequence, 0, "the lost client's setpoint is gone");
     assert_eq!(
         t.drive_state(),
         Some(DriveState::SwitchOnDisabled),

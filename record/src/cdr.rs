@@ -45,6 +45,7 @@ float64 motor_velocity
 float64 load_position
 float64 load_velocity
 uint64 setpoint_age_ns
+uint64 setpoint_sequence
 uint64 owner_client_id
 uint64 rejected_setpoints
 uint64 rejected_frames
@@ -61,12 +62,12 @@ uint8 mode
 const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
 /// Bytes of one encoded actuator record without trailing padding.
-const ACTUATOR_LEN: usize = 14 * 8 + 4 + 2 + 2 + 3;
+const ACTUATOR_LEN: usize = 15 * 8 + 4 + 2 + 2 + 3;
 /// Bytes from the start of the message (encapsulation header included) to the first actuator
 /// record, which is 8-aligned in the payload.
 const HEAD_LEN: usize = 4 + 4 + 4 + 3 * 8 + 8 * 8 + 4 + 4;
 
-/// The longest encoded message (64 actuators), header included: 8 295 bytes.
+/// The longest encoded message (64 actuators), header included: 8 807 bytes.
 pub const MAX_MESSAGE_LEN: usize =
     HEAD_LEN + (MAX_ACTUATORS - 1) * ACTUATOR_LEN.next_multiple_of(8) + ACTUATOR_LEN;
 
@@ -157,6 +158,7 @@ pub fn encode_telemetry(frame: &TelemetryFrame, buf: &mut Vec<u8>) {
         }
         for v in [
             a.setpoint_age_ns,
+            a.setpoint_sequence,
             a.owner_client_id,
             a.rejected_setpoints,
             a.rejected_frames,
@@ -289,6 +291,7 @@ pub fn decode_telemetry(bytes: &[u8], frame: &mut TelemetryFrame) -> Result<(), 
             load_position: r.f64()?,
             load_velocity: r.f64()?,
             setpoint_age_ns: r.u64()?,
+            setpoint_sequence: r.u64()?,
             owner_client_id: r.u64()?,
             rejected_setpoints: r.u64()?,
             rejected_frames: r.u64()?,
@@ -327,6 +330,7 @@ mod tests {
             a.mode = 1;
             a.drive_state = 5;
             a.setpoint_age_ns = 1000 + i as u64;
+            a.setpoint_sequence = 77 + i as u64;
         }
         f
     }
@@ -343,7 +347,7 @@ mod tests {
             assert_eq!(back, f, "{count} actuators");
         }
         assert_eq!(
-            MAX_MESSAGE_LEN, 8295,
+            MAX_MESSAGE_LEN, 8807,
             "the length stated in the doc comment"
         );
         // The buffer never grew past its preallocation.
@@ -362,8 +366,8 @@ mod tests {
         assert_eq!(&buf[4 + 96..4 + 100], &3u32.to_le_bytes());
         assert_eq!(&buf[4 + 100..4 + 104], &2u32.to_le_bytes());
         assert_eq!(&buf[4 + 104..4 + 112], &0.5f64.to_le_bytes());
-        // The second record starts 128 bytes later (123 bytes, padded to 8).
-        assert_eq!(&buf[4 + 232..4 + 240], &1.5f64.to_le_bytes());
+        // The second record starts 136 bytes later (131 bytes, padded to 8).
+        assert_eq!(&buf[4 + 240..4 + 248], &1.5f64.to_le_bytes());
         // Its trailing u8s: state, drive_state, mode, with no trailing padding.
         assert_eq!(&buf[buf.len() - 3..], &[3, 5, 1]);
     }

@@ -113,7 +113,7 @@ mod tests {
         info_json(&info, &mut s);
         assert_eq!(
             s,
-            "{\"instance\":\"bench\",\"contract_version\":1,\"actuator_count\":2,\
+            "{\"instance\":\"bench\",\"contract_version\":2,\"actuator_count\":2,\
              \"period_ns\":1000000,\"daemon_epoch\":0,\"daemon_pid\":0,\"degraded\":0,\
              \"actuators\":[{\"index\":0,\"name\":\"knee\",\"kind\":\"em_torque\",\"kind_raw\":1,\
              \"owner_client_id\":5},{\"index\":1,\"name\":null,\"kind\":\"unknown\",\

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use sea_protocol::shm::telemetry::TelemetryFrame;
 
-use crate::cdr::{DecodeError, TELEMETRY_SCHEMA_NAME, decode_telemetry};
+use crate::cdr::{DecodeError, TELEMETRY_SCHEMA, TELEMETRY_SCHEMA_NAME, decode_telemetry};
 use crate::writer::{INFO_TOPIC, TELEMETRY_TOPIC};
 
 /// One recorded message.
@@ -56,6 +56,9 @@ pub enum ReadError {
         /// The message encoding found.
         encoding: String,
     },
+    /// A telemetry channel of the right schema name whose definition is not this reader's
+    /// (a recording by another version of sea-record, with other fields).
+    OtherDefinition,
     /// A telemetry message that does not decode.
     Decode {
         /// Its MCAP sequence number.
@@ -79,6 +82,12 @@ impl core::fmt::Display for ReadError {
                 f,
                 "{TELEMETRY_TOPIC} has schema '{schema}' / encoding '{encoding}', \
                  expected '{TELEMETRY_SCHEMA_NAME}' / 'cdr'"
+            ),
+            Self::OtherDefinition => write!(
+                f,
+                "{TELEMETRY_TOPIC}'s {TELEMETRY_SCHEMA_NAME} definition differs from this \
+                 reader's: the file was recorded by another version of sea; read it with that \
+                 version's `sea record`/sea-record"
             ),
             Self::Decode { sequence, error } => {
                 write!(f, "telemetry message {sequence} does not decode: {error}")
@@ -120,6 +129,10 @@ pub fn read_back(bytes: &[u8], mut on: impl FnMut(Recorded<'_>)) -> Result<ReadS
                         schema,
                         encoding: message.channel.message_encoding.clone(),
                     });
+                }
+                let definition = message.channel.schema.as_ref().map(|s| &s.data[..]);
+                if definition != Some(TELEMETRY_SCHEMA.as_bytes()) {
+                    return Err(ReadError::OtherDefinition);
                 }
                 decode_telemetry(&message.data, &mut frame).map_err(|error| ReadError::Decode {
                     sequence: message.sequence,

@@ -208,6 +208,7 @@ fn set(args: &Args) -> Result<(), CliError> {
                 "measured_force_n": a.measured_force,
                 "desired_force_n": a.desired_force,
                 "setpoint_age_s": (a.setpoint_age_ns != u64::MAX).then(|| secs(a.setpoint_age_ns)),
+                "setpoint_sequence": a.setpoint_sequence,
             })),
         }))
     } else {

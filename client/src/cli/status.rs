@@ -91,6 +91,7 @@ pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
                 "load_position_m": a.load_position,
                 "load_velocity_m_s": a.load_velocity,
                 "setpoint_age_s": (a.setpoint_age_ns != u64::MAX).then(|| secs(a.setpoint_age_ns)),
+                "setpoint_sequence": a.setpoint_sequence,
                 "drive_state": drive_state_name(a.drive_state),
                 "statusword": a.statusword,
                 "rejected_setpoints": a.rejected_setpoints,

@@ -182,6 +182,8 @@ struct ActuatorRt {
     setpoint: Setpoint,
     setpoint_client: u64,
     setpoint_at: Option<f64>,
+    /// The `sequence` of the frame the setpoint came from (0: none).
+    setpoint_sequence: u64,
     // Faults the supervisor has no kind for, latched until cleared (FaultFlags bits).
     rt_faults: u32,
     /// Cycles left to retry a clear request (the drive's fault reset first).
@@ -303,6 +305,7 @@ impl ActuatorRt {
             setpoint: Setpoint::Off,
             setpoint_client: 0,
             setpoint_at: None,
+            setpoint_sequence: 0,
             rt_faults: 0,
             clear_cycles: 0,
             measured: 0.0,
@@ -645,6 +648,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                                 a.setpoint = sp;
                                 a.setpoint_client = frame.client_id;
                                 a.setpoint_at = Some(now);
+                                a.setpoint_sequence = frame.sequence;
                                 true
                             }
                             Err(_) => false,
@@ -660,6 +664,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             if a.setpoint_client != 0 && self.ports.ownership.owner(i) != a.setpoint_client {
                 a.setpoint = Setpoint::Off;
                 a.setpoint_client = 0;
+                a.setpoint_sequence = 0;
             }
         }
     }
@@ -975,6 +980,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     let age = (now - t).max(0.0) * 1e9;
                     age.min(u64::MAX as f64) as u64
                 }),
+                setpoint_sequence: a.setpoint_sequence,
                 owner_client_id: self.ports.ownership.owner(i),
                 rejected_setpoints: a.rejected_setpoints,
                 rejected_frames: a.rejected_frames,
@@ -1135,6 +1141,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                         a.setpoint = Setpoint::Off;
                         a.setpoint_client = 0;
                         a.setpoint_at = None;
+                        a.setpoint_sequence = 0;
                         if reason == ReleaseReason::ClientLost {
                             a.rt_faults |= FaultFlags::CLIENT_LOST;
                         }

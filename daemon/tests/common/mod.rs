@@ -269,8 +269,8 @@ impl<B: CanBus> Harness<B> {
         self.ipc.ownership.try_claim(i, CLIENT).unwrap();
     }
 
-    /// Queues a setpoint frame of `client` for the next cycle.
-    pub fn send_setpoints(&mut self, client: u64, entries: &[(usize, ActuatorSetpoint)]) {
+    /// Queues a setpoint frame of `client` for the next cycle; returns its sequence number.
+    pub fn send_setpoints(&mut self, client: u64, entries: &[(usize, ActuatorSetpoint)]) -> u64 {
         let mut f = SetpointFrame::new(client);
         self.sequence += 1;
         f.sequence = self.sequence;
@@ -278,6 +278,7 @@ impl<B: CanBus> Harness<B> {
             assert!(f.set(i, s));
         }
         self.writer.send(f).unwrap();
+        self.sequence
     }
 
     /// Queues a raw setpoint frame.

@@ -32,11 +32,11 @@ fn sizes_and_alignments() {
             size_of::<ActuatorTelemetry>(),
             align_of::<ActuatorTelemetry>()
         ),
-        (128, 8)
+        (136, 8)
     );
     assert_eq!(
         (size_of::<TelemetryFrame>(), align_of::<TelemetryFrame>()),
-        (8296, 8)
+        (8808, 8)
     );
     assert_eq!((size_of::<Gains>(), align_of::<Gains>()), (32, 8));
     assert_eq!(
@@ -80,23 +80,24 @@ fn telemetry_offsets_have_no_padding() {
     assert_eq!(offset_of!(ActuatorTelemetry, measured_force), 0);
     assert_eq!(offset_of!(ActuatorTelemetry, load_velocity), 64);
     assert_eq!(offset_of!(ActuatorTelemetry, setpoint_age_ns), 72);
-    assert_eq!(offset_of!(ActuatorTelemetry, owner_client_id), 80);
-    assert_eq!(offset_of!(ActuatorTelemetry, rejected_setpoints), 88);
-    assert_eq!(offset_of!(ActuatorTelemetry, rejected_frames), 96);
-    assert_eq!(offset_of!(ActuatorTelemetry, missed_frames), 104);
-    assert_eq!(offset_of!(ActuatorTelemetry, faults), 112);
-    assert_eq!(offset_of!(ActuatorTelemetry, last_emcy_code), 116);
-    assert_eq!(offset_of!(ActuatorTelemetry, statusword), 118);
-    assert_eq!(offset_of!(ActuatorTelemetry, state), 120);
-    assert_eq!(offset_of!(ActuatorTelemetry, drive_state), 121);
-    assert_eq!(offset_of!(ActuatorTelemetry, mode), 122);
-    assert_eq!(offset_of!(ActuatorTelemetry, reserved), 123);
+    assert_eq!(offset_of!(ActuatorTelemetry, setpoint_sequence), 80);
+    assert_eq!(offset_of!(ActuatorTelemetry, owner_client_id), 88);
+    assert_eq!(offset_of!(ActuatorTelemetry, rejected_setpoints), 96);
+    assert_eq!(offset_of!(ActuatorTelemetry, rejected_frames), 104);
+    assert_eq!(offset_of!(ActuatorTelemetry, missed_frames), 112);
+    assert_eq!(offset_of!(ActuatorTelemetry, faults), 120);
+    assert_eq!(offset_of!(ActuatorTelemetry, last_emcy_code), 124);
+    assert_eq!(offset_of!(ActuatorTelemetry, statusword), 126);
+    assert_eq!(offset_of!(ActuatorTelemetry, state), 128);
+    assert_eq!(offset_of!(ActuatorTelemetry, drive_state), 129);
+    assert_eq!(offset_of!(ActuatorTelemetry, mode), 130);
+    assert_eq!(offset_of!(ActuatorTelemetry, reserved), 131);
     assert_eq!(offset_of!(TelemetryFrame, sequence), 8);
     assert_eq!(offset_of!(TelemetryFrame, timestamp_ns), 16);
     assert_eq!(offset_of!(TelemetryFrame, daemon_epoch), 24);
     assert_eq!(offset_of!(TelemetryFrame, timing), 32);
     assert_eq!(offset_of!(TelemetryFrame, actuators), 104);
-    assert_eq!(104 + MAX_ACTUATORS * 128, size_of::<TelemetryFrame>());
+    assert_eq!(104 + MAX_ACTUATORS * 136, size_of::<TelemetryFrame>());
 }
 
 #[test]

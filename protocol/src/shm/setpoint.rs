@@ -428,8 +428,14 @@ mod tests {
             Err(SetpointFrameError::NoSuchActuator { index: 3 })
         );
         assert_eq!(
-            SetpointFrame { version: 2, ..f }.check_header(4),
-            Err(SetpointFrameError::VersionMismatch { got: 2 })
+            SetpointFrame {
+                version: CONTRACT_VERSION + 1,
+                ..f
+            }
+            .check_header(4),
+            Err(SetpointFrameError::VersionMismatch {
+                got: CONTRACT_VERSION + 1
+            })
         );
         assert_eq!(
             SetpointFrame { reserved: 9, ..f }.check_header(4),

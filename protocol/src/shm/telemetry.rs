@@ -156,6 +156,10 @@ pub struct ActuatorTelemetry {
     pub load_velocity: f64,
     /// Age of the setpoint applied this cycle, ns (`u64::MAX`: none yet).
     pub setpoint_age_ns: u64,
+    /// The `sequence` of the owner's setpoint frame that set the setpoint applied this cycle
+    /// (0: none yet; a client counts its frames from 1): which of its frames took effect when,
+    /// also when a late frame made the daemon hold the previous one.
+    pub setpoint_sequence: u64,
     /// Id of the owning client (0: unowned).
     pub owner_client_id: u64,
     /// Setpoints rejected since start (invalid or not owned).
@@ -218,6 +222,7 @@ impl ActuatorTelemetry {
         load_position: 0.0,
         load_velocity: 0.0,
         setpoint_age_ns: u64::MAX,
+        setpoint_sequence: 0,
         owner_client_id: 0,
         rejected_setpoints: 0,
         rejected_frames: 0,
