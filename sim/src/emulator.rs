@@ -391,8 +391,11 @@ impl<B: CanBus> Emulator<B> {
         Ok(())
     }
 
-    /// Moves node `node_id`'s prescribed load along `motion` (x_l in m as a function of
-    /// emulator physics time in s), replacing the file's sine.
+    /// Moves node `node_id`'s prescribed load along `motion`, replacing the file's sine:
+    /// x_l in m as a function of τ, the physics time in s since the drive first entered
+    /// Operation Enabled (the load is held at `motion(0)` until then; see
+    /// [`crate::node::LoadDrive::Motion`]). A drive already enabled continues at its
+    /// present τ on the new path.
     pub fn set_load_motion(
         &mut self,
         node_id: u8,

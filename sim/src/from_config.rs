@@ -11,6 +11,9 @@ use sea_protocol::reference_node::DriveKind;
 use crate::sensor::SensorParams;
 
 /// A prescribed load motion x_l(t) = amplitude · sin(2π · frequency · t).
+///
+/// The emulator starts it when the drive first enters Operation Enabled and fades it in over
+/// the first period ([`Sine::started_at`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sine {
     /// Amplitude, m.
@@ -20,9 +23,32 @@ pub struct Sine {
 }
 
 impl Sine {
-    /// The position at time `t` (s).
+    /// The position of the steady sine at time `t` (s).
     pub fn at(&self, t: f64) -> f64 {
         self.amplitude * (2.0 * PI * self.frequency_hz * t).sin()
+    }
+
+    /// The length of the start ramp of [`Sine::started_at`], s: one period, 1/f.
+    pub fn ramp_s(&self) -> f64 {
+        1.0 / self.frequency_hz
+    }
+
+    /// The position `tau` s after the start (0 before it): the sine with its amplitude
+    /// raised from 0 as a raised cosine, w(τ) = ½ (1 − cos(π τ / T_r)), over the first
+    /// period T_r = 1/f ([`Sine::ramp_s`]), then exactly [`Sine::at`]. Started at full
+    /// amplitude the load's velocity would step from 0 to 2πf·a at the start; with the ramp
+    /// the position and velocity are continuous (w and w' vanish at τ = 0, w' at τ = T_r),
+    /// so the start excites the force loop only as much as the motion itself.
+    pub fn started_at(&self, tau: f64) -> f64 {
+        let ramp = self.ramp_s();
+        let w = if tau <= 0.0 {
+            0.0
+        } else if tau < ramp {
+            0.5 * (1.0 - (PI * tau / ramp).cos())
+        } else {
+            1.0
+        };
+        w * self.at(tau)
     }
 }
 
@@ -223,5 +249,32 @@ load = { kind = "prescribed", amplitude = 0.001, frequency_hz = 5.0 }
             (sine.at(0.05) - 0.001).abs() < 1e-12,
             "quarter period of 5 Hz"
         );
+    }
+
+    #[test]
+    fn the_sine_starts_from_rest_and_is_the_pure_sine_after_one_period() {
+        let sine = Sine {
+            amplitude: 0.002,
+            frequency_hz: 4.0,
+        };
+        assert_eq!(sine.ramp_s(), 0.25);
+        // Held at 0 up to the start, and at rest there: the velocity over the first 10 µs
+        // is that of w(τ)·a·sin(ωτ) ≈ (π/T_r)²/4·a·ω·τ², orders below the 2πf·a = 50 mm/s
+        // an unramped start would step to.
+        assert_eq!(sine.started_at(-1.0), 0.0);
+        assert_eq!(sine.started_at(0.0), 0.0);
+        let h = 1e-5;
+        assert!(sine.started_at(h) / h < 1e-6, "{}", sine.started_at(h) / h);
+        // Inside the ramp the amplitude is reduced: at a quarter period w = ½(1 − cos π/4).
+        let w = 0.5 * (1.0 - (PI / 4.0).cos());
+        assert!((sine.started_at(0.0625) - w * 0.002).abs() < 1e-15);
+        // From one period on it is exactly the sine (its phase counted from the start).
+        for tau in [0.25, 0.3, 0.3125, 1.7] {
+            assert_eq!(sine.started_at(tau), sine.at(tau), "τ {tau}");
+        }
+        // The velocity is continuous at the end of the ramp (w' = 0 there).
+        let v_in = (sine.started_at(0.25) - sine.started_at(0.25 - h)) / h;
+        let v_out = (sine.at(0.25 + h) - sine.at(0.25)) / h;
+        assert!((v_in - v_out).abs() < 1e-3 * v_out.abs(), "{v_in} {v_out}");
     }
 }

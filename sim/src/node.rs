@@ -13,6 +13,9 @@
 //! zero unless operation is enabled in the right mode; (3) the state at the SYNC instant is
 //! sampled (sensor) and sent in TPDO1. So a command sent after SYNC k acts from SYNC k+1 and
 //! shows in the TPDO of SYNC k+2 (cyclic synchronous: one period of transport delay).
+//!
+//! A prescribed load ([`LoadDrive::Motion`]) is held at the start of its path until the
+//! drive first enters Operation Enabled; its path's time counts from that SYNC.
 
 use std::collections::VecDeque;
 
@@ -52,7 +55,10 @@ pub enum LoadDrive {
     /// The plant's own load (fixed, free mass, mass with gravity): no boundary input but the
     /// external force.
     Own,
-    /// A prescribed load moved by a function of time, x_l(t) in m.
+    /// A prescribed load moved along a path x_l(τ) in m, τ the plant time in s since the
+    /// drive first entered Operation Enabled. Until then the load is held at x_l(0); once
+    /// started it keeps moving whatever the drive does later (disabled, faulted, reset): the
+    /// path is the test bench's, not the drive's.
     Motion(Box<dyn FnMut(f64) -> f64 + Send>),
     /// A load shared with other nodes, integrated by the emulator.
     Coupled,
@@ -69,9 +75,9 @@ impl std::fmt::Debug for LoadDrive {
 }
 
 impl LoadDrive {
-    /// A prescribed sine.
+    /// A prescribed sine, started smoothly ([`Sine::started_at`]).
     pub fn sine(sine: Sine) -> Self {
-        Self::Motion(Box::new(move |t| sine.at(t)))
+        Self::Motion(Box::new(move |tau| sine.started_at(tau)))
     }
 }
 
@@ -155,6 +161,9 @@ pub struct Node {
     sensor: Sensor,
     measured: f64,
     load: LoadDrive,
+    /// The plant time (s) at which the drive first entered Operation Enabled: the origin of
+    /// a prescribed load's path ([`LoadDrive::Motion`]); `None` until then, never cleared.
+    motion_origin: Option<f64>,
     load_force: f64,
     saturation: f64,
     travel: Option<(f64, f64)>,
@@ -215,6 +224,7 @@ impl Node {
             sensor: Sensor::new(s.sensor),
             measured: 0.0,
             load: s.load,
+            motion_origin: None,
             load_force: 0.0,
             saturation: s.saturation,
             travel: s.travel,
@@ -536,13 +546,22 @@ impl Node {
     // ----- physics -------------------------------------------------------------------------
 
     /// The load boundary for the period starting at plant time `t`, length `period`: a
-    /// prescribed motion as the chord from x_l(t) to x_l(t + T) (what `sea-model`'s
-    /// [`LoadInput`] asks for a continuous path), else the external force.
-    fn own_load_input(load: &mut LoadDrive, force: f64, t: f64, period: f64) -> LoadInput {
+    /// prescribed motion as the chord from its path at t to its path at t + T (what
+    /// `sea-model`'s [`LoadInput`] asks for a continuous path), the path's time counted from
+    /// `origin` (the drive's first Operation Enabled) and held at 0 before it; else the
+    /// external force.
+    fn own_load_input(
+        load: &mut LoadDrive,
+        origin: Option<f64>,
+        force: f64,
+        t: f64,
+        period: f64,
+    ) -> LoadInput {
         match load {
             LoadDrive::Motion(f) => {
-                let x0 = f(t);
-                let x1 = f(t + period);
+                let since = |t: f64| origin.map_or(0.0, |o| (t - o).max(0.0));
+                let x0 = f(since(t));
+                let x1 = f(since(t + period));
                 LoadInput {
                     position: x0,
                     velocity: (x1 - x0) / period,
@@ -562,7 +581,13 @@ impl Node {
         let Some(sim) = self.sim.as_mut() else {
             return;
         };
-        let input = Self::own_load_input(&mut self.load, self.load_force, sim.time(), sim.period());
+        let input = Self::own_load_input(
+            &mut self.load,
+            self.motion_origin,
+            self.load_force,
+            sim.time(),
+            sim.period(),
+        );
         // The command is the drive's clamped, finite value and the load input is finite for
         // any finite motion; a refused step (a non-finite prescribed motion) leaves the
         // plant where it was.
@@ -621,6 +646,11 @@ impl Node {
         if self.state == DriveState::FaultReactionActive {
             // The reaction (disable the power stage) takes no time here.
             self.state = drive_transition(self.state, self.controlword, previous, true);
+        }
+        if self.state == DriveState::OperationEnabled && self.motion_origin.is_none() {
+            // The physics has been advanced to the present SYNC (or, for an SDO controlword,
+            // to the last one): the path starts with the next period of physics.
+            self.motion_origin = Some(self.sim.as_ref().map_or(self.now, Simulator::time));
         }
         if was == DriveState::Fault && self.state != DriveState::Fault {
             self.error_code = 0;

@@ -7,13 +7,15 @@ mod common;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use common::Rig;
+use common::{Rig, state};
 use sea_bus::{BusMode, CanBus, LoopbackHub};
 use sea_config::RobotConfig;
 use sea_model::params::Load;
 use sea_model::plant::LoadInput;
 use sea_model::sim::Simulator;
+use sea_protocol::cia402::DriveState;
 use sea_protocol::reference_node::{self as rn, DriveKind};
+use sea_sim::from_config::Sine;
 use sea_sim::{Emulator, EmulatorError, FaultSpec, Options, Pacing};
 
 const EM: DriveKind = DriveKind::EmTorque;
@@ -77,7 +79,7 @@ const HALF_POSITION: f64 = 0.5 * rn::POSITION_SCALE * (1.0 + 1e-9);
 const HALF_DEFLECTION: f64 = 0.5 * rn::DEFLECTION_SCALE * (1.0 + 1e-9);
 
 #[test]
-fn a_prescribed_load_follows_its_motion_and_can_be_replaced() {
+fn a_prescribed_load_starts_when_its_drive_is_enabled_and_keeps_moving() {
     // 1 mm at 5 Hz on the velocity source; with zero command the motor stays at 0, so the
     // deflection is −x_l(t).
     let config = robot(
@@ -85,26 +87,52 @@ fn a_prescribed_load_follows_its_motion_and_can_be_replaced() {
         FIXED,
         r#"{ kind = "prescribed", amplitude = 0.001, frequency_hz = 5.0 }"#,
     );
+    let sine = Sine {
+        amplitude: 0.001,
+        frequency_hz: 5.0,
+    };
     let mut rig = Rig::lockstep(&config);
     rig.boot();
     rig.nmt(sea_protocol::nmt::NmtCommandSpecifier::Start, 3);
-    for k in 0..100 {
+    // Operational but not enabled for 0.3 s: the load is held at 0 (started at boot it would
+    // be 1 mm · sin(2π · 5 Hz · t), up to 1 mm away from it).
+    for k in 0..300 {
         let fb = rig.sync_feedback(3, VEL).unwrap();
-        // At SYNC k the plant has run k periods; the chord input ends exactly on x_l(kT).
-        let t = f64::from(k) * 1e-3;
-        let x_l = 0.001 * (std::f64::consts::TAU * 5.0 * t).sin();
+        assert!(fb.load_position.unwrap().abs() <= HALF_POSITION, "k {k}");
+        assert!(fb.spring_deflection.abs() <= HALF_DEFLECTION, "k {k}");
+    }
+    // Enabled at the last SYNC of the bring-up: the path's τ = 0 is that SYNC.
+    let fb = rig.bring_up(3, VEL);
+    assert!(fb.load_position.unwrap().abs() <= HALF_POSITION, "{fb:?}");
+    // From then on x_l(kT) = the ramped sine at τ = kT: the first period (0.2 s) ramps up
+    // (its peaks below 1 mm), the second is the pure sine. The chord input of each period
+    // ends exactly on the path.
+    let follows = |rig: &mut Rig, j: u32, what: &str| {
+        let fb = rig.sync_feedback(3, VEL).unwrap();
+        let x_l = sine.started_at(f64::from(j) * 1e-3);
         assert!(
             (fb.load_position.unwrap() - x_l).abs() <= HALF_POSITION,
-            "k {k}"
+            "{what}: τ {j} ms"
         );
         assert!(
             (fb.spring_deflection + x_l).abs() <= HALF_DEFLECTION,
-            "k {k}"
+            "{what}: τ {j} ms"
         );
+    };
+    for j in 1..=400 {
+        follows(&mut rig, j, "enabled");
     }
-    // A ramp of 1 mm/s from the plant's present time instead.
+    // Disabled (controlword 0: disable voltage), the drive's state does not stop the load.
+    let frames = rig.cycle(3, VEL, 0x0000, 0.0);
+    let fb = rig.feedback(&frames, 3, VEL).unwrap();
+    assert_eq!(state(fb.statusword), DriveState::SwitchOnDisabled);
+    for j in 402..=500 {
+        follows(&mut rig, j, "disabled");
+    }
+    // A ramp of 1 mm/s from τ = 0.5 s (the present) instead; its time is still counted from
+    // the drive's first enable.
     rig.emulator
-        .set_load_motion(3, |t| 1e-3 * (t - 0.099))
+        .set_load_motion(3, |tau| 1e-3 * (tau - 0.5))
         .unwrap();
     rig.sync();
     let fb = rig.sync_feedback(3, VEL).unwrap();
