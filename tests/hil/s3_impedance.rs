@@ -1,38 +1,117 @@
-//! Scenario 3: output impedance with the load moved (thesis case 2): the EM prototype under
-//! PD commanded to zero force while `sea-sim` moves its output sinusoidally (`prescribed`
-//! load, x_l = a sin(2π f t), one actuator per frequency on one classic bus). |F_l/x_l| from
-//! the frames received (the measured force fitted by `sea_client::sweep::fit_sinusoid` at
-//! the motion's phase) against sea-model's sampled impedance (`DiscreteLoop::impedance`)
-//! and, at the lowest frequency, the continuous eq. 5.8/5.14 (`analysis::em::impedance`).
+//! Scenario 3: output impedance with the load moved (thesis case 2), both prototypes
+//! commanded to zero force while `sea-sim` moves their outputs sinusoidally (`prescribed`
+//! load, one actuator per frequency): the EM prototype under PD on a classic bus, the
+//! hydro-elastic prototype under PI on the CAN FD bus. The emulator starts each motion when
+//! its drive enters Operation Enabled and fades it in over its first period (sim/README.md);
+//! the frames are measured after the slowest one's ramp.
 //!
-//! Magnitudes only: the motion's phase is the emulator's time (its SYNC count × T), which
-//! may sit a cycle off the daemon's cycle index the fit uses (10.8° at 30 Hz); the
-//! magnitude does not depend on it.
+//! Z = F_l/x_l from the frames received: the measured force and the load position of the same
+//! frames (the hydraulic FD TPDO carries x_l; on the classic bus sead reports x_m − x_s) are
+//! fitted by `sea_client::sweep::fit_sinusoid` at the motion's frequency, so magnitude and
+//! phase are those of the samples x_l(kT), F_l[k] that sea-model's sampled impedance
+//! (`DiscreteLoop::impedance`) predicts. At the lowest frequency |Z| is also compared with the
+//! continuous models — eq. 5.8/5.14 (`analysis::em::impedance`) and eq. 4.16 in dimensional
+//! form (eq. 4.8, `analysis::hydraulic::impedance`) — and the hydro-elastic |Z|/ω² with its
+//! equivalent mass m_eq = A/(K K_i K_v) (eqs. 4.20–4.21, fig. 4-6).
 
 use std::f64::consts::TAU;
 
-use sea_client::sweep::fit_sinusoid;
+use sea_client::sweep::{SineFit, fit_sinusoid};
 use sea_hil::analysis::{discrete_loop, model_of};
 use sea_hil::results::Results;
-use sea_hil::rig::{Rig, SimSpec, all, claim_and_enable, drive};
+use sea_hil::rig::{Rig, Sample, SimSpec, all, claim_and_enable, drive};
 use sea_hil::robot::{self, BusDef};
-use sea_hil::{exclusive_vcan, vcan_classic};
-use sea_model::analysis::em::impedance;
+use sea_hil::{exclusive_vcan, vcan_classic, vcan_fd};
+use sea_model::analysis::{em, hydraulic};
 use sea_model::params::{Actuator, Controller};
-use sea_model::tf::FrequencyResponse;
-use sea_plot::{FrequencyPlot, Series};
+use sea_model::tf::{Complex, FrequencyResponse};
+use sea_plot::{FrequencyPlot, Marker, Series};
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
+use sea_protocol::shm::telemetry::ActuatorTelemetry;
 
-/// (frequency Hz, amplitude m), each small enough that the motor, following the load to
-/// hold zero force, stays inside its force limit: it needs about m_m ω² a + b_m ω a of motor
-/// force (F_sat = 1350 N), 142 N at 7.5 Hz with 0.5 mm and 480 N at 30 Hz with 0.1 mm (a
-/// guest run with 0.5 mm at 30 Hz needed 2300 N: the command clamped, the motor lagged the
-/// load and |Z| came out 3.95e5 N/m, above k_s, against the linear model's 1.66e5). The
-/// motion runs from the emulator's start, also while the drive is not yet enabled: the
-/// passive actuator then resonates at ω_o = 7.5 Hz (open-loop ζ = 0.2, ×2.5), so 7.5 Hz
-/// gets 0.5 mm (a guest run with 2 mm latched the 5 mm deflection limit before enabling).
-const MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (7.5, 0.0005), (30.0, 0.0001)];
+/// The EM prototype's motions (frequency Hz, amplitude m), each small enough that the motor,
+/// following the load to hold zero force, stays inside its force limit: it needs about
+/// |m_m ω² + j b_m ω|·a of motor force (the inertial and damping terms in quadrature),
+/// against F_sat = 1350 N reduced by the back-EMF line F_sat (1 − v/V_sat) (V_sat = 0.25 m/s):
+/// 165 N of 1010 N at 1 Hz with 1 cm (v = 63 mm/s), 308 N of 1100 N at 7.5 Hz with 1 mm
+/// (47 mm/s), 457 N of 1250 N at 30 Hz with 0.1 mm (19 mm/s) — a guest run with 0.5 mm at
+/// 30 Hz needed 2300 N: the command clamped, the motor lagged the load and |Z| came out
+/// 3.95e5 N/m, above k_s, against the linear model's 1.66e5. The spring deflects |Z|·a/k_s,
+/// at most 0.06 mm of the 5 mm limit (at 30 Hz). (Before the motion started on enable,
+/// 7.5 Hz had to stay at 0.5 mm: the passive actuator resonated there while not yet
+/// enabled.)
+const EM_MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (7.5, 0.001), (30.0, 0.0001)];
+
+/// The hydro-elastic prototype's motions (frequency Hz, amplitude m): 1 Hz, where |Z| ≈
+/// m_eq ω²; 25 Hz ≈ ω_o = k_s K_sat/A² = 160 rad/s; 60 Hz, where the sampled loop's |Z| is
+/// 6.9e5 N/m = 2.4 k_s (eq. 4.8's continuous one: 3.4e5; the period's delay erodes the loop's
+/// phase there). The amplitudes keep the force |Z|·a near 7 N, 35 N and 34 N: the spring
+/// deflects at most 0.12 mm of its 9.4 mm limit, the valve current |K (1 + K_i/jω) Z|·a is
+/// 0.41, 0.27 and 0.26 mA of the 10 mA rating (the valve's flow limit Q_o = K_v · 10 mA), and
+/// the load pressure |F_l|/A stays within 1.3 % of P_s. That last bound matters: the
+/// emulator's flow law Q = q (1 − P_L/P_s) takes P_L = ±F_l/A by the sign of the flow, so the
+/// factor is 1 − |q|·F_l/(q A P_s), whose describing function changes the valve gain by up to
+/// 8/(3π)·|F_l|/(A P_s) at the motion's own frequency — ≤ 1.1 % here. A guest run with 1 mm
+/// at 25 Hz and 0.5 mm at 60 Hz (164 N and 324 N: 6 % and 12 % of P_s A) measured |Z| 5.3 %
+/// and 5.6 % below the sampled model and ∠Z 5.4° off at 60 Hz (an 11 % complex error), as
+/// that predicts (5 % and 10 %); at these amplitudes the guest measured 1.1 % and 0.6 %.
+/// A symmetric piston (A₂ = A), as eq. 4.16 assumes: with the prototype's A₂ = 0.75 A the
+/// piston's speed per flow would differ by direction, another non-linearity at the motion's
+/// frequency.
+const HYDRO_MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (25.0, 0.0002), (60.0, 0.00005)];
+
+/// Cycles of zero force between the drives' enable and the measurement: the emulator's start
+/// ramp of the slowest motion (its first period, 1 s at 1 Hz), then 0.3 s for the loops'
+/// transients (the slowest closed-loop pole, the hydro-elastic PI's near S = −0.37 ω_o =
+/// −60 rad/s of eq. 4.15's characteristic polynomial, decays 18 time constants in it).
+const SETTLE_CYCLES: u64 = 1300;
+
+/// Cycles measured: two periods at 1 Hz.
+const MEASURED_CYCLES: u64 = 2000;
+
+/// One actuator's fits over the measured frames.
+struct Measured {
+    force: SineFit,
+    motion: SineFit,
+    /// F_l/x_l as a complex ratio of the two fits' phasors, N/m.
+    z: Complex<f64>,
+    /// Relative standard error of z (of |z| as a fraction, of ∠z in rad), the residuals taken
+    /// as white: √(2/N)·√((σ_F/A_F)² + (σ_x/A_x)²).
+    sigma: f64,
+}
+
+fn measure(samples: &[Sample], index: usize, freq_hz: f64, period: f64) -> Measured {
+    let fit = |value: fn(&ActuatorTelemetry) -> f64| {
+        fit_sinusoid(samples.iter().map(|s| {
+            (
+                TAU * freq_hz * s.cycle as f64 * period,
+                value(&s.actuators[index]),
+            )
+        }))
+        .expect("fit")
+    };
+    let force = fit(|a| a.measured_force);
+    let motion = fit(|a| a.load_position);
+    // y = a sin φ + b cos φ is Im((a + j b) e^{jφ}): the phasor is a + j b.
+    let phasor = |f: &SineFit| Complex::new(f.sin, f.cos);
+    let z = phasor(&force) / phasor(&motion);
+    let sigma = (2.0 / force.samples as f64).sqrt()
+        * ((force.residual_rms / force.amplitude).powi(2)
+            + (motion.residual_rms / motion.amplitude).powi(2))
+        .sqrt();
+    Measured {
+        force,
+        motion,
+        z,
+        sigma,
+    }
+}
+
+/// An angle in [−180°, 180°).
+fn wrap_deg(d: f64) -> f64 {
+    (d + 180.0).rem_euclid(360.0) - 180.0
+}
 
 #[test]
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
@@ -41,36 +120,50 @@ fn vcan_s3_output_impedance_matches_the_model() {
     let mut text = robot::header(
         "hil-s3",
         1000.0,
-        &[BusDef::new("b", &vcan_classic(), false)],
+        &[
+            BusDef::new("em", &vcan_classic(), false),
+            BusDef::new("hydro", &vcan_fd(), true),
+        ],
     );
-    for (i, (f, a)) in MOTIONS.iter().enumerate() {
+    let load = |(f, a): (f64, f64)| {
+        format!("kind = \"prescribed\", amplitude = {a:?}, frequency_hz = {f:?}")
+    };
+    for (i, &m) in EM_MOTIONS.iter().enumerate() {
         text += &robot::em(
             &format!("em{i}"),
-            "b",
+            "em",
             (i + 1) as u8,
             robot::EM_PD,
-            &format!("kind = \"prescribed\", amplitude = {a:?}, frequency_hz = {f:?}"),
+            &load(m),
+            "",
+        );
+    }
+    for (i, &m) in HYDRO_MOTIONS.iter().enumerate() {
+        text += &robot::hydro(
+            &format!("hydro{i}"),
+            "hydro",
+            (i + 1) as u8,
+            robot::HYDRO_PI,
+            &load(m),
+            1.2903e-4,
             "",
         );
     }
     let mut rig = Rig::start(
         "s3_impedance",
         &text,
-        &[SimSpec {
-            bus: "b".into(),
-            faults: vec![],
-        }],
+        &[SimSpec::plain("em"), SimSpec::plain("hydro")],
     );
     let period = rig.config().rt().period_s;
     let mut client = rig.client();
     rig.wait_ready(&mut client);
-    let mask = ActuatorMask::first(MOTIONS.len());
+    let n = EM_MOTIONS.len() + HYDRO_MOTIONS.len();
+    let mask = ActuatorMask::first(n);
     claim_and_enable(&mut client, mask);
-    // 0.5 s for the loop to settle on the motion, then 2 s (two periods at 1 Hz) measured.
-    drive(&mut client, 500, |_, _| {
+    drive(&mut client, SETTLE_CYCLES, |_, _| {
         all(mask, ActuatorSetpoint::force(0.0))
     });
-    let samples = drive(&mut client, 2000, |_, _| {
+    let samples = drive(&mut client, MEASURED_CYCLES, |_, _| {
         all(mask, ActuatorSetpoint::force(0.0))
     });
     let config = rig.config().clone();
@@ -78,93 +171,193 @@ fn vcan_s3_output_impedance_matches_the_model() {
     rig.stop();
 
     let mut results = Results::new("s3_impedance");
-    let mut measured = Vec::new();
-    let mut csv = Vec::new();
-    let dl = discrete_loop(&config, 0);
-    let m = model_of(&config, 0);
-    let (Actuator::Em(p), Controller::PD { kp, kd, .. }) = (&m.actuator, &m.controller) else {
-        panic!("EM PD expected")
-    };
-    let cont = impedance(p, *kp, *kd).expect("eq. 5.8");
-    for (i, (f, a)) in MOTIONS.iter().enumerate() {
-        let fit = fit_sinusoid(samples.iter().map(|s| {
-            (
-                TAU * f * s.cycle as f64 * period,
-                s.actuators[i].measured_force,
-            )
-        }))
-        .expect("fit");
-        let z = fit.amplitude / a;
-        let model = dl.impedance().at(TAU * f).norm();
-        // Relative standard error of the amplitude from the residual (white): √(2/N)·σ/A.
-        let sigma = (2.0 / fit.samples as f64).sqrt() * fit.residual_rms / fit.amplitude;
-        eprintln!(
-            "s3: {f} Hz: |Z| {z:.1} N/m (model {model:.1}), {} frames, r² {:.4}",
-            fit.samples, fit.r2
-        );
-        results.check(
-            "eqs. 5.8/5.14, fig. 5-8",
-            &format!("|Z| at {f} Hz (N/m)"),
-            "—",
-            model,
-            z,
-            // 5 % of the model: the emulator's RK4 micro-steps and its prescribed motion
-            // sampled per micro-step against the model's exact plant response (sead's
-            // in-process tests agree to 3 %), plus 2 % for the motor's back-EMF line
-            // (0.1 of V_sat: F_sat/V_sat·v against b_m), plus 3 σ of the fit.
-            0.05 * model + 3.0 * sigma * z,
-            "5 % (integration, back-EMF at 0.1 V_sat) + 3 σ of the fit",
-        );
-        if i == 0 {
-            let c = cont.at(TAU * f).norm();
-            results.check(
-                "eq. 5.8, fig. 1-5",
-                &format!("|Z| at {f} Hz vs the continuous model (N/m)"),
-                "mass + damper at low frequency",
-                c,
-                z,
-                0.05 * c + 3.0 * sigma * z,
-                "as above; sampling is negligible at 1 Hz",
+    let halves = [
+        ("EM", 0, &EM_MOTIONS[..]),
+        ("hydro-elastic", EM_MOTIONS.len(), &HYDRO_MOTIONS[..]),
+    ];
+    for (name, first, motions) in halves {
+        let dl = discrete_loop(&config, first);
+        let m = model_of(&config, first);
+        let (cont, m_eq, figure) = match (&m.actuator, &m.controller) {
+            (Actuator::Em(p), Controller::PD { kp, kd, .. }) => (
+                em::impedance(p, *kp, *kd).expect("eq. 5.8"),
+                None,
+                "eqs. 5.8/5.14, fig. 5-8",
+            ),
+            (Actuator::Hydraulic(p), Controller::PI { k, ki, .. }) => (
+                hydraulic::impedance(p, *k, *ki).expect("eq. 4.8"),
+                Some(hydraulic::equivalent_mass(p, *k, *ki).expect("eq. 4.21")),
+                "eqs. 4.8/4.16, fig. 4-6",
+            ),
+            other => panic!("EM PD or hydraulic PI expected, got {other:?}"),
+        };
+        let mut points = Vec::new();
+        let mut csv = Vec::new();
+        for (j, &(f, a)) in motions.iter().enumerate() {
+            let i = first + j;
+            let w = TAU * f;
+            let r = measure(&samples, i, f, period);
+            let model = dl.impedance().at(w);
+            let c = cont.at(w);
+            let z = r.z.norm();
+            eprintln!(
+                "s3: {name} {f} Hz: |Z| {z:.1} N/m ∠{:.2}° (sampled model {:.1} ∠{:.2}°, \
+                 continuous {:.1} ∠{:.2}°); x_l {:.4} mm of {:.4}; {} frames, r² F {:.5} x {:.6}",
+                r.z.arg().to_degrees(),
+                model.norm(),
+                model.arg().to_degrees(),
+                c.norm(),
+                c.arg().to_degrees(),
+                r.motion.amplitude * 1e3,
+                a * 1e3,
+                r.force.samples,
+                r.force.r2,
+                r.motion.r2,
             );
+            results.check(
+                figure,
+                &format!("{name}: x_l amplitude at {f} Hz, from the frames (mm)"),
+                "—",
+                a * 1e3,
+                r.motion.amplitude * 1e3,
+                // The frames sample the path itself (the chord input ends on it each period),
+                // up to the PDO's counts (0.1 µm of position, 0.5 µm of deflection on the
+                // classic bus's x_m − x_s); a window reaching into the start ramp would see
+                // the amplitude reduced.
+                (0.01 * a + 3.0 * (2.0 / r.motion.samples as f64).sqrt() * r.motion.residual_rms)
+                    * 1e3,
+                "1 % + 3 σ of the fit: the path's samples, PDO counts",
+            );
+            results.check(
+                figure,
+                &format!("{name}: |Z| at {f} Hz (N/m)"),
+                "—",
+                model.norm(),
+                z,
+                // 5 % of the model: the emulator's RK4 micro-steps against the model's exact
+                // plant response (sead's in-process tests agree to 3 %), plus 2 % for what
+                // the linear model leaves out: the EM's back-EMF line (far from binding) and
+                // the valve's flow factor (≤ 1.1 %; see the amplitudes), plus 3 σ of the fits.
+                0.05 * model.norm() + 3.0 * r.sigma * z,
+                "5 % (integration 3 %, back-EMF and flow-law factor 2 %) + 3 σ of the fits",
+            );
+            let dphase = wrap_deg(r.z.arg().to_degrees() - model.arg().to_degrees());
+            results.check(
+                figure,
+                &format!("{name}: ∠Z − sampled model at {f} Hz (deg)"),
+                "—",
+                0.0,
+                dphase,
+                // x_l and F_l come from the same frames, so no timing between the emulator
+                // and sead enters; 3° is the 5 % magnitude allowance as an angle
+                // (atan 0.05 = 2.9°): a complex error of 5 % may turn the ratio that far.
+                3.0 + 3.0 * r.sigma.to_degrees(),
+                "3° (the 5 % above as an angle) + 3 σ of the fits",
+            );
+            if j == 0 {
+                results.check(
+                    figure,
+                    &format!("{name}: |Z| at {f} Hz vs the continuous model (N/m)"),
+                    "mass-like at low frequency",
+                    c.norm(),
+                    z,
+                    // The sampled and continuous models differ by the period's delay and
+                    // hold, ~1.5 ωT = 0.5° at 1 Hz: negligible in magnitude.
+                    0.05 * c.norm() + 3.0 * r.sigma * z,
+                    "as above; sampling is negligible at 1 Hz",
+                );
+                if let Some(m_eq) = m_eq {
+                    eprintln!(
+                        "s3: {name} {f} Hz: continuous |Z|/(m_eq ω²) = {:.4} (m_eq {m_eq:.2} kg)",
+                        c.norm() / (m_eq * w * w)
+                    );
+                    results.check(
+                        "eqs. 4.20–4.21, figs. 4-6, 4-7",
+                        &format!("{name}: equivalent mass |Z|/ω² at {f} Hz (kg)"),
+                        "20 kg (§4.4.1, with its K; 17.5 kg with fig. 4-5's K)",
+                        m_eq,
+                        z / (w * w),
+                        // m_eq ω² is eq. 4.16's low-frequency limit; at 1 Hz eq. 4.8 lies
+                        // 0.5 % below it (the valve lag and the integral zero, printed above).
+                        0.05 * m_eq + 3.0 * r.sigma * z / (w * w),
+                        "5 % (integration; eq. 4.16 is 0.5 % below m_eq ω² at 1 Hz) + 3 σ",
+                    );
+                }
+            }
+            points.push((f, 20.0 * z.log10()));
+            csv.push(vec![
+                f,
+                a,
+                r.motion.amplitude,
+                z,
+                r.z.arg().to_degrees(),
+                model.norm(),
+                model.arg().to_degrees(),
+                c.norm(),
+                r.force.r2,
+                r.motion.r2,
+                r.force.samples as f64,
+            ]);
         }
-        measured.push((*f, 20.0 * z.log10()));
-        csv.push(vec![*f, *a, z, model, fit.r2, fit.samples as f64]);
-    }
-    let grid: Vec<f64> = (0..100)
-        .map(|j| 0.5 * 400f64.powf(j as f64 / 99.0))
-        .collect();
-    let plot = FrequencyPlot {
-        title: "EM prototype output impedance, F_d = 0 (fig. 5-8)".into(),
-        y_label: "|F_l/x_l| (dB re 1 N/m)".into(),
-        series: vec![
+        let stem = if m_eq.is_some() {
+            "impedance_hydro"
+        } else {
+            "impedance_em"
+        };
+        let grid: Vec<f64> = (0..100)
+            .map(|j| 0.5 * 400f64.powf(j as f64 / 99.0))
+            .collect();
+        let db = |z: Complex<f64>| 20.0 * z.norm().log10();
+        let mut series = vec![
             Series::line(
-                "sea-model discrete",
+                "sea-model sampled",
                 grid.iter()
-                    .map(|&f| (f, 20.0 * dl.impedance().at(TAU * f).norm().log10()))
+                    .map(|&f| (f, db(dl.impedance().at(TAU * f))))
                     .collect(),
             ),
             Series::dashed(
-                "continuous eq. 5.8",
-                grid.iter()
-                    .map(|&f| (f, 20.0 * cont.at(TAU * f).norm().log10()))
-                    .collect(),
+                "continuous",
+                grid.iter().map(|&f| (f, db(cont.at(TAU * f)))).collect(),
             ),
-            Series::markers("measured through sead", measured),
-        ],
-        ..FrequencyPlot::default()
-    };
-    results.frequency_plot("impedance", &plot);
-    results.csv(
-        "impedance",
-        &[
-            "freq_hz",
-            "amplitude_m",
-            "z_n_per_m",
-            "model_n_per_m",
-            "r2",
-            "samples",
-        ],
-        csv,
-    );
+        ];
+        let mut markers = Vec::new();
+        if let (Some(m_eq), Actuator::Hydraulic(p)) = (m_eq, &m.actuator) {
+            series.push(Series::dashed(
+                "m_eq ω² (eq. 4.20)",
+                grid.iter()
+                    .filter(|&&f| f <= 20.0)
+                    .map(|&f| (f, 20.0 * (m_eq * (TAU * f).powi(2)).log10()))
+                    .collect(),
+            ));
+            let wo = hydraulic::large_force_bandwidth(p).expect("eq. 4.13");
+            markers.push(Marker::new(wo / TAU, "ω_o"));
+        }
+        series.push(Series::markers("measured through sead", points));
+        let plot = FrequencyPlot {
+            title: format!("{name} prototype output impedance, F_d = 0 ({figure})"),
+            y_label: "|F_l/x_l| (dB re 1 N/m)".into(),
+            series,
+            markers,
+            ..FrequencyPlot::default()
+        };
+        results.frequency_plot(stem, &plot);
+        results.csv(
+            stem,
+            &[
+                "freq_hz",
+                "amplitude_m",
+                "x_l_fitted_m",
+                "z_n_per_m",
+                "z_phase_deg",
+                "model_n_per_m",
+                "model_phase_deg",
+                "continuous_n_per_m",
+                "r2_force",
+                "r2_motion",
+                "samples",
+            ],
+            csv,
+        );
+    }
     results.finish();
 }
