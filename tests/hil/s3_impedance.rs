@@ -178,16 +178,20 @@ fn vcan_s3_output_impedance_matches_the_model() {
     for (name, first, motions) in halves {
         let dl = discrete_loop(&config, first);
         let m = model_of(&config, first);
-        let (cont, m_eq, figure) = match (&m.actuator, &m.controller) {
+        // The continuous model, the equivalent mass (hydraulic), the thesis's figure and what
+        // it says of the low-frequency impedance.
+        let (cont, m_eq, figure, low) = match (&m.actuator, &m.controller) {
             (Actuator::Em(p), Controller::PD { kp, kd, .. }) => (
                 em::impedance(p, *kp, *kd).expect("eq. 5.8"),
                 None,
                 "eqs. 5.8/5.14, fig. 5-8",
+                "mass + damper at low frequency",
             ),
             (Actuator::Hydraulic(p), Controller::PI { k, ki, .. }) => (
                 hydraulic::impedance(p, *k, *ki).expect("eq. 4.8"),
                 Some(hydraulic::equivalent_mass(p, *k, *ki).expect("eq. 4.21")),
                 "eqs. 4.8/4.16, fig. 4-6",
+                "a mass at low frequency (40 dB/dec)",
             ),
             other => panic!("EM PD or hydraulic PI expected, got {other:?}"),
         };
@@ -258,7 +262,7 @@ fn vcan_s3_output_impedance_matches_the_model() {
                 results.check(
                     figure,
                     &format!("{name}: |Z| at {f} Hz vs the continuous model (N/m)"),
-                    "mass-like at low frequency",
+                    low,
                     c.norm(),
                     z,
                     // The sampled and continuous models differ by the period's delay and
