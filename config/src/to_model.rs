@@ -80,7 +80,8 @@ pub enum GainSource {
     },
 }
 
-/// The sinusoidal motion of a `prescribed` load, x_l = a·sin(2πft) (the model's
+/// The sinusoidal motion of a `prescribed` load, x_l = a·sin(2πft) with t from the drive's
+/// enable (sea-sim starts it there and fades it in over the first period; the model's
 /// [`model::Load::Prescribed`] takes the motion as a per-step input).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PrescribedMotion {

@@ -452,7 +452,9 @@ pub struct EndStop {
 pub enum Load {
     /// Output fixed (x_l = 0): closed-loop bandwidth tests (default).
     Fixed,
-    /// Output moved sinusoidally, x_l = a·sin(2πft): output impedance tests.
+    /// Output moved sinusoidally, x_l = a·sin(2πft) with t from the drive's enable (the
+    /// emulator holds it at 0 until then and fades it in over the first period): output
+    /// impedance tests.
     Prescribed {
         /// Amplitude a in m, > 0.
         amplitude: f64,

@@ -45,11 +45,13 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
     ),
     (
         "s3_impedance",
-        "Scenario 3 — output impedance with the load moved (eqs. 5.8/5.14, fig. 5-8)",
-        "The EM prototype at zero desired force while the emulator moves its output \
-         sinusoidally at 1, 7.5 and 30 Hz (amplitudes small enough for the motor to follow \
-         unsaturated): |F_l/x_l| against sea-model's sampled impedance and, at 1 Hz, the \
-         continuous eq. 5.8.",
+        "Scenario 3 — output impedance with the load moved (eqs. 5.8/5.14, 4.8/4.16, 4.20–4.21; figs. 5-8, 4-6)",
+        "Both prototypes at zero desired force while the emulator moves their outputs \
+         sinusoidally from their enable (ramped in over one period): EM PD at 1, 7.5 and 30 Hz; \
+         hydro-elastic PI at 1, 25 (≈ ω_o) and 60 Hz, with amplitudes small enough that nothing \
+         saturates and the flow law stays linear. Z = F_l/x_l in magnitude and phase from the \
+         same frames, against sea-model's sampled impedance; at 1 Hz against the continuous \
+         eqs. 5.8 and 4.8, and the hydro-elastic |Z|/ω² against m_eq (eq. 4.21).",
     ),
     (
         "s4_inertial",
@@ -208,11 +210,15 @@ fn main() -> ExitCode {
         }
     }
     md.push_str(
-        "## Not covered yet\n\n\
-         - The hydro-elastic prototype's output impedance and equivalent mass with the load \
-         moved (fig. 4-6): the emulator's prescribed motion starts with the emulator, before \
-         the drive is enabled, and against the closed valve it loads the spring past its \
-         deflection limit.\n\
+        "## Limits of this validation\n\n\
+         - The emulator's spring, mass and end stops are lossless: after the drop test's first \
+         impact the mass keeps bouncing on the spring (the thesis's bounces die out, fig. \
+         4-18), so only the first impact is compared.\n\
+         - The stiff load cell of scenario 6 runs on the emulator's plant offline: sead's 1 kHz \
+         frames cannot sample a 0.7 ms impact.\n\
+         - The hydro-elastic impedance of scenario 3 uses amplitudes that keep the flow law \
+         linear (|F_l| within 1.3 % of P_s A): larger ones need a nonlinear prediction of the \
+         prescribed-motion loop, which the suite does not have.\n\
          - A scenario missing above did not produce rows in the last guest run.\n",
     );
     let out = docs.join("validation.md");
