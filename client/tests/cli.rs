@@ -9,6 +9,7 @@ mod common;
 use common::{IpcEnv, SimDaemon, describe, json, workspace_path};
 use sea_client::cli::step::{predicted_step, step_metrics};
 use sea_config::RobotConfig;
+use sea_protocol::shm::CONTRACT_VERSION;
 use sea_record::{Recorded, read_file};
 use serde_json::Value;
 
@@ -29,7 +30,7 @@ fn every_subcommand_against_sead_sim() {
     let s = json(&sim.sea(&["status", "--json"]));
     assert_eq!(s["instance"], "sim", "{s}");
     assert_eq!(s["daemon_pid"], pid, "{s}");
-    assert_eq!(s["contract_version"], 1, "{s}");
+    assert_eq!(s["contract_version"], CONTRACT_VERSION, "{s}");
     assert!((f(&s["period_s"]) - 1e-3).abs() < 1e-12, "{s}");
     assert!(s["timing"]["cycle"].as_u64().unwrap() > 0, "{s}");
     assert!(s["degraded"].is_array(), "{s}");
