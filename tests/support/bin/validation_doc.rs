@@ -64,7 +64,7 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
     ),
     (
         "s5_stiction",
-        "Scenario 5 — internal force-error rejection (fig. 5-10)",
+        "Scenario 5, EM — internal force-error rejection (fig. 5-10)",
         "The EM prototype with static friction F_s = F_c = 100 N, five gains K_p = κ² (κ = \
          2…6) at once (five actuators on two buses): the steady-state error after a step sits \
          at the stick band's edge F_s/(K_p+1) (eq. 5.28) where the sampled loop is well damped \
@@ -73,7 +73,7 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
     ),
     (
         "s5_hunting",
-        "Scenario 5, hydraulic — PI hunting under piston stiction, removed by dither (fig. 4-13)",
+        "Scenario 5, hydro-elastic — PI hunting under piston stiction, removed by dither (fig. 4-13)",
         "Two hydro-elastic prototypes under PI, load fixed, piston static friction 15 N and \
          sliding friction 3 N (stick-slip), a 100 N step; the second with the thesis's dither \
          (1 % of rated current at 100 Hz). The force's mean over each dither period in the \
@@ -170,7 +170,8 @@ fn main() -> ExitCode {
          so a missed frame is a missing sample, never a shifted one; tolerances on instants \
          (rise, settling) include the spacing of the received samples around them. A step's \
          cycle is dated exactly from the setpoint age in telemetry (the step is published \
-         once). (`sead --record` writes every cycle to MCAP; the suite does not use it yet.)\n",
+         once). Scenario 6, whose impact lasts 25 ms, reads sead's own recording of every cycle \
+         (`sead --record`, MCAP, written from the RT thread) instead.\n",
         rows.len()
     );
     for (scenario, rows) in &by {
