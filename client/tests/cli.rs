@@ -31,6 +31,12 @@ fn every_subcommand_against_sead_sim() {
     assert_eq!(s["instance"], "sim", "{s}");
     assert_eq!(s["daemon_pid"], pid, "{s}");
     assert_eq!(s["contract_version"], CONTRACT_VERSION, "{s}");
+    // sead --sim runs examples/sim-robot.toml, named by its absolute path.
+    let robot = s["robot_file"].as_str().unwrap_or_default();
+    assert!(
+        robot.starts_with('/') && robot.ends_with("examples/sim-robot.toml"),
+        "{s}"
+    );
     assert!((f(&s["period_s"]) - 1e-3).abs() < 1e-12, "{s}");
     assert!(s["timing"]["cycle"].as_u64().unwrap() > 0, "{s}");
     assert!(s["degraded"].is_array(), "{s}");

@@ -18,7 +18,7 @@ use sea_protocol::reference_node::DriveKind;
 use sea_protocol::shm::control::{ControlResult, GainBounds, GainField, Gains, GainsRejection};
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds};
 use sea_protocol::shm::telemetry::{FaultFlags, TelemetryFrame};
-use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, FixedName};
+use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, FixedName, FixedPath};
 use sead::ipc::{IpcDaemon, IpcError, IpcOptions};
 use sead::ports::{
     ActuatorDescription, DaemonDescription, Ownership, ReleaseReason, RtCommand, RtReply,
@@ -144,6 +144,7 @@ fn description(instance: &str) -> DaemonDescription {
     DaemonDescription {
         instance: FixedName::new(instance).unwrap(),
         period_ns: 1_000_000,
+        robot_file: FixedPath::new("/etc/sead/ipc-test.toml"),
         actuators: vec![a("hip"), a("knee"), a("ankle")],
     }
 }
@@ -315,9 +316,20 @@ fn claim_enable_setpoint_and_the_second_claimant_is_told_by_whom() {
     assert_eq!(a.info().actuator_count, ACTUATORS as u32);
     assert_eq!(a.info().daemon_epoch, 11);
     assert_eq!(a.info().actuator_names[1].as_str(), Ok("knee"));
+    assert_eq!(
+        a.info().robot_file.as_str(),
+        Some("/etc/sead/ipc-test.toml")
+    );
 
     a.claim(mask(&[0, 1])).unwrap();
     assert_eq!(daemon.ownership.owner(0), a.client_id());
+    // The daemon's description names the owners and their processes.
+    let info = *b.refresh_info().unwrap();
+    assert_eq!(info.owners[..3], [a.client_id(), a.client_id(), 0]);
+    assert_eq!(
+        info.owner_pids[..3],
+        [std::process::id(), std::process::id(), 0]
+    );
     let refused = b.claim(mask(&[1, 2])).unwrap_err();
     assert_eq!(
         refused,

@@ -84,7 +84,9 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // Absolute, so that clients shown the robot file (DaemonInfo) need not know sead's cwd.
     let path = args.config.clone().unwrap_or_else(|| SIM_ROBOT.to_string());
+    let path = std::fs::canonicalize(&path).map_or(path, |p| p.display().to_string());
     let config = match RobotConfig::from_file(&path) {
         Ok(c) => c,
         Err(e) => {

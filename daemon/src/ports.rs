@@ -26,7 +26,7 @@ use sea_protocol::reference_node::DriveKind;
 use sea_protocol::shm::control::{ControlResult, DaemonInfo, GainBounds, Gains};
 use sea_protocol::shm::setpoint::{SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
-use sea_protocol::shm::{ActuatorMask, FixedName, MAX_ACTUATORS};
+use sea_protocol::shm::{ActuatorMask, FixedName, FixedPath, MAX_ACTUATORS};
 
 /// Setpoint frames the RT loop takes per cycle at most (one, the newest, per client).
 pub const MAX_CLIENTS: usize = 16;
@@ -283,13 +283,16 @@ pub struct DaemonDescription {
     pub instance: FixedName,
     /// Loop period, ns.
     pub period_ns: u64,
+    /// The robot file the daemon runs.
+    pub robot_file: FixedPath,
     /// Per actuator index, in configuration order (at most [`MAX_ACTUATORS`]).
     pub actuators: Vec<ActuatorDescription>,
 }
 
 impl DaemonDescription {
     /// The info clients get in every control response (and recordings in `/sea/info`): this
-    /// description with the run's epoch, degraded flags and current owners.
+    /// description with the run's epoch, degraded flags and current owners (their process
+    /// ids are the control thread's to add: it knows the clients).
     pub fn info(&self, daemon_epoch: u64, degraded: u32, ownership: &Ownership) -> DaemonInfo {
         let mut info = DaemonInfo::EMPTY;
         info.actuator_count = self.actuators.len() as u32;
@@ -298,6 +301,7 @@ impl DaemonDescription {
         info.daemon_pid = std::process::id();
         info.degraded = degraded;
         info.instance = self.instance;
+        info.robot_file = self.robot_file;
         for (i, a) in self.actuators.iter().enumerate() {
             if let (Some(kind), Some(name), Some(owner)) = (
                 info.actuator_kinds.get_mut(i),

@@ -39,7 +39,7 @@ use sea_protocol::reference_node::{self as rn, DriveKind};
 use sea_protocol::sdo::ObjectAddr;
 use sea_protocol::shm::control::GainBounds;
 use sea_protocol::shm::setpoint::SetpointBounds;
-use sea_protocol::shm::{FixedName, MAX_ACTUATORS};
+use sea_protocol::shm::{FixedName, FixedPath, MAX_ACTUATORS};
 
 use crate::budget::{self, BusTiming, CycleLoad};
 use crate::ports::{ActuatorDescription, DaemonDescription};
@@ -151,6 +151,8 @@ pub struct RtPlan {
     pub buses: Vec<BusPlan>,
     /// The actuators, in file order (their index is the contract's actuator index).
     pub actuators: Vec<ActuatorPlan>,
+    /// The robot file the plan was made from, as the config names it.
+    pub robot_file: String,
 }
 
 impl RtPlan {
@@ -218,6 +220,7 @@ impl RtPlan {
             pacing: rt.pacing,
             buses,
             actuators,
+            robot_file: config.file().to_owned(),
         })
     }
 
@@ -226,6 +229,7 @@ impl RtPlan {
         DaemonDescription {
             instance: self.instance,
             period_ns: self.period_ns,
+            robot_file: FixedPath::new(&self.robot_file),
             actuators: self
                 .actuators
                 .iter()

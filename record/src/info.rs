@@ -18,6 +18,7 @@ pub const INFO_SCHEMA: &str = r#"{
   "type": "object",
   "properties": {
     "instance": { "type": ["string", "null"] },
+    "robot_file": { "type": ["string", "null"], "description": "the robot file sead runs" },
     "contract_version": { "type": "integer" },
     "actuator_count": { "type": "integer" },
     "period_ns": { "type": "integer" },
@@ -33,7 +34,8 @@ pub const INFO_SCHEMA: &str = r#"{
           "name": { "type": ["string", "null"] },
           "kind": { "type": "string" },
           "kind_raw": { "type": "integer" },
-          "owner_client_id": { "type": "integer" }
+          "owner_client_id": { "type": "integer" },
+          "owner_pid": { "type": "integer", "description": "0: unowned or unknown" }
         }
       }
     }
@@ -51,6 +53,22 @@ fn name_json(out: &mut String, name: &FixedName) {
     }
 }
 
+/// `text` as a JSON string literal into `out`.
+fn string_json(out: &mut String, text: &str) {
+    out.push('"');
+    for c in text.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(out, "\\u{:04x}", c as u32);
+            }
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+}
+
 fn kind_name(raw: u8) -> &'static str {
     match DriveKind::from_raw(raw) {
         Some(DriveKind::EmTorque) => "em_torque",
@@ -65,6 +83,11 @@ pub fn info_json(info: &DaemonInfo, out: &mut String) {
     out.clear();
     out.push_str("{\"instance\":");
     name_json(out, &info.instance);
+    out.push_str(",\"robot_file\":");
+    match info.robot_file.as_str() {
+        Some(path) => string_json(out, path),
+        None => out.push_str("null"),
+    }
     let _ = write!(
         out,
         ",\"contract_version\":{},\"actuator_count\":{},\"period_ns\":{},\"daemon_epoch\":{},\
@@ -85,10 +108,11 @@ pub fn info_json(info: &DaemonInfo, out: &mut String) {
         name_json(out, &info.actuator_names[i]);
         let _ = write!(
             out,
-            ",\"kind\":\"{}\",\"kind_raw\":{},\"owner_client_id\":{}}}",
+            ",\"kind\":\"{}\",\"kind_raw\":{},\"owner_client_id\":{},\"owner_pid\":{}}}",
             kind_name(info.actuator_kinds[i]),
             info.actuator_kinds[i],
-            info.owners[i]
+            info.owners[i],
+            info.owner_pids[i]
         );
     }
     out.push_str("]}");
@@ -97,6 +121,7 @@ pub fn info_json(info: &DaemonInfo, out: &mut String) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sea_protocol::shm::FixedPath;
 
     #[test]
     fn json_lists_the_configured_actuators() {
@@ -109,15 +134,18 @@ mod tests {
         info.actuator_names[0] = FixedName::new("knee").unwrap();
         info.actuator_names[2] = FixedName::new("unused").unwrap();
         info.owners[0] = 5;
+        info.owner_pids[0] = 4321;
+        info.robot_file = FixedPath::new("/etc/sead/a \"quoted\"\\path.toml");
         let mut s = String::new();
         info_json(&info, &mut s);
         assert_eq!(
             s,
-            "{\"instance\":\"bench\",\"contract_version\":2,\"actuator_count\":2,\
+            "{\"instance\":\"bench\",\"robot_file\":\"/etc/sead/a \\\"quoted\\\"\\\\path.toml\",\
+             \"contract_version\":2,\"actuator_count\":2,\
              \"period_ns\":1000000,\"daemon_epoch\":0,\"daemon_pid\":0,\"degraded\":0,\
              \"actuators\":[{\"index\":0,\"name\":\"knee\",\"kind\":\"em_torque\",\"kind_raw\":1,\
-             \"owner_client_id\":5},{\"index\":1,\"name\":null,\"kind\":\"unknown\",\
-             \"kind_raw\":9,\"owner_client_id\":0}]}"
+             \"owner_client_id\":5,\"owner_pid\":4321},{\"index\":1,\"name\":null,\
+             \"kind\":\"unknown\",\"kind_raw\":9,\"owner_client_id\":0,\"owner_pid\":0}]}"
         );
     }
 }

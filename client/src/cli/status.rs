@@ -46,13 +46,21 @@ pub fn next_frame(client: &mut Client) -> Result<TelemetryFrame, CliError> {
     }
 }
 
-/// The owner of a client id, as JSON (`null` if unowned). sea-client ids carry their
-/// process id in the upper 32 bits; other clients may not, so it is reported as such.
-pub fn owner_json(client_id: u64) -> Value {
+/// The process id of actuator `i`'s owner `client_id`: the one the daemon knows from the
+/// claim (`DaemonInfo::owner_pids`), else the one sea-client ids carry in their upper 32 bits
+/// (a daemon info from before the claim).
+pub fn owner_pid(info: &DaemonInfo, i: usize, client_id: u64) -> u32 {
+    match info.owner_pids.get(i) {
+        Some(&pid) if pid != 0 && info.owners.get(i) == Some(&client_id) => pid,
+        _ => (client_id >> 32) as u32,
+    }
+}
+
+/// The owner `client_id` with its process id `pid`, as JSON (`null` if unowned).
+pub fn owner_json(client_id: u64, pid: u32) -> Value {
     if client_id == 0 {
         return Value::Null;
     }
-    let pid = (client_id >> 32) as u32;
     json!({
         "client_id": client_id,
         "pid": pid,
@@ -78,7 +86,7 @@ pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
                 "faults": fault_names(a.faults),
                 "fault_bits": a.faults,
                 "last_emcy_code": a.last_emcy_code,
-                "owner": owner_json(a.owner_client_id),
+                "owner": owner_json(a.owner_client_id, owner_pid(info, i, a.owner_client_id)),
                 "mode": mode_name(a.mode),
                 "measured_force_n": a.measured_force,
                 "desired_force_n": a.desired_force,
@@ -102,6 +110,7 @@ pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
         .collect();
     json!({
         "instance": info.instance.as_str().unwrap_or("?"),
+        "robot_file": info.robot_file.as_str(),
         "daemon_pid": info.daemon_pid,
         "contract_version": info.contract_version,
         "daemon_epoch": info.daemon_epoch,
@@ -129,6 +138,7 @@ pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
     let degraded = degraded_names(t.degraded | info.degraded);
     let mut s = format!(
         "sead {:?}: pid {}, contract v{}, period {:.3} ms, cycle {}\n\
+         robot file: {}\n\
          loop: last period {:.1} µs, wake latency {:.1} µs (max {:.1}), compute {:.1} µs (max {:.1}), overruns {}\n\
          degraded: {}\n",
         info.instance.as_str().unwrap_or("?"),
@@ -136,6 +146,11 @@ pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
         info.contract_version,
         info.period_ns as f64 * 1e-6,
         t.cycle,
+        match info.robot_file.as_str() {
+            Some("") => "built in",
+            Some(p) => p,
+            None => "(not UTF-8)",
+        },
         us(t.last_period_ns),
         us(t.wake_latency_ns),
         us(t.wake_latency_max_ns),
@@ -154,7 +169,7 @@ pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
         let owner = if a.owner_client_id == 0 {
             "unowned".to_string()
         } else {
-            let pid = (a.owner_client_id >> 32) as u32;
+            let pid = owner_pid(info, i, a.owner_client_id);
             format!(
                 "owned by {} (pid {pid})",
                 process_name(pid).unwrap_or_else(|| format!("client {:#x}", a.owner_client_id))
@@ -203,4 +218,39 @@ fn status(args: &Args) -> Result<(), CliError> {
 /// Runs `sea status`.
 pub fn run(args: &Args) -> ExitCode {
     finish(status(args), args.json)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sea_protocol::shm::{FixedName, FixedPath};
+
+    #[test]
+    fn the_text_names_the_robot_file_and_the_owner_s_process() {
+        let mut info = DaemonInfo::EMPTY;
+        info.instance = FixedName::new("bench").unwrap();
+        info.actuator_count = 1;
+        info.period_ns = 1_000_000;
+        info.actuator_names[0] = FixedName::new("knee").unwrap();
+        info.robot_file = FixedPath::new("/etc/sead/robot.toml");
+        let client = (7u64 << 32) | 1;
+        info.owners[0] = client;
+        info.owner_pids[0] = 4321;
+        let mut frame = TelemetryFrame::new(1);
+        frame.timing.cycle = 7;
+        frame.actuators[0].owner_client_id = client;
+        let text = status_text(&info, &frame);
+        assert!(text.contains("period 1.000 ms, cycle 7\n"), "{text}");
+        assert!(
+            text.contains("robot file: /etc/sead/robot.toml\n"),
+            "{text}"
+        );
+        // The daemon's pid for the owner, not the one the client id carries.
+        assert!(text.contains("(pid 4321)"), "{text}");
+        let json = status_json(&info, &frame);
+        assert_eq!(json["robot_file"], "/etc/sead/robot.toml");
+        assert_eq!(json["actuators"][0]["owner"]["pid"], 4321);
+        info.robot_file = FixedPath::EMPTY;
+        assert!(status_text(&info, &frame).contains("robot file: built in\n"));
+    }
 }

@@ -6,10 +6,10 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use sea_protocol::reference_node::DriveKind;
-use sea_protocol::shm::FixedName;
 use sea_protocol::shm::control::GainBounds;
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
+use sea_protocol::shm::{FixedName, FixedPath};
 
 use super::{IpcOptions, make_node, setpoint_service, start};
 use crate::ports::{ActuatorDescription, DaemonDescription, SetpointSource, TelemetrySink, ports};
@@ -84,6 +84,7 @@ fn rt_side_ipc_calls_allocate_what_the_docs_say() {
     let description = DaemonDescription {
         instance: FixedName::new("alloc").unwrap(),
         period_ns: 1_000_000,
+        robot_file: FixedPath::EMPTY,
         actuators: vec![actuator; 2],
     };
     let (ipc_ports, _rt_ports) = ports(description.clone());

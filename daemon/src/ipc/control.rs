@@ -182,11 +182,15 @@ pub(super) fn run(
 
 impl Control {
     fn info(&self) -> DaemonInfo {
-        self.ports.description.info(
+        let mut info = self.ports.description.info(
             self.epoch,
             self.ports.status.degraded(),
             &self.ports.ownership,
-        )
+        );
+        for (pid, owner) in info.owner_pids.iter_mut().zip(info.owners) {
+            *pid = self.clients.get(&owner).map_or(0, |p| p.pid);
+        }
+        info
     }
 
     fn respond(

@@ -4,7 +4,7 @@
 #[cfg(feature = "iceoryx2")]
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-use super::{ActuatorMask, CONTRACT_VERSION, FixedName, MAX_ACTUATORS};
+use super::{ActuatorMask, CONTRACT_VERSION, FixedName, FixedPath, MAX_ACTUATORS};
 
 /// What a request asks (stored as `u32` in [`ControlRequest::kind`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -246,7 +246,7 @@ impl ControlResult {
     }
 }
 
-/// What the daemon is (2 688 bytes): filled for every response, complete for
+/// What the daemon is (3 200 bytes): filled for every response, complete for
 /// [`ControlRequestKind::GetInfo`].
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -272,9 +272,13 @@ pub struct DaemonInfo {
     pub actuator_names: [FixedName; MAX_ACTUATORS],
     /// Per actuator, its owner's client id (0: unowned).
     pub owners: [u64; MAX_ACTUATORS],
+    /// Per actuator, its owner's process id (0: unowned or unknown).
+    pub owner_pids: [u32; MAX_ACTUATORS],
+    /// The robot file the daemon runs (empty: its built-in simulated robot).
+    pub robot_file: FixedPath,
 }
 
-/// A control response (2 728 bytes).
+/// A control response (3 240 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -368,6 +372,8 @@ impl DaemonInfo {
         actuator_kinds: [0; MAX_ACTUATORS],
         actuator_names: [FixedName::EMPTY; MAX_ACTUATORS],
         owners: [0; MAX_ACTUATORS],
+        owner_pids: [0; MAX_ACTUATORS],
+        robot_file: FixedPath::EMPTY,
     };
 }
 

@@ -6,7 +6,7 @@ use core::mem::{align_of, offset_of, size_of};
 use super::control::{ControlRequest, ControlResponse, DaemonInfo, Gains};
 use super::setpoint::{ActuatorSetpoint, SetpointFrame};
 use super::telemetry::{ActuatorTelemetry, LoopTiming, TelemetryFrame};
-use super::{ActuatorMask, FixedName, MAX_ACTUATORS};
+use super::{ActuatorMask, FixedName, FixedPath, MAX_ACTUATORS};
 
 #[test]
 fn sizes_and_alignments() {
@@ -15,6 +15,7 @@ fn sizes_and_alignments() {
         (8, 8)
     );
     assert_eq!((size_of::<FixedName>(), align_of::<FixedName>()), (32, 1));
+    assert_eq!((size_of::<FixedPath>(), align_of::<FixedPath>()), (256, 1));
     assert_eq!(
         (
             size_of::<ActuatorSetpoint>(),
@@ -45,11 +46,11 @@ fn sizes_and_alignments() {
     );
     assert_eq!(
         (size_of::<DaemonInfo>(), align_of::<DaemonInfo>()),
-        (2688, 8)
+        (3200, 8)
     );
     assert_eq!(
         (size_of::<ControlResponse>(), align_of::<ControlResponse>()),
-        (2728, 8)
+        (3240, 8)
     );
 }
 
@@ -117,7 +118,9 @@ fn control_offsets_have_no_padding() {
     assert_eq!(offset_of!(DaemonInfo, actuator_kinds), 64);
     assert_eq!(offset_of!(DaemonInfo, actuator_names), 128);
     assert_eq!(offset_of!(DaemonInfo, owners), 128 + 64 * 32);
-    assert_eq!(128 + 64 * 32 + 64 * 8, size_of::<DaemonInfo>());
+    assert_eq!(offset_of!(DaemonInfo, owner_pids), 2176 + 64 * 8);
+    assert_eq!(offset_of!(DaemonInfo, robot_file), 2688 + 64 * 4);
+    assert_eq!(2944 + 256, size_of::<DaemonInfo>());
     assert_eq!(offset_of!(ControlResponse, request_id), 8);
     assert_eq!(offset_of!(ControlResponse, owner_client_id), 16);
     assert_eq!(offset_of!(ControlResponse, owner_pid), 24);

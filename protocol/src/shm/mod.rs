@@ -182,9 +182,70 @@ impl FixedName {
     }
 }
 
+/// Bytes in a [`FixedPath`].
+pub const PATH_LEN: usize = 256;
+
+/// A file path of up to 255 bytes of UTF-8, zero-padded: where the daemon read its robot file.
+/// A longer path keeps its last 255 bytes (the file's name and nearest directories), cut at a
+/// character boundary, so what is shown is the informative end.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct FixedPath {
+    /// The path's bytes, then zeros (at least one).
+    pub bytes: [u8; PATH_LEN],
+}
+
+impl FixedPath {
+    /// No path (a daemon on its built-in robot).
+    pub const EMPTY: Self = Self {
+        bytes: [0; PATH_LEN],
+    };
+
+    /// `path`, or its last 255 bytes cut at a character boundary (a path with a zero byte is
+    /// cut before it: a path cannot contain one).
+    pub fn new(path: &str) -> Self {
+        let path = path.split('\0').next().unwrap_or_default();
+        let mut start = path.len().saturating_sub(PATH_LEN - 1);
+        while !path.is_char_boundary(start) {
+            start += 1;
+        }
+        let mut bytes = [0u8; PATH_LEN];
+        for (dst, src) in bytes.iter_mut().zip(path[start..].bytes()) {
+            *dst = src;
+        }
+        Self { bytes }
+    }
+
+    /// The path (empty: none), or `None` when the bytes are not UTF-8 up to the first zero
+    /// (they may come from another process).
+    pub fn as_str(&self) -> Option<&str> {
+        let len = self.bytes.iter().position(|&b| b == 0).unwrap_or(PATH_LEN);
+        core::str::from_utf8(&self.bytes[..len]).ok()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn paths_keep_their_end() {
+        assert_eq!(
+            FixedPath::new("/etc/sead/robot.toml").as_str(),
+            Some("/etc/sead/robot.toml")
+        );
+        assert_eq!(FixedPath::EMPTY.as_str(), Some(""));
+        let long = std::format!("/{}/robot.toml", "é".repeat(200));
+        let kept = FixedPath::new(&long);
+        let s = kept.as_str().unwrap();
+        assert!(s.len() < PATH_LEN && s.ends_with("/robot.toml"), "{s}");
+        assert!(long.ends_with(s));
+        assert_eq!(FixedPath::new("a\0b").as_str(), Some("a"));
+        let mut g = FixedPath::EMPTY;
+        g.bytes[0] = 0xFF;
+        assert_eq!(g.as_str(), None);
+    }
 
     #[test]
     fn masks() {
