@@ -6,62 +6,16 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use common::{CLIENT, Harness};
+use sea_alloc_count::allocations_during;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
 use sead::ports::RtCommand;
 use sead::rt::clock;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged; the counter is an
-// atomic and the flag a const-initialised thread-local without destructor (no allocation).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded with the caller's layout.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn counted<R>(f: impl FnOnce() -> R) -> R {
-    COUNTING.with(|c| c.set(true));
-    let r = f();
-    COUNTING.with(|c| c.set(false));
-    r
-}
+static GLOBAL: sea_alloc_count::CountingAllocator = sea_alloc_count::CountingAllocator;
 
 #[test]
 fn steady_state_cycles_allocate_nothing() {
@@ -80,8 +34,8 @@ fn steady_state_cycles_allocate_nothing() {
         );
         h.cycle();
     }
-    ALLOCATIONS.store(0, Ordering::Relaxed);
     let cycles = 2000;
+    let mut core = 0;
     // Counted apart: `sead --sim` steps the emulated drives on the RT thread
     // (sim_mode::SimBus), so they must not allocate either.
     let mut emulated = 0;
@@ -103,24 +57,23 @@ fn steady_state_cycles_allocate_nothing() {
                 })
                 .unwrap();
         }
-        counted(|| h.core.begin_cycle(clock::now_ns()));
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        counted(|| {
+        core += allocations_during(|| h.core.begin_cycle(clock::now_ns())).1;
+        emulated += allocations_during(|| {
             for e in &mut h.emulators {
                 e.poll().unwrap();
             }
-        });
-        emulated += ALLOCATIONS.load(Ordering::Relaxed) - before;
-        counted(|| {
+        })
+        .1;
+        core += allocations_during(|| {
             h.core.collect(Instant::now());
             h.core.end_cycle();
-        });
+        })
+        .1;
         while h.ipc.replies.recv().is_some() {}
     }
-    let n = ALLOCATIONS.load(Ordering::Relaxed) - emulated;
     assert_eq!(
-        n, 0,
-        "{n} allocations in {cycles} steady-state cycles of the RT core"
+        core, 0,
+        "{core} allocations in {cycles} steady-state cycles of the RT core"
     );
     assert_eq!(
         emulated, 0,

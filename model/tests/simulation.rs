@@ -14,44 +14,16 @@ use sea_model::plant::{
     OUTPUT_SPRING_FORCE, Outputs, Plant, State,
 };
 use sea_model::sim::{InputError, Integration, Simulator};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::f64::consts::PI;
 
 // ---------------------------------------------------------------------------------------
 // Allocation counting (per thread, so parallel tests do not disturb each other).
 
-struct CountingAllocator;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator; the counter is a const-initialised thread-local
-// without a destructor, so touching it never allocates and is valid during thread teardown
-// (`try_with` ignores the rare case where it is gone).
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: sea_alloc_count::CountingAllocator = sea_alloc_count::CountingAllocator;
 
 fn allocations() -> u64 {
-    ALLOCATIONS.with(|c| c.get())
+    sea_alloc_count::thread_allocations()
 }
 
 // ---------------------------------------------------------------------------------------

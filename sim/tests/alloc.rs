@@ -6,10 +6,6 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use common::Rig;
 use sea_bus::CanBus;
 use sea_config::RobotConfig;
@@ -18,45 +14,8 @@ use sea_protocol::nmt::NmtCommandSpecifier;
 use sea_protocol::reference_node::DriveKind;
 use sea_protocol::sync::Sync;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged; the counter is an
-// atomic and the flag a const-initialised thread-local without destructor (no allocation).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded with the caller's layout.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: sea_alloc_count::CountingAllocator = sea_alloc_count::CountingAllocator;
 
 /// `n` SYNCs; returns the allocations made inside the emulator's `poll` of each, and the
 /// largest |x_l| node 2's plant reached (m).
@@ -66,11 +25,8 @@ fn counted_syncs(rig: &mut Rig, n: u32) -> (u64, f64) {
     let mut peak = 0.0f64;
     for _ in 0..n {
         rig.master.send(&sync).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        COUNTING.with(|c| c.set(true));
-        let polled = rig.emulator.poll();
-        COUNTING.with(|c| c.set(false));
-        total += ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let (polled, n) = sea_alloc_count::allocations_during(|| rig.emulator.poll());
+        total += n;
         polled.unwrap();
         while rig.master.try_recv().is_ok() {}
         let x_l = rig

@@ -2,9 +2,6 @@
 //! thread (so other tests running in parallel do not disturb the numbers). Run with
 //! `--nocapture` to see them.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use sea_protocol::reference_node::DriveKind;
 use sea_protocol::shm::control::GainBounds;
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds, SetpointFrame};
@@ -14,36 +11,11 @@ use sea_protocol::shm::{FixedName, FixedPath};
 use super::{IpcOptions, make_node, setpoint_service, start};
 use crate::ports::{ActuatorDescription, DaemonDescription, SetpointSource, TelemetrySink, ports};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: defers to the system allocator; the thread-local counter is const-initialised, so
-// touching it never allocates (no recursion into the allocator).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as ours.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: sea_alloc_count::CountingAllocator = sea_alloc_count::CountingAllocator;
 
 fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
+    sea_alloc_count::thread_allocations()
 }
 
 /// Allocations per call of `f`, over `n` calls.
