@@ -3,7 +3,13 @@
 //! ```text
 //! sead --config ROBOT.toml [--require-rt] [--lockstep] [--record FILE.mcap]
 //! sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep] [--record FILE.mcap]
+//! sead --check --config ROBOT.toml
 //! ```
+//!
+//! `--check` validates the robot file as start-up would (every check, the loops' stability
+//! included), prints what it would run and exits: 0 if it would start, 2 with the errors if
+//! not. Nothing is opened, locked or started, so it needs no privileges: run it after editing
+//! the file and before restarting the service.
 //!
 //! Start-up, in order: the robot file → the validated RT plan (every error with file, line
 //! and field; exit 2); SIGTERM/SIGINT handlers; `mlockall`; the buses (SocketCAN, or with
@@ -30,7 +36,8 @@ use sead::rtconfig::RtPlan;
 use sead::sim_mode;
 
 const USAGE: &str = "usage: sead --config ROBOT.toml [--require-rt] [--lockstep] [--record FILE.mcap]\n       \
-                     sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep] [--record FILE.mcap]";
+                     sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep] [--record FILE.mcap]\n       \
+                     sead --check --config ROBOT.toml";
 
 /// The robot `--sim` runs without `--config`.
 const SIM_ROBOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/sim-robot.toml");
@@ -38,6 +45,7 @@ const SIM_ROBOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/sim-ro
 struct Args {
     config: Option<String>,
     sim: bool,
+    check: bool,
     require_rt: bool,
     lockstep: bool,
     record: Option<std::path::PathBuf>,
@@ -47,6 +55,7 @@ fn parse_args() -> Result<Args, String> {
     let mut args = Args {
         config: None,
         sim: false,
+        check: false,
         require_rt: false,
         lockstep: false,
         record: None,
@@ -58,6 +67,7 @@ fn parse_args() -> Result<Args, String> {
                 args.config = Some(it.next().ok_or("--config needs a file")?);
             }
             "--sim" => args.sim = true,
+            "--check" => args.check = true,
             "--record" => {
                 args.record = Some(it.next().ok_or("--record needs a file")?.into());
             }
@@ -103,6 +113,10 @@ fn main() -> ExitCode {
     };
     if args.lockstep {
         plan.pacing = Pacing::Lockstep;
+    }
+    if args.check {
+        print!("{}", plan.summary());
+        return ExitCode::SUCCESS;
     }
     let stop = match os::signals::install_stop_handlers() {
         Ok(s) => s,

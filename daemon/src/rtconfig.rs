@@ -224,6 +224,57 @@ impl RtPlan {
         })
     }
 
+    /// What `sead --check` prints for a robot file that passed every check: the instance,
+    /// the rate, each bus with its worst-case share of the sync window, and each actuator
+    /// with its drive, node and gains.
+    pub fn summary(&self) -> String {
+        let count =
+            |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+        let mut s = format!(
+            "{}: ok: instance {:?}, {} on {} at {:.0} Hz ({:?} pacing); every loop stable \
+             continuous and sampled at this rate\n",
+            self.robot_file,
+            self.instance.as_str().unwrap_or("?"),
+            count(self.actuators.len(), "actuator", "actuators"),
+            count(self.buses.len(), "bus", "buses"),
+            1.0 / self.period_s,
+            self.pacing,
+        );
+        let window_s = self.sync_window_ns as f64 * 1e-9;
+        for b in &self.buses {
+            s += &format!(
+                "  bus {:?} on {} ({}): {}, {} frames a cycle, {:.0} µs worst case of \
+                 the {:.0} µs sync window ({:.0} %)\n",
+                b.name,
+                b.interface,
+                match b.mode {
+                    BusMode::Classic => "classic CAN",
+                    BusMode::Fd => "CAN FD",
+                },
+                count(b.actuators.len(), "actuator", "actuators"),
+                b.load.frames,
+                b.load.window.worst * 1e6,
+                window_s * 1e6,
+                100.0 * b.load.window.worst / window_s,
+            );
+        }
+        for a in &self.actuators {
+            let gains = match a.law.gains() {
+                sea_control::Gains::P(g) => format!("P, K = {:e}", g.k),
+                sea_control::Gains::Pi(g) => format!("PI, K = {:e} A/N, K_i = {} 1/s", g.k, g.ki),
+                sea_control::Gains::Pd(g) => format!("PD, K_p = {}, K_d = {} s", g.kp, g.kd),
+            };
+            s += &format!(
+                "  actuator {:?}: {:?} on bus {:?} node {}, {gains}\n",
+                a.name,
+                a.kind,
+                self.buses.get(a.bus).map_or("?", |b| b.name.as_str()),
+                a.node.get(),
+            );
+        }
+        s
+    }
+
     /// What the IPC layer needs to know about this daemon.
     pub fn description(&self) -> DaemonDescription {
         DaemonDescription {
@@ -845,5 +896,19 @@ mod tests {
         assert_eq!(hydro.tpdo.len(), 24);
         assert_eq!(plan.buses[1].mode, BusMode::Fd);
         assert_eq!(plan.description().actuators[1].name.as_str(), Ok("hydro"));
+        let summary = plan.summary();
+        assert!(
+            summary.contains(": ok: instance \"sim\", 2 actuators on 2 buses at 1000 Hz"),
+            "{summary}"
+        );
+        assert!(
+            summary.contains("actuator \"em\": EmTorque on bus"),
+            "{summary}"
+        );
+        assert!(
+            summary.contains("actuator \"hydro\": HydraulicValve"),
+            "{summary}"
+        );
+        assert!(summary.contains("CAN FD"), "{summary}");
     }
 }
