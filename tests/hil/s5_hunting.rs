@@ -13,9 +13,9 @@
 //! again, and the integrator winds the other way. With dither the flow crosses q_s every
 //! dither cycle, the piston never stays stuck, and the loop acts on the average.
 //!
-//! Measured: the force's mean over each complete run of 10 cycles (one dither period at
-//! 1 kHz, so the dither's own ripple averages out; the same filter for both actuators) in
-//! the last second, its peak-to-peak and its mean error, against sea-model's nonlinear loop
+//! Measured, from sead's own recording of every cycle: the force's mean over each run of 10
+//! cycles (one dither period at 1 kHz, so the dither's own ripple averages out; the same
+//! filter for both actuators) in the last second, its peak-to-peak and its mean error, against sea-model's nonlinear loop
 //! (`analysis::predicted_nonlinear`: the law sead builds driving the plant sea-sim runs).
 
 use sea_hil::analysis::{model_of, predicted_nonlinear};
@@ -46,12 +46,11 @@ const PLOT_FROM: u64 = 100;
 /// Cycles per dither period (100 Hz at 1 kHz): the averaging window.
 const WINDOW: u64 = 10;
 
-/// The means of `force(cycle)` over every complete window of [`WINDOW`] consecutive cycles
-/// from `from` on, as (window's first cycle, mean).
+/// The moving means of `points` (consecutive cycles, value) over [`WINDOW`] cycles from cycle
+/// `from` on, as (window's first cycle, mean).
 fn window_means(points: &[(u64, f64)], from: u64) -> Vec<(u64, f64)> {
     let pts: Vec<&(u64, f64)> = points.iter().filter(|p| p.0 >= from).collect();
     pts.windows(WINDOW as usize)
-        .filter(|w| w[w.len() - 1].0 - w[0].0 == WINDOW - 1)
         .map(|w| (w[0].0, w.iter().map(|p| p.1).sum::<f64>() / WINDOW as f64))
         .collect()
 }
@@ -86,7 +85,7 @@ fn vcan_s5_hydraulic_hunting_is_removed_by_dither() {
             &friction,
         );
     }
-    let mut rig = Rig::start("s5_hunting", &text, &[SimSpec::plain("fd")]);
+    let mut rig = Rig::start_recorded("s5_hunting", &text, &[SimSpec::plain("fd")]);
     let mut client = rig.client();
     rig.wait_ready(&mut client);
     let mask = ActuatorMask::first(2);
@@ -94,12 +93,28 @@ fn vcan_s5_hydraulic_hunting_is_removed_by_dither() {
     drive(&mut client, 200, |_, _| {
         all(mask, ActuatorSetpoint::force(0.0))
     });
-    let samples = drive(&mut client, SETTLE + MEASURE, |_, _| {
+    let received = drive(&mut client, SETTLE + MEASURE, |_, _| {
         all(mask, ActuatorSetpoint::force(STEP))
     });
     let config = rig.config().clone();
     drop(client);
-    rig.stop();
+    let stopped = rig.stop();
+    // The 10-cycle means need every cycle, and the guest's client misses some (a loaded run
+    // received a third of them): the analysis reads sead's own recording of every cycle over
+    // the cycles the client drove.
+    let (first, last) = (
+        received.first().expect("frames").cycle,
+        received.last().expect("frames").cycle,
+    );
+    let samples: Vec<Sample> = stopped
+        .recorded_samples()
+        .into_iter()
+        .filter(|s| (first..=last).contains(&s.cycle))
+        .collect();
+    assert!(
+        samples.windows(2).all(|w| w[1].cycle == w[0].cycle + 1),
+        "sead's recording has every cycle"
+    );
 
     // The cycle sead first applied the step (the client publishes it every cycle, so every
     // later cycle applies it too, late or not).
@@ -138,10 +153,9 @@ fn vcan_s5_hydraulic_hunting_is_removed_by_dither() {
             .collect();
         let means = window_means(&measured, SETTLE);
         assert!(
-            means.len() >= 50,
-            "{name}: {} complete {WINDOW}-cycle windows among {} frames",
-            means.len(),
-            measured.len()
+            means.len() as u64 >= MEASURE - WINDOW,
+            "{name}: {} windows of {WINDOW} cycles in the measured second",
+            means.len()
         );
         let model: Vec<(u64, f64)> = predicted_nonlinear(&config, i, |_| STEP, n)
             .into_iter()
@@ -182,8 +196,8 @@ fn vcan_s5_hydraulic_hunting_is_removed_by_dither() {
                 model_pp,
                 pp[i],
                 // 6 sensor quanta (0.5 µm · 280.2 kN/m = 0.14 N each): the mean of 10
-                // quantised samples moves by a quantum when one of them does, and the
-                // client's windows are not all aligned with the dither's phase.
+                // quantised samples moves by a tenth of a quantum when one of them does,
+                // and the moving window starts at every phase of the dither.
                 6.0 * 0.14,
                 "6 sensor quanta",
             );
@@ -193,7 +207,7 @@ fn vcan_s5_hydraulic_hunting_is_removed_by_dither() {
                 &format!("F_d = {STEP}"),
                 model_mean,
                 mean,
-                // 2 quanta: the quantised force's mean over ≥ 50 windows.
+                // 2 quanta: the quantised force's mean over the measured second.
                 2.0 * 0.14,
                 "2 sensor quanta",
             );
