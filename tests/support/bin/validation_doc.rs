@@ -170,8 +170,9 @@ fn main() -> ExitCode {
          so a missed frame is a missing sample, never a shifted one; tolerances on instants \
          (rise, settling) include the spacing of the received samples around them. A step's \
          cycle is dated exactly from the setpoint age in telemetry (the step is published \
-         once). Scenario 6, whose impact lasts 25 ms, reads sead's own recording of every cycle \
-         (`sead --record`, MCAP, written from the RT thread) instead.\n",
+         once). Scenario 6 (an impact of 25 ms) and the hydraulic half of scenario 5 (means over \
+         every 10 cycles) read sead's own recording of every cycle instead (`sead --record`, \
+         MCAP, written from the RT thread).\n",
         rows.len()
     );
     for (scenario, rows) in &by {
