@@ -12,16 +12,20 @@
 //! (`DiscreteLoop::impedance`) predicts. At the lowest frequency |Z| is also compared with the
 //! continuous models — eq. 5.8/5.14 (`analysis::em::impedance`) and eq. 4.16 in dimensional
 //! form (eq. 4.8, `analysis::hydraulic::impedance`) — and the hydro-elastic |Z|/ω² with its
-//! equivalent mass m_eq = A/(K K_i K_v) (eqs. 4.20–4.21, fig. 4-6).
+//! equivalent mass m_eq = A/(K K_i K_v) (eqs. 4.20–4.21, fig. 4-6). Two more hydro-elastic
+//! actuators (on a classic bus of their own) move at amplitudes where the flow law is not
+//! linear: checked against sea-model's nonlinear loop moved the same way, and the linear
+//! model's error against the flow factor's describing function.
 
 use std::f64::consts::TAU;
 
 use sea_client::sweep::{SineFit, fit_sinusoid};
-use sea_hil::analysis::{discrete_loop, model_of};
+use sea_config::RobotConfig;
+use sea_hil::analysis::{discrete_loop, model_of, predicted_nonlinear_moved};
 use sea_hil::results::Results;
 use sea_hil::rig::{Rig, Sample, SimSpec, all, claim_and_enable, drive};
 use sea_hil::robot::{self, BusDef};
-use sea_hil::{exclusive_vcan, vcan_classic, vcan_fd};
+use sea_hil::{ALL_VCAN, exclusive_vcan, vcan_classic, vcan_fd};
 use sea_model::analysis::{em, hydraulic};
 use sea_model::params::{Actuator, Controller};
 use sea_model::tf::{Complex, FrequencyResponse};
@@ -60,6 +64,12 @@ const EM_MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (7.5, 0.001), (30.0, 0.0001)];
 /// piston's speed per flow would differ by direction, another non-linearity at the motion's
 /// frequency.
 const HYDRO_MOTIONS: [(f64, f64); 3] = [(1.0, 0.01), (25.0, 0.0002), (60.0, 0.00005)];
+
+/// The hydro-elastic motions large enough for the flow law to show (the amplitudes of the
+/// first guest run, 6 % and 12 % of P_s A): checked against sea-model's nonlinear loop moved
+/// the same way (`analysis::predicted_nonlinear_moved`), and the linear model's error at them
+/// against the describing function of the flow factor above, 8/(3π)·|F_l|/(A P_s).
+const HYDRO_LARGE_MOTIONS: [(f64, f64); 2] = [(25.0, 0.001), (60.0, 0.0005)];
 
 /// Cycles of zero force between the drives' enable and the measurement: the emulator's start
 /// ramp of the slowest motion (its first period, 1 s at 1 Hz), then 0.3 s for the loops'
@@ -123,6 +133,9 @@ fn vcan_s3_output_impedance_matches_the_model() {
         &[
             BusDef::new("em", &vcan_classic(), false),
             BusDef::new("hydro", &vcan_fd(), true),
+            // The large motions on a bus of their own: with them the FD bus's SYNC and five
+            // TPDOs would not fit the 0.5 ms sync window (sead refuses it).
+            BusDef::new("hydro-large", ALL_VCAN[1].0, false),
         ],
     );
     let load = |(f, a): (f64, f64)| {
@@ -138,26 +151,35 @@ fn vcan_s3_output_impedance_matches_the_model() {
             "",
         );
     }
-    for (i, &m) in HYDRO_MOTIONS.iter().enumerate() {
-        text += &robot::hydro(
-            &format!("hydro{i}"),
-            "hydro",
-            (i + 1) as u8,
-            robot::HYDRO_PI,
-            &load(m),
-            1.2903e-4,
-            "",
-        );
+    for (bus, motions) in [
+        ("hydro", &HYDRO_MOTIONS[..]),
+        ("hydro-large", &HYDRO_LARGE_MOTIONS[..]),
+    ] {
+        for (i, &m) in motions.iter().enumerate() {
+            text += &robot::hydro(
+                &format!("{bus}{i}"),
+                bus,
+                (i + 1) as u8,
+                robot::HYDRO_PI,
+                &load(m),
+                1.2903e-4,
+                "",
+            );
+        }
     }
     let mut rig = Rig::start(
         "s3_impedance",
         &text,
-        &[SimSpec::plain("em"), SimSpec::plain("hydro")],
+        &[
+            SimSpec::plain("em"),
+            SimSpec::plain("hydro"),
+            SimSpec::plain("hydro-large"),
+        ],
     );
     let period = rig.config().rt().period_s;
     let mut client = rig.client();
     rig.wait_ready(&mut client);
-    let n = EM_MOTIONS.len() + HYDRO_MOTIONS.len();
+    let n = EM_MOTIONS.len() + HYDRO_MOTIONS.len() + HYDRO_LARGE_MOTIONS.len();
     let mask = ActuatorMask::first(n);
     claim_and_enable(&mut client, mask);
     drive(&mut client, SETTLE_CYCLES, |_, _| {
@@ -363,5 +385,138 @@ fn vcan_s3_output_impedance_matches_the_model() {
             csv,
         );
     }
+    large_hydro_motions(&mut results, &config, &samples, period);
     results.finish();
+}
+
+/// The hydro-elastic prototype at [`HYDRO_LARGE_MOTIONS`]: Z through sead against sea-model's
+/// nonlinear loop moved the same way, fitted the same way over the same number of cycles after
+/// the same settling (the offline path starts at full amplitude without the emulator's ramp;
+/// both are in their periodic steady state by then), and the linear sampled model's shortfall
+/// against the flow factor's describing function.
+fn large_hydro_motions(
+    results: &mut Results,
+    config: &RobotConfig,
+    samples: &[Sample],
+    period: f64,
+) {
+    let first = EM_MOTIONS.len() + HYDRO_MOTIONS.len();
+    let Actuator::Hydraulic(p) = model_of(config, first).actuator else {
+        panic!("hydraulic expected")
+    };
+    let figure = "eqs. 4.8/4.9–4.10, fig. 4-6";
+    let mut csv = Vec::new();
+    for (j, &(f, a)) in HYDRO_LARGE_MOTIONS.iter().enumerate() {
+        let i = first + j;
+        let w = TAU * f;
+        let r = measure(samples, i, f, period);
+        let n = SETTLE_CYCLES + MEASURED_CYCLES;
+        let offline =
+            predicted_nonlinear_moved(config, i, |k| a * (w * k as f64 * period).sin(), n);
+        let tail: Vec<Sample> = offline
+            .iter()
+            .enumerate()
+            .skip(SETTLE_CYCLES as usize)
+            .map(|(k, &(force, x))| Sample {
+                cycle: k as u64,
+                actuators: vec![ActuatorTelemetry {
+                    measured_force: force,
+                    load_position: x,
+                    ..ActuatorTelemetry::EMPTY
+                }],
+            })
+            .collect();
+        let model = measure(&tail, 0, f, period);
+        let linear = discrete_loop(config, i).impedance().at(w);
+        // The flow factor's describing function at the measured force amplitude.
+        let flow_factor = 8.0 / (3.0 * std::f64::consts::PI) * r.force.amplitude
+            / (p.piston_area * p.supply_pressure);
+        eprintln!(
+            "s3: hydro-elastic large {f} Hz, {:.2} mm: |Z| {:.4e} ∠{:.2}° (nonlinear model {:.4e} \
+             ∠{:.2}°, linear {:.4e}: |Z| {:.1} % high; describing function {:.1} %)",
+            a * 1e3,
+            r.z.norm(),
+            r.z.arg().to_degrees(),
+            model.z.norm(),
+            model.z.arg().to_degrees(),
+            linear.norm(),
+            100.0 * (linear.norm() / r.z.norm() - 1.0),
+            100.0 * flow_factor,
+        );
+        results.check(
+            figure,
+            &format!(
+                "hydro-elastic, {} mm: |Z| at {f} Hz vs the nonlinear loop (N/m)",
+                a * 1e3
+            ),
+            &format!(
+                "{:.0} % of P_s A",
+                100.0 * r.force.amplitude / (p.piston_area * p.supply_pressure)
+            ),
+            model.z.norm(),
+            r.z.norm(),
+            // 2 %: the same plant and law offline (sea-sim's RK4 and sead's law); what is left
+            // is the sensor's 0.5 µm and the PDO's counts, plus 3 σ of the fits.
+            0.02 * model.z.norm() + 3.0 * r.sigma * r.z.norm(),
+            "2 % (same plant and law offline; quantisation) + 3 σ of the fits",
+        );
+        results.check(
+            figure,
+            &format!(
+                "hydro-elastic, {} mm: ∠Z − nonlinear loop at {f} Hz (deg)",
+                a * 1e3
+            ),
+            "—",
+            0.0,
+            wrap_deg(r.z.arg().to_degrees() - model.z.arg().to_degrees()),
+            // 1.2°: the 2 % above as an angle, plus 3 σ of the fits.
+            1.2 + 3.0 * r.sigma.to_degrees(),
+            "the 2 % as an angle + 3 σ of the fits",
+        );
+        // The linear model's complex error |Z_lin − Z|/|Z|: the flow factor scales the valve's
+        // gain at the motion's frequency by its describing function.
+        let linear_error = (linear - r.z).norm() / r.z.norm();
+        results.check(
+            figure,
+            &format!(
+                "hydro-elastic, {} mm: linear model's error |Z_lin − Z|/|Z| at {f} Hz (%)",
+                a * 1e3
+            ),
+            "flow falls with load pressure (eqs. 4.9–4.10)",
+            100.0 * flow_factor,
+            100.0 * linear_error,
+            // 30 % of it: the describing function is the flow factor's first harmonic alone;
+            // how the loop turns a valve-gain change into an impedance change is left out.
+            30.0 * flow_factor,
+            "30 %: the flow factor's first harmonic, the loop's response left out",
+        );
+        csv.push(vec![
+            f,
+            a,
+            r.force.amplitude,
+            r.z.norm(),
+            r.z.arg().to_degrees(),
+            model.z.norm(),
+            model.z.arg().to_degrees(),
+            linear.norm(),
+            linear.arg().to_degrees(),
+            flow_factor,
+        ]);
+    }
+    results.csv(
+        "impedance_hydro_large",
+        &[
+            "freq_hz",
+            "amplitude_m",
+            "force_amplitude_n",
+            "z_n_per_m",
+            "z_phase_deg",
+            "nonlinear_n_per_m",
+            "nonlinear_phase_deg",
+            "linear_n_per_m",
+            "linear_phase_deg",
+            "flow_factor_describing_function",
+        ],
+        csv,
+    );
 }

@@ -48,6 +48,33 @@ pub fn predicted_nonlinear(
     desired: impl Fn(u64) -> f64,
     n: u64,
 ) -> Vec<f64> {
+    nonlinear_loop(config, index, desired, |_| 0.0, n)
+        .into_iter()
+        .map(|(force, _)| force)
+        .collect()
+}
+
+/// [`predicted_nonlinear`] at F_d = 0 with the load of a `prescribed` actuator moved along
+/// `path` (x_l[k] in m, k = 0..n; linear between the samples, as sea-sim moves it): (F_l[k],
+/// x_l[k]) for the impedance.
+pub fn predicted_nonlinear_moved(
+    config: &RobotConfig,
+    index: usize,
+    path: impl Fn(u64) -> f64,
+    n: u64,
+) -> Vec<(f64, f64)> {
+    nonlinear_loop(config, index, |_| 0.0, path, n)
+}
+
+/// The loop of [`predicted_nonlinear`] with a prescribed load's `path` (ignored by the other
+/// loads): (F_l[k], x_l[k]).
+fn nonlinear_loop(
+    config: &RobotConfig,
+    index: usize,
+    desired: impl Fn(u64) -> f64,
+    path: impl Fn(u64) -> f64,
+    n: u64,
+) -> Vec<(f64, f64)> {
     let plan = RtPlan::from_config(config).unwrap_or_else(|e| panic!("RtPlan: {e}"));
     let mut law = plan.actuators[index].law;
     let m = model_of(config, index);
@@ -58,10 +85,17 @@ pub fn predicted_nonlinear(
     let mut applied = 0.0;
     let mut out = Vec::with_capacity(n as usize);
     for k in 0..n {
-        let y = sim.outputs().spring_force;
-        out.push(y);
-        let u = law.step(&LawInput::new(desired(k), y, period)).command;
-        sim.step(applied, &LoadInput::default())
+        let now = sim.outputs();
+        out.push((now.spring_force, now.load_position));
+        let u = law
+            .step(&LawInput::new(desired(k), now.spring_force, period))
+            .command;
+        let input = LoadInput {
+            position: path(k),
+            velocity: (path(k + 1) - path(k)) / period,
+            force: 0.0,
+        };
+        sim.step(applied, &input)
             .unwrap_or_else(|e| panic!("simulator step {k}: {e}"));
         applied = u;
     }

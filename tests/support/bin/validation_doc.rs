@@ -51,7 +51,10 @@ const SCENARIOS: &[(&str, &str, &str)] = &[
          hydro-elastic PI at 1, 25 (≈ ω_o) and 60 Hz, with amplitudes small enough that nothing \
          saturates and the flow law stays linear. Z = F_l/x_l in magnitude and phase from the \
          same frames, against sea-model's sampled impedance; at 1 Hz against the continuous \
-         eqs. 5.8 and 4.8, and the hydro-elastic |Z|/ω² against m_eq (eq. 4.21).",
+         eqs. 5.8 and 4.8, and the hydro-elastic |Z|/ω² against m_eq (eq. 4.21). Two more \
+         hydro-elastic motions (1 mm at 25 Hz, 0.5 mm at 60 Hz: 6 % and 12 % of P_s A) against \
+         sea-model's nonlinear loop moved the same way, and the linear model's error there \
+         against the describing function of the flow law (eqs. 4.9–4.10).",
     ),
     (
         "s4_inertial",
@@ -218,9 +221,6 @@ fn main() -> ExitCode {
          4-18), so only the first impact is compared.\n\
          - The stiff load cell of scenario 6 runs on the emulator's plant offline: sead's 1 kHz \
          frames cannot sample a 0.7 ms impact.\n\
-         - The hydro-elastic impedance of scenario 3 uses amplitudes that keep the flow law \
-         linear (|F_l| within 1.3 % of P_s A): larger ones need a nonlinear prediction of the \
-         prescribed-motion loop, which the suite does not have.\n\
          - A scenario missing above did not produce rows in the last guest run.\n",
     );
     let out = docs.join("validation.md");
