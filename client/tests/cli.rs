@@ -31,10 +31,11 @@ fn every_subcommand_against_sead_sim() {
     assert_eq!(s["instance"], "sim", "{s}");
     assert_eq!(s["daemon_pid"], pid, "{s}");
     assert_eq!(s["contract_version"], CONTRACT_VERSION, "{s}");
-    // sead --sim runs examples/sim-robot.toml, named by its absolute path.
+    // The robot file sead --sim runs (SimDaemon's copy of sim-robot.toml), named by its
+    // absolute path.
     let robot = s["robot_file"].as_str().unwrap_or_default();
     assert!(
-        robot.starts_with('/') && robot.ends_with("examples/sim-robot.toml"),
+        robot.starts_with('/') && robot.ends_with("/sim-robot.toml"),
         "{s}"
     );
     assert!((f(&s["period_s"]) - 1e-3).abs() < 1e-12, "{s}");

@@ -163,6 +163,26 @@ pub struct SimDaemon {
     _serial: File,
 }
 
+/// sead --sim's own robot file, `examples/sim-robot.toml`, with each actuator's setpoint
+/// staleness timeout at 0.5 s instead of its default 50 ms: a `sea` command or test client
+/// descheduled that long on a loaded two-core machine (a host-stage run of `tests/run` saw
+/// `sea sweep` faulted with SETPOINT_STALE) would otherwise fault the actuator for a reason
+/// that is not the test's. None of these tests is about staleness (sead's rt tests are).
+fn sim_robot_for_tests() -> String {
+    let text = std::fs::read_to_string(workspace_path("examples/sim-robot.toml"))
+        .expect("read examples/sim-robot.toml");
+    let patched = text.replace(
+        "  [actuator.load]",
+        "  [actuator.timeouts]\n  setpoint_stale_s = 0.5\n\n  [actuator.load]",
+    );
+    assert_eq!(
+        patched.matches("setpoint_stale_s").count(),
+        2,
+        "both actuators of sim-robot.toml got the timeout"
+    );
+    patched
+}
+
 /// Waits for the machine-wide `sead --sim` test slot (see [`SimDaemon`]).
 fn serial_slot() -> File {
     let path = std::env::temp_dir().join("sea-client-tests-sead-sim.lock");
@@ -178,7 +198,8 @@ fn serial_slot() -> File {
 }
 
 impl SimDaemon {
-    /// Starts `sead --sim` in a fresh [`IpcEnv`] and waits until both actuators are Ready.
+    /// Starts `sead --sim` on [`sim_robot_for_tests`] in a fresh [`IpcEnv`] and waits until
+    /// both actuators are Ready.
     pub fn start() -> Self {
         let mut d = Self {
             child: None,
@@ -207,12 +228,24 @@ impl SimDaemon {
         std::fs::read_to_string(&self.log).unwrap_or_default()
     }
 
+    /// The robot file of this daemon (written into its environment's directory, named as the
+    /// example it comes from).
+    fn robot_file(&self) -> PathBuf {
+        let path = self.env.root.join("sim-robot.toml");
+        if !path.exists() {
+            std::fs::write(&path, sim_robot_for_tests()).expect("write the test robot file");
+        }
+        path
+    }
+
     fn spawn(&mut self) {
         self.starts += 1;
         self.log = self.env.root.join(format!("sead-{}.log", self.starts));
         let log = File::create(&self.log).expect("create the sead log");
         let mut c = Command::new(sead_binary());
         c.arg("--sim")
+            .arg("--config")
+            .arg(self.robot_file())
             .stdin(Stdio::null())
             .stdout(log.try_clone().expect("dup the log"))
             .stderr(log);
