@@ -152,9 +152,12 @@ fn vcan_s5_hydraulic_hunting_is_removed_by_dither() {
             .map(|s| (s.cycle - step_cycle, s.actuators[i].measured_force))
             .collect();
         let means = window_means(&measured, SETTLE);
+        // Every window of the measured span (the step was applied a few cycles after the
+        // client's first frame, so the span is a little under MEASURE cycles).
+        let span = last + 1 - from;
         assert!(
-            means.len() as u64 >= MEASURE - WINDOW,
-            "{name}: {} windows of {WINDOW} cycles in the measured second",
+            means.len() as u64 == span + 1 - WINDOW && span >= MEASURE / 2,
+            "{name}: {} windows of {WINDOW} cycles in the {span} cycles measured",
             means.len()
         );
         let model: Vec<(u64, f64)> = predicted_nonlinear(&config, i, |_| STEP, n)
