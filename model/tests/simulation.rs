@@ -679,42 +679,44 @@ fn hydraulic_piston_sticks_and_slips_when_its_sliding_friction_is_lower() {
         }
         (out, sim.state().motor_motion)
     };
-    let (out, motion) = run(0.75e-4, 50);
-    assert_eq!(
-        motion,
-        Motion::Stuck,
-        "0.75 % of Q_o does not break it loose"
-    );
-    assert_eq!(out.motor_velocity, 0.0);
     let sliding = |out: &Outputs, current: f64| {
         let q = p.valve_flow_gain * current;
         let margin = 1.0 - out.spring_force / p.piston_area / p.supply_pressure;
         (q - sliding_flow) * margin / p.piston_area
     };
-    // Slides at `current`, at the velocity of the flow past the sliding friction. Tolerance:
-    // the valve lag has decayed to e^(−35); the rest is rounding.
-    let mut slides_at = |current: f64, why: &str| {
+    // After 50 periods at `current`: in `want`, stuck exactly still or sliding at the
+    // velocity of the flow past the sliding friction. Tolerance: the valve lag has decayed to
+    // e^(−35); the rest is rounding.
+    let mut expect = |current: f64, want: Motion, why: &str| {
         let (out, motion) = run(current, 50);
-        assert_eq!(motion, Motion::Forward, "{why}");
-        let want = sliding(&out, current);
+        assert_eq!(motion, want, "{why}");
+        let velocity = if want == Motion::Stuck {
+            0.0
+        } else {
+            sliding(&out, current)
+        };
         assert!(
-            (out.motor_velocity / want - 1.0).abs() < 1e-9,
-            "{why}: {} vs {want}",
+            (out.motor_velocity - velocity).abs() <= 1e-9 * velocity.abs(),
+            "{why}: {} vs {velocity}",
             out.motor_velocity
         );
     };
-    slides_at(1.5e-4, "1.5 % of Q_o breaks it loose");
-    slides_at(
+    expect(
         0.75e-4,
+        Motion::Stuck,
+        "0.75 % of Q_o does not break it loose",
+    );
+    expect(1.5e-4, Motion::Forward, "1.5 % of Q_o breaks it loose");
+    expect(
+        0.75e-4,
+        Motion::Forward,
         "back to 0.75 % of Q_o, below the breakaway flow but above the sliding one: hysteresis",
     );
-    let (out, motion) = run(0.25e-4, 50);
-    assert_eq!(
-        motion,
+    expect(
+        0.25e-4,
         Motion::Stuck,
-        "below the sliding friction's flow it sticks"
+        "below the sliding friction's flow it sticks",
     );
-    assert_eq!(out.motor_velocity, 0.0);
 }
 
 #[test]
