@@ -1,6 +1,12 @@
 //! Emergency (COB-ID 0x080 + node, CiA 301 §7.2.7): 8 bytes — error code (u16 LE), error
 //! register (object 0x1001), 5 manufacturer-specific bytes.
 
+/// EMCY 0x8130: life guard or heartbeat error (the drive lost its master's heartbeat,
+/// CiA 301 table 21).
+pub const HEARTBEAT_ERROR: u16 = 0x8130;
+/// EMCY 0x8250: RPDO timeout (the RPDO event timer 0x1400:05 expired, CiA 301 table 21).
+pub const RPDO_TIMEOUT: u16 = 0x8250;
+
 /// Bits of the error register (object 0x1001, byte 2 of an EMCY).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct ErrorRegister(u8);

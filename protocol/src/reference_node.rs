@@ -41,8 +41,19 @@ pub const ERROR_REGISTER: ObjectAddr = ObjectAddr::new(0x1001, 0);
 pub const COB_ID_SYNC: ObjectAddr = ObjectAddr::new(0x1005, 0);
 /// 0x1006 communication cycle period (µs).
 pub const CYCLE_PERIOD: ObjectAddr = ObjectAddr::new(0x1006, 0);
+/// 0x1016:01 consumer heartbeat time: bits 16–23 the producer's node id (the master), bits
+/// 0–15 its timeout in ms (0: not monitored). CiA 301 §7.5.2.31.
+pub const CONSUMER_HEARTBEAT_TIME: ObjectAddr = ObjectAddr::new(0x1016, 1);
 /// 0x1017 producer heartbeat time (ms).
 pub const HEARTBEAT_TIME: ObjectAddr = ObjectAddr::new(0x1017, 0);
+/// 0x1400:05 RPDO1 event timer: with a non-zero value (ms) the drive expects RPDO1 at least
+/// that often once operational (deadline monitoring, CiA 301 §7.5.2.35), else EMCY 0x8250
+/// and the abort connection reaction (0x6007).
+pub const RPDO1_EVENT_TIMER: ObjectAddr = ObjectAddr::new(0x1400, 5);
+/// 0x6007 abort connection option code (i16, CiA 402 §6.5.2): what the drive does when it
+/// loses its master (heartbeat consumer or RPDO timeout): 0 nothing, 1 fault signal
+/// (fault reaction, then *fault*), 2 disable voltage, 3 quick stop.
+pub const ABORT_CONNECTION_OPTION: ObjectAddr = ObjectAddr::new(0x6007, 0);
 /// 0x1018:01 vendor id.
 pub const VENDOR_ID: ObjectAddr = ObjectAddr::new(0x1018, 1);
 /// 0x1018:02 product code.

@@ -74,6 +74,11 @@ impl SdoData {
         Self::u8(v as u8)
     }
 
+    /// An INTEGER16 value.
+    pub const fn i16(v: i16) -> Self {
+        Self::u16(v as u16)
+    }
+
     /// The data bytes.
     pub fn as_bytes(&self) -> &[u8] {
         let (head, _) = self.bytes.split_at(self.len as usize);
