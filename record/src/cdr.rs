@@ -50,24 +50,30 @@ uint64 owner_client_id
 uint64 rejected_setpoints
 uint64 rejected_frames
 uint64 missed_frames
+uint64 foreign_setpoints
+uint64 dropped_commands
 uint32 faults
+uint32 active_faults
+uint32 bring_ups
 uint16 last_emcy_code
 uint16 statusword
 uint8 state
 uint8 drive_state
 uint8 mode
+uint8 bring_up_phase
+uint8 bus_health
 ";
 
 /// The CDR encapsulation header: representation id CDR_LE, options zero.
 const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
 /// Bytes of one encoded actuator record without trailing padding.
-const ACTUATOR_LEN: usize = 15 * 8 + 4 + 2 + 2 + 3;
+const ACTUATOR_LEN: usize = 17 * 8 + 3 * 4 + 2 + 2 + 5;
 /// Bytes from the start of the message (encapsulation header included) to the first actuator
 /// record, which is 8-aligned in the payload.
 const HEAD_LEN: usize = 4 + 4 + 4 + 3 * 8 + 8 * 8 + 4 + 4;
 
-/// The longest encoded message (64 actuators), header included: 8 807 bytes.
+/// The longest encoded message (64 actuators), header included: 10 345 bytes.
 pub const MAX_MESSAGE_LEN: usize =
     HEAD_LEN + (MAX_ACTUATORS - 1) * ACTUATOR_LEN.next_multiple_of(8) + ACTUATOR_LEN;
 
@@ -163,15 +169,25 @@ pub fn encode_telemetry(frame: &TelemetryFrame, buf: &mut Vec<u8>) {
             a.rejected_setpoints,
             a.rejected_frames,
             a.missed_frames,
+            a.foreign_setpoints,
+            a.dropped_commands,
         ] {
             w.u64(v);
         }
-        w.u32(a.faults);
+        for v in [a.faults, a.active_faults, a.bring_ups] {
+            w.u32(v);
+        }
         w.u16(a.last_emcy_code);
         w.u16(a.statusword);
-        w.u8(a.state);
-        w.u8(a.drive_state);
-        w.u8(a.mode);
+        for v in [
+            a.state,
+            a.drive_state,
+            a.mode,
+            a.bring_up_phase,
+            a.bus_health,
+        ] {
+            w.u8(v);
+        }
     }
 }
 
@@ -296,13 +312,19 @@ pub fn decode_telemetry(bytes: &[u8], frame: &mut TelemetryFrame) -> Result<(), 
             rejected_setpoints: r.u64()?,
             rejected_frames: r.u64()?,
             missed_frames: r.u64()?,
+            foreign_setpoints: r.u64()?,
+            dropped_commands: r.u64()?,
             faults: r.u32()?,
+            active_faults: r.u32()?,
+            bring_ups: r.u32()?,
             last_emcy_code: r.u16()?,
             statusword: r.u16()?,
             state: r.u8()?,
             drive_state: r.u8()?,
             mode: r.u8()?,
-            reserved: [0; 5],
+            bring_up_phase: r.u8()?,
+            bus_health: r.u8()?,
+            reserved: [0; 3],
         };
     }
     match bytes.len() - r.pos {
@@ -329,6 +351,11 @@ mod tests {
             a.state = 3;
             a.mode = 1;
             a.drive_state = 5;
+            a.bring_up_phase = 4;
+            a.bus_health = 2;
+            a.active_faults = 1 << (i % 5);
+            a.bring_ups = 2;
+            a.foreign_setpoints = 9;
             a.setpoint_age_ns = 1000 + i as u64;
             a.setpoint_sequence = 77 + i as u64;
         }
@@ -347,7 +374,7 @@ mod tests {
             assert_eq!(back, f, "{count} actuators");
         }
         assert_eq!(
-            MAX_MESSAGE_LEN, 8807,
+            MAX_MESSAGE_LEN, 10345,
             "the length stated in the doc comment"
         );
         // The buffer never grew past its preallocation.
@@ -366,10 +393,11 @@ mod tests {
         assert_eq!(&buf[4 + 96..4 + 100], &3u32.to_le_bytes());
         assert_eq!(&buf[4 + 100..4 + 104], &2u32.to_le_bytes());
         assert_eq!(&buf[4 + 104..4 + 112], &0.5f64.to_le_bytes());
-        // The second record starts 136 bytes later (131 bytes, padded to 8).
-        assert_eq!(&buf[4 + 240..4 + 248], &1.5f64.to_le_bytes());
-        // Its trailing u8s: state, drive_state, mode, with no trailing padding.
-        assert_eq!(&buf[buf.len() - 3..], &[3, 5, 1]);
+        // The second record starts 160 bytes later (157 bytes, padded to 8).
+        assert_eq!(&buf[4 + 264..4 + 272], &1.5f64.to_le_bytes());
+        // Its trailing u8s: state, drive_state, mode, bring_up_phase, bus_health, with no
+        // trailing padding.
+        assert_eq!(&buf[buf.len() - 5..], &[3, 5, 1, 4, 2]);
     }
 
     #[test]

@@ -141,7 +141,7 @@ mod tests {
         assert_eq!(
             s,
             "{\"instance\":\"bench\",\"robot_file\":\"/etc/sead/a \\\"quoted\\\"\\\\path.toml\",\
-             \"contract_version\":2,\"actuator_count\":2,\
+             \"contract_version\":3,\"actuator_count\":2,\
              \"period_ns\":1000000,\"daemon_epoch\":0,\"daemon_pid\":0,\"degraded\":0,\
              \"actuators\":[{\"index\":0,\"name\":\"knee\",\"kind\":\"em_torque\",\"kind_raw\":1,\
              \"owner_client_id\":5,\"owner_pid\":4321},{\"index\":1,\"name\":null,\

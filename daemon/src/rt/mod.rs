@@ -985,13 +985,19 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 rejected_setpoints: a.rejected_setpoints,
                 rejected_frames: a.rejected_frames,
                 missed_frames: a.missed_frames,
+                foreign_setpoints: 0,
+                dropped_commands: 0,
+                active_faults: 0,
+                bring_ups: 0,
+                bring_up_phase: 0,
+                bus_health: 0,
                 faults: fault_flags(record.latched) | a.rt_faults,
                 last_emcy_code: record.emcy_code.unwrap_or(a.last_emcy_code),
                 statusword: fb.map_or(0, |f| f.statusword.raw()),
                 state: a.state().raw(),
                 drive_state: a.drive_state.map_or(DRIVE_STATE_UNKNOWN, DriveState::raw),
                 mode: a.mode.raw() as u8,
-                reserved: [0; 5],
+                reserved: [0; 3],
             };
         }
         self.telemetry.publish(f);

@@ -33,11 +33,11 @@ fn sizes_and_alignments() {
             size_of::<ActuatorTelemetry>(),
             align_of::<ActuatorTelemetry>()
         ),
-        (136, 8)
+        (160, 8)
     );
     assert_eq!(
         (size_of::<TelemetryFrame>(), align_of::<TelemetryFrame>()),
-        (8808, 8)
+        (10344, 8)
     );
     assert_eq!((size_of::<Gains>(), align_of::<Gains>()), (32, 8));
     assert_eq!(
@@ -86,19 +86,25 @@ fn telemetry_offsets_have_no_padding() {
     assert_eq!(offset_of!(ActuatorTelemetry, rejected_setpoints), 96);
     assert_eq!(offset_of!(ActuatorTelemetry, rejected_frames), 104);
     assert_eq!(offset_of!(ActuatorTelemetry, missed_frames), 112);
-    assert_eq!(offset_of!(ActuatorTelemetry, faults), 120);
-    assert_eq!(offset_of!(ActuatorTelemetry, last_emcy_code), 124);
-    assert_eq!(offset_of!(ActuatorTelemetry, statusword), 126);
-    assert_eq!(offset_of!(ActuatorTelemetry, state), 128);
-    assert_eq!(offset_of!(ActuatorTelemetry, drive_state), 129);
-    assert_eq!(offset_of!(ActuatorTelemetry, mode), 130);
-    assert_eq!(offset_of!(ActuatorTelemetry, reserved), 131);
+    assert_eq!(offset_of!(ActuatorTelemetry, foreign_setpoints), 120);
+    assert_eq!(offset_of!(ActuatorTelemetry, dropped_commands), 128);
+    assert_eq!(offset_of!(ActuatorTelemetry, faults), 136);
+    assert_eq!(offset_of!(ActuatorTelemetry, active_faults), 140);
+    assert_eq!(offset_of!(ActuatorTelemetry, bring_ups), 144);
+    assert_eq!(offset_of!(ActuatorTelemetry, last_emcy_code), 148);
+    assert_eq!(offset_of!(ActuatorTelemetry, statusword), 150);
+    assert_eq!(offset_of!(ActuatorTelemetry, state), 152);
+    assert_eq!(offset_of!(ActuatorTelemetry, drive_state), 153);
+    assert_eq!(offset_of!(ActuatorTelemetry, mode), 154);
+    assert_eq!(offset_of!(ActuatorTelemetry, bring_up_phase), 155);
+    assert_eq!(offset_of!(ActuatorTelemetry, bus_health), 156);
+    assert_eq!(offset_of!(ActuatorTelemetry, reserved), 157);
     assert_eq!(offset_of!(TelemetryFrame, sequence), 8);
     assert_eq!(offset_of!(TelemetryFrame, timestamp_ns), 16);
     assert_eq!(offset_of!(TelemetryFrame, daemon_epoch), 24);
     assert_eq!(offset_of!(TelemetryFrame, timing), 32);
     assert_eq!(offset_of!(TelemetryFrame, actuators), 104);
-    assert_eq!(104 + MAX_ACTUATORS * 136, size_of::<TelemetryFrame>());
+    assert_eq!(104 + MAX_ACTUATORS * 160, size_of::<TelemetryFrame>());
 }
 
 #[test]

@@ -72,6 +72,9 @@ impl FaultFlags {
     pub const BRING_UP_FAILED: u32 = 1 << 10;
     /// The owning client died.
     pub const CLIENT_LOST: u32 = 1 << 11;
+    /// The drive rebooted or lost its set-up (boot-up message while up, or brought up again
+    /// after the bus came back): the daemon configured it again; clear to use it.
+    pub const DRIVE_RESTARTED: u32 = 1 << 12;
 
     /// Whether every bit of `mask` is set.
     pub const fn contains(self, mask: u32) -> bool {
@@ -131,7 +134,7 @@ pub struct LoopTiming {
     pub reserved: u32,
 }
 
-/// One actuator's telemetry (128 bytes).
+/// One actuator's telemetry (160 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -168,8 +171,20 @@ pub struct ActuatorTelemetry {
     pub rejected_frames: u64,
     /// Cycles whose TPDO did not arrive in the sync window, since start.
     pub missed_frames: u64,
+    /// Setpoint frames for this actuator that did not come from its claim's holder (wrong
+    /// or missing claim credential), since start: never applied.
+    pub foreign_setpoints: u64,
+    /// Frames for this drive the daemon could not send (encode failure, send error), since
+    /// start.
+    pub dropped_commands: u64,
     /// [`FaultFlags`] bits, latched until cleared.
     pub faults: u32,
+    /// [`FaultFlags`] bits of the fault conditions present this cycle: of the latched
+    /// [`faults`](Self::faults), those a clear still waits for.
+    pub active_faults: u32,
+    /// Bring-ups of this drive started since start (the first one, those after a clear and
+    /// the automatic ones after a drive reboot or a bus recovery).
+    pub bring_ups: u32,
     /// Error code of the last EMCY (0: none).
     pub last_emcy_code: u16,
     /// The drive's last statusword.
@@ -180,11 +195,90 @@ pub struct ActuatorTelemetry {
     pub drive_state: u8,
     /// [`SetpointMode`](super::setpoint::SetpointMode) applied this cycle, as `u8`.
     pub mode: u8,
+    /// [`BringUpPhase`] of the drive, as `u8`.
+    pub bring_up_phase: u8,
+    /// [`BusHealth`] of the actuator's bus, as `u8`.
+    pub bus_health: u8,
     /// Zero.
-    pub reserved: [u8; 5],
+    pub reserved: [u8; 3],
 }
 
-/// The telemetry frame (8 296 bytes).
+/// Where the daemon's bring-up of a drive is ([`ActuatorTelemetry::bring_up_phase`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BringUpPhase {
+    /// 0: not started, or stopped at shutdown.
+    Idle = 0,
+    /// 1: NMT reset sent, waiting for the boot-up message.
+    Reset = 1,
+    /// 2: SDO set-up (identity checks, heartbeat, lost-master reaction, mode).
+    Configure = 2,
+    /// 3: NMT start sent, waiting for the first TPDO.
+    Start = 3,
+    /// 4: CiA 402 to *switched on*.
+    Cia402 = 4,
+    /// 5: up: the drive is configured and its frames flow.
+    Up = 5,
+    /// 6: failed after its retries; a clear starts it again.
+    Failed = 6,
+    /// 7: waiting before an automatic retry (bus down, drive silent).
+    Waiting = 7,
+}
+
+impl BringUpPhase {
+    /// The phase for a stored value, or `None`.
+    pub const fn from_raw(raw: u8) -> Option<Self> {
+        match raw {
+            0 => Some(Self::Idle),
+            1 => Some(Self::Reset),
+            2 => Some(Self::Configure),
+            3 => Some(Self::Start),
+            4 => Some(Self::Cia402),
+            5 => Some(Self::Up),
+            6 => Some(Self::Failed),
+            7 => Some(Self::Waiting),
+            _ => None,
+        }
+    }
+
+    /// The stored value.
+    pub const fn raw(self) -> u8 {
+        self as u8
+    }
+}
+
+/// The health of a CAN bus as the daemon sees it ([`ActuatorTelemetry::bus_health`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BusHealth {
+    /// 0: frames flow.
+    Ok = 0,
+    /// 1: the controller reports error-warning or error-passive: frames still flow.
+    Degraded = 1,
+    /// 2: the controller reported bus-off (or sends fail with no buffer space): waiting
+    /// for the interface's automatic restart (`restart-ms`).
+    BusOff = 2,
+    /// 3: the interface is down.
+    Down = 3,
+}
+
+impl BusHealth {
+    /// The health for a stored value, or `None`.
+    pub const fn from_raw(raw: u8) -> Option<Self> {
+        match raw {
+            0 => Some(Self::Ok),
+            1 => Some(Self::Degraded),
+            2 => Some(Self::BusOff),
+            3 => Some(Self::Down),
+            _ => None,
+        }
+    }
+
+    /// The stored value.
+    pub const fn raw(self) -> u8 {
+        self as u8
+    }
+}
+
+/// The telemetry frame.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -227,13 +321,19 @@ impl ActuatorTelemetry {
         rejected_setpoints: 0,
         rejected_frames: 0,
         missed_frames: 0,
+        foreign_setpoints: 0,
+        dropped_commands: 0,
         faults: 0,
+        active_faults: 0,
+        bring_ups: 0,
         last_emcy_code: 0,
         statusword: 0,
         state: ActuatorState::Off as u8,
         drive_state: DRIVE_STATE_UNKNOWN,
         mode: 0,
-        reserved: [0; 5],
+        bring_up_phase: BringUpPhase::Idle as u8,
+        bus_health: BusHealth::Ok as u8,
+        reserved: [0; 3],
     };
 
     /// The supervisor state, if the stored value is valid.
