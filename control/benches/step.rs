@@ -109,6 +109,7 @@ fn healthy(force: f64) -> CycleInput {
         heartbeat_age: 0.01,
         setpoint_age: 0.001,
         drive_fault: false,
+        bus_ok: true,
         emcy: None,
     }
 }

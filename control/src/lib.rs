@@ -76,6 +76,7 @@
 //!     heartbeat_age: 0.01,
 //!     setpoint_age: 0.001,
 //!     drive_fault: false,
+//!     bus_ok: true,
 //!     emcy: None,
 //! });
 //! if out.reset_law {

@@ -5,6 +5,18 @@
 //! `Fault → BringingUp` via [`Supervisor::clear`] once every latched cause is gone (the
 //! fault reaction has disabled the drive, so it must be brought up again).
 //!
+//! Every fault of an actuator lives here, also those the daemon detects itself (a bus that
+//! went bus-off or down, a failed bring-up, a lost client, a drive that rebooted): the
+//! daemon reports those events through [`Supervisor::report`], so there is one latch, one
+//! clear and one answer to "what does the clear wait for" ([`Supervisor::waiting_for`]).
+//!
+//! Clear conditions: a fault clears once its condition is absent in the last evaluated
+//! cycle. A condition that only means something while the loop tracks a setpoint (a stale
+//! setpoint) never holds a clear back: after the fault nothing is
+//! tracked, and enabling again needs a fresh setpoint anyway. Events (bring-up failed,
+//! client lost, drive restarted) have no lasting condition: a clear always takes them (a
+//! bring-up that fails again latches again).
+//!
 //! What is watched in which state:
 //!
 //! | condition                         | BringingUp | Ready | Enabled |
@@ -13,13 +25,14 @@
 //! | sensor frame missing N cycles     |            | ✓     | ✓       |
 //! | sensor values non-finite          |            | ✓     | ✓       |
 //! | drive heartbeat older than timeout|            | ✓     | ✓       |
+//! | bus off or down                   | ✓          | ✓     | ✓       |
 //! | force / deflection / motor limits |            | ✓     | ✓       |
 //! | setpoint older than timeout       |            |       | ✓       |
 //!
-//! Fault reactions (directive while in `Fault`): sensor, heartbeat, drive-fault and EMCY
-//! faults disable the drive at once (without a trustworthy force or a listening drive a
+//! Fault reactions (directive while in `Fault`): sensor, heartbeat, drive-fault, EMCY, bus,
+//! bring-up and drive-restart faults disable the drive at once (without a trustworthy force or a listening drive a
 //! closed-loop zero force is impossible); a stale setpoint and limit violations follow their
-//! configured [`Reaction`], by default [`Reaction::ZeroForceThenDisable`]: closed-loop zero
+//! configured [`Reaction`] (a lost client that of a stale setpoint), by default [`Reaction::ZeroForceThenDisable`]: closed-loop zero
 //! force (the SEA's backdrivable safe state, thesis eqs. 3.14/5.8) for the configured safe
 //! stop time, then disable. Zero force is only commanded if the fault struck in `Enabled`
 //! (otherwise the drive is not enabled) and as long as every latched fault allows it.
@@ -56,11 +69,20 @@ pub enum FaultKind {
     /// The law's command sat clamped at the command limit for the configured number of
     /// consecutive cycles ([`Limits::max_saturated_cycles`]).
     CommandSaturated = 9,
+    /// The actuator's bus went bus-off or its interface down (nothing can be sent).
+    BusError = 10,
+    /// Bringing the drive up failed after its retries (reported by the daemon).
+    BringUpFailed = 11,
+    /// The client that owned the actuator died (reported by the daemon).
+    ClientLost = 12,
+    /// The drive rebooted or lost its set-up and was configured again (reported by the
+    /// daemon).
+    DriveRestarted = 13,
 }
 
 impl FaultKind {
     /// All kinds, in code order.
-    pub const ALL: [Self; 10] = [
+    pub const ALL: [Self; 14] = [
         Self::SensorMissing,
         Self::SensorInvalid,
         Self::HeartbeatLost,
@@ -71,6 +93,10 @@ impl FaultKind {
         Self::DeflectionLimit,
         Self::MotorPositionLimit,
         Self::CommandSaturated,
+        Self::BusError,
+        Self::BringUpFailed,
+        Self::ClientLost,
+        Self::DriveRestarted,
     ];
 
     /// The stable numeric code (also the bit index in [`FaultSet`]).
@@ -270,6 +296,8 @@ pub struct CycleInput {
     pub setpoint_age: f64,
     /// The statusword's fault bit.
     pub drive_fault: bool,
+    /// Whether the actuator's bus carries frames (false: bus-off or interface down).
+    pub bus_ok: bool,
     /// The error code of an EMCY received this cycle (CiA 301; 0x0000 = error reset).
     pub emcy: Option<u16>,
 }
@@ -301,6 +329,16 @@ pub enum TransitionError {
     ConditionsPresent(FaultSet),
     /// Clear refused: the causes of these latched faults persist.
     CausePersists(FaultSet),
+}
+
+impl TransitionError {
+    /// The fault conditions the request waits for (empty for a wrong state).
+    pub fn waiting_for(&self) -> FaultSet {
+        match *self {
+            Self::WrongState { .. } => FaultSet::EMPTY,
+            Self::ConditionsPresent(set) | Self::CausePersists(set) => set,
+        }
+    }
 }
 
 impl fmt::Display for TransitionError {
@@ -342,13 +380,25 @@ const DISABLE_AT_ONCE: u16 = (1 << FaultKind::SensorMissing as u8)
     | (1 << FaultKind::SensorInvalid as u8)
     | (1 << FaultKind::HeartbeatLost as u8)
     | (1 << FaultKind::DriveFault as u8)
-    | (1 << FaultKind::Emcy as u8);
+    | (1 << FaultKind::Emcy as u8)
+    | (1 << FaultKind::BusError as u8)
+    | (1 << FaultKind::BringUpFailed as u8)
+    | (1 << FaultKind::DriveRestarted as u8);
 const LIMITS: u16 = (1 << FaultKind::ForceLimit as u8)
     | (1 << FaultKind::DeflectionLimit as u8)
     | (1 << FaultKind::MotorPositionLimit as u8)
     | (1 << FaultKind::CommandSaturated as u8);
-const DRIVE: u16 = (1 << FaultKind::DriveFault as u8) | (1 << FaultKind::Emcy as u8);
+/// Watched while bringing up: the drive's own reports and the bus.
+const BRING_UP: u16 = (1 << FaultKind::DriveFault as u8)
+    | (1 << FaultKind::Emcy as u8)
+    | (1 << FaultKind::BusError as u8);
 const STALE: u16 = 1 << FaultKind::SetpointStale as u8;
+/// Faults with the stale setpoint's reaction: nobody commands the actuator any more.
+const UNCOMMANDED: u16 = STALE | (1 << FaultKind::ClientLost as u8);
+/// Conditions that only mean something while a setpoint is tracked: they never hold a clear
+/// back. (A saturated command does: the zero-force phase runs the law too, and a loop that
+/// cannot hold zero force is a cause worth waiting for; once disabled it is not saturated.)
+const TRACKING_ONLY: u16 = STALE;
 
 impl Supervisor {
     /// Validates the configuration; starts in `Off`.
@@ -414,7 +464,7 @@ impl Supervisor {
         self.active = self.conditions(input);
         let watched = match self.state {
             State::Off => FaultSet::EMPTY,
-            State::BringingUp => FaultSet(DRIVE),
+            State::BringingUp => FaultSet(BRING_UP),
             State::Ready => FaultSet(!STALE),
             State::Enabled => FaultSet(u16::MAX),
             // Staleness does not matter once faulted (nothing is tracked).
@@ -484,6 +534,9 @@ impl Supervisor {
         if input.drive_fault {
             set.insert(FaultKind::DriveFault);
         }
+        if !input.bus_ok {
+            set.insert(FaultKind::BusError);
+        }
         match input.emcy {
             Some(0) => self.emcy_active = false,
             Some(code) => {
@@ -539,8 +592,23 @@ impl Supervisor {
         let latched = self.record.latched.bits();
         let c = &self.config;
         latched & DISABLE_AT_ONCE == 0
-            && (latched & STALE == 0 || c.stale_reaction == Reaction::ZeroForceThenDisable)
+            && (latched & UNCOMMANDED == 0 || c.stale_reaction == Reaction::ZeroForceThenDisable)
             && (latched & LIMITS == 0 || c.limit_reaction == Reaction::ZeroForceThenDisable)
+    }
+
+    /// Latches a fault the daemon detected itself ([`FaultKind::BringUpFailed`],
+    /// [`FaultKind::ClientLost`], [`FaultKind::DriveRestarted`]; any kind is accepted) in
+    /// any state but `Off`; its reaction starts with the next [`step`](Self::step).
+    pub fn report(&mut self, kind: FaultKind) {
+        if self.state != State::Off {
+            self.latch(FaultSet::of(kind));
+        }
+    }
+
+    /// The latched faults whose conditions were present in the last evaluated cycle: what a
+    /// [`clear`](Self::clear) waits for (empty: a clear would succeed).
+    pub fn waiting_for(&self) -> FaultSet {
+        FaultSet(self.active.bits() & self.record.latched.bits() & !TRACKING_ONLY)
     }
 
     /// `Off → BringingUp`: the daemon starts bringing the drive up.
@@ -589,7 +657,8 @@ impl Supervisor {
     }
 
     /// `Fault → BringingUp`, accepted only when the causes of all latched faults are gone
-    /// in the last evaluated cycle. Clears the record.
+    /// in the last evaluated cycle ([`waiting_for`](Self::waiting_for) is empty). Clears the
+    /// record.
     ///
     /// A drive fault persists until the drive accepts a CiA 402 fault reset, and an EMCY
     /// until the drive sends EMCY 0x0000 (error reset, CiA 301): the daemon sends the fault
@@ -598,7 +667,7 @@ impl Supervisor {
         if self.state != State::Fault {
             return Err(TransitionError::WrongState { state: self.state });
         }
-        let persisting = self.active.intersection(self.record.latched);
+        let persisting = self.waiting_for();
         if !persisting.is_empty() {
             return Err(TransitionError::CausePersists(persisting));
         }

@@ -190,7 +190,8 @@ proptest! {
     fn supervisor_never_panics_and_faults_on_nan(
         steps in proptest::collection::vec(
             (any_value(), any_value(), any_value(), any_value(), any_value(),
-             any::<bool>(), proptest::option::of(any::<u16>()), any::<bool>(), 0u8..6),
+             any::<bool>(), proptest::option::of(any::<u16>()), any::<bool>(), 0u8..8,
+             any::<bool>()),
             1..60)
     ) {
         let cfg = SupervisorConfig {
@@ -209,10 +210,12 @@ proptest! {
             },
         };
         let mut s = Supervisor::new(cfg).unwrap();
-        for (force, deflection, motor, hb, sp, drive_fault, emcy, present, request) in steps {
+        for (force, deflection, motor, hb, sp, drive_fault, emcy, present, request, bus_ok) in steps {
             let was_watching = matches!(s.state(), State::Ready | State::Enabled);
             let sensor = present.then_some(SensorReading { force, deflection, motor_position: motor });
-            let out = s.step(&CycleInput { sensor, heartbeat_age: hb, setpoint_age: sp, drive_fault, emcy });
+            let out = s.step(&CycleInput {
+                sensor, heartbeat_age: hb, setpoint_age: sp, drive_fault, bus_ok, emcy,
+            });
             if was_watching && present && force.is_nan() {
                 prop_assert_eq!(out.state, State::Fault);
                 prop_assert!(out.faults.latched.contains(FaultKind::SensorInvalid));
@@ -231,8 +234,27 @@ proptest! {
                 2 => s.enable(),
                 3 => s.disable(),
                 4 => s.clear(),
-                _ => { s.shut_down(); Ok(()) }
+                5 => { s.shut_down(); Ok(()) }
+                6 => { s.report(FaultKind::ClientLost); Ok(()) }
+                _ => { s.report(FaultKind::DriveRestarted); Ok(()) }
             };
+        }
+        // Every fault can be cleared once its cause is gone (issue 13 finding 3): one cycle
+        // with every condition absent — but no setpoint at all, as after a release — and
+        // the clear succeeds, whatever happened before.
+        let healthy = CycleInput {
+            sensor: Some(SensorReading { force: 0.0, deflection: 0.0, motor_position: 0.0 }),
+            heartbeat_age: 0.0,
+            setpoint_age: f64::INFINITY,
+            drive_fault: false,
+            bus_ok: true,
+            emcy: Some(0),
+        };
+        s.step(&healthy);
+        prop_assert!(s.waiting_for().is_empty());
+        if s.state() == State::Fault {
+            prop_assert_eq!(s.clear(), Ok(()));
+            prop_assert_eq!(s.state(), State::BringingUp);
         }
     }
 }

@@ -44,6 +44,7 @@ fn healthy() -> CycleInput {
         heartbeat_age: 0.0,
         setpoint_age: 0.0,
         drive_fault: false,
+        bus_ok: true,
         emcy: None,
     }
 }
@@ -95,6 +96,7 @@ fn off_watches_nothing() {
         heartbeat_age: f64::INFINITY,
         setpoint_age: f64::INFINITY,
         drive_fault: true,
+        bus_ok: true,
         emcy: Some(0x2310),
     };
     for _ in 0..100 {
@@ -440,6 +442,7 @@ fn a_disable_fault_during_the_zero_force_phase_disables_at_once() {
     assert_eq!(s.step(&over).directive, Directive::ZeroForce);
     let out = s.step(&CycleInput {
         drive_fault: true,
+        bus_ok: true,
         ..over
     });
     assert_eq!(out.directive, Directive::Disable);
@@ -455,6 +458,7 @@ fn drive_fault_is_watched_from_bring_up_and_clear_waits_for_the_fault_reset() {
     s.begin_bring_up().unwrap();
     let faulty = CycleInput {
         drive_fault: true,
+        bus_ok: true,
         sensor: None,
         ..healthy()
     };
@@ -472,6 +476,7 @@ fn drive_fault_is_watched_from_bring_up_and_clear_waits_for_the_fault_reset() {
     // The statusword's fault bit drops after the daemon's CiA 402 fault reset.
     s.step(&CycleInput {
         drive_fault: false,
+        bus_ok: true,
         ..faulty
     });
     s.clear().unwrap();
@@ -590,6 +595,7 @@ fn requests_in_the_wrong_state_are_refused() {
     let mut s = enabled(config());
     s.step(&CycleInput {
         drive_fault: true,
+        bus_ok: true,
         ..healthy()
     });
     assert_eq!(
@@ -678,7 +684,7 @@ fn fault_codes_are_stable_and_round_trip() {
         assert_eq!(FaultSet::of(kind).bits(), 1 << i);
         assert_eq!(FaultSet::of(kind).first(), Some(kind));
     }
-    assert_eq!(FaultKind::from_code(10), None);
+    assert_eq!(FaultKind::from_code(14), None);
     assert_eq!(FaultSet::EMPTY.first(), None);
 }
 
@@ -690,6 +696,7 @@ fn one_faulted_actuator_does_not_disturb_the_others() {
             let input = if i == 17 && cycle == 10 {
                 CycleInput {
                     drive_fault: true,
+                    bus_ok: true,
                     ..healthy()
                 }
             } else {
@@ -706,4 +713,95 @@ fn one_faulted_actuator_does_not_disturb_the_others() {
         };
         assert_eq!(s.state(), expected, "actuator {i}");
     }
+}
+
+#[test]
+fn finding_3_a_setpoint_stale_fault_clears_after_the_client_released() {
+    let mut s = enabled(config());
+    // The client stops sending: stale after the timeout, zero force, then disabled.
+    let stale = CycleInput {
+        setpoint_age: f64::from(SETPOINT_CYCLES + 1) * T,
+        ..healthy()
+    };
+    let out = s.step(&stale);
+    assert_eq!(out.state, State::Fault);
+    assert!(out.faults.latched.contains(FaultKind::SetpointStale));
+    // It released: there is no setpoint at all any more (age infinite), forever. The
+    // stale condition is present, but it holds no clear back: nothing is tracked.
+    let released = CycleInput {
+        setpoint_age: f64::INFINITY,
+        ..healthy()
+    };
+    let out = s.step(&released);
+    assert!(out.active.contains(FaultKind::SetpointStale));
+    assert!(s.waiting_for().is_empty());
+    s.clear().unwrap();
+    assert_eq!(s.state(), State::BringingUp);
+    // Enabling again needs a fresh setpoint: refused, and the refusal names the cause.
+    s.bring_up_complete().unwrap();
+    s.step(&released);
+    let refused = s.enable().unwrap_err();
+    assert_eq!(
+        refused.waiting_for(),
+        FaultSet::of(FaultKind::SetpointStale)
+    );
+    s.step(&healthy());
+    s.enable().unwrap();
+}
+
+#[test]
+fn a_bus_off_disables_at_once_and_clears_when_frames_flow_again() {
+    for bring_up in [false, true] {
+        let mut s = if bring_up {
+            let mut s = Supervisor::new(config()).unwrap();
+            s.begin_bring_up().unwrap();
+            s
+        } else {
+            enabled(config())
+        };
+        let off = CycleInput {
+            sensor: None,
+            bus_ok: false,
+            ..healthy()
+        };
+        let out = s.step(&off);
+        assert_eq!(out.state, State::Fault, "bringing up: {bring_up}");
+        assert_eq!(out.faults.first, Some(FaultKind::BusError));
+        assert_eq!(out.directive, Directive::Disable, "no zero-force phase");
+        assert_eq!(
+            s.clear(),
+            Err(TransitionError::CausePersists(FaultSet::of(
+                FaultKind::BusError
+            )))
+        );
+        assert_eq!(s.waiting_for(), FaultSet::of(FaultKind::BusError));
+        s.step(&healthy());
+        s.clear().unwrap();
+    }
+}
+
+#[test]
+fn reported_events_latch_with_their_reactions_and_always_clear() {
+    // A lost client: nobody commands the actuator, the stale setpoint's reaction (zero
+    // force for the safe stop time, then disable).
+    let mut s = enabled(config());
+    s.report(FaultKind::ClientLost);
+    let out = s.step(&healthy());
+    assert_eq!(out.state, State::Fault);
+    assert_eq!(out.directive, Directive::ZeroForce);
+    assert!(s.waiting_for().is_empty());
+    s.clear().unwrap();
+    // A drive that restarted or a failed bring-up: disable at once.
+    for kind in [FaultKind::DriveRestarted, FaultKind::BringUpFailed] {
+        let mut s = enabled(config());
+        s.report(kind);
+        let out = s.step(&healthy());
+        assert_eq!(out.faults.latched, FaultSet::of(kind));
+        assert_eq!(out.directive, Directive::Disable, "{kind:?}");
+        s.clear().unwrap();
+    }
+    // Nothing is latched while off (the daemon does not talk to the drive).
+    let mut off = Supervisor::new(config()).unwrap();
+    off.report(FaultKind::DriveRestarted);
+    assert_eq!(off.step(&healthy()).state, State::Off);
 }
