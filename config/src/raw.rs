@@ -24,6 +24,7 @@ pub(crate) struct RawRt {
     pub cpu: Option<i64>,
     pub pacing: Option<String>,
     pub sync_window_s: Option<f64>,
+    pub master_node_id: Option<i64>,
 }
 
 pub(crate) struct RawBus {
@@ -129,6 +130,8 @@ pub(crate) struct RawTimeouts {
     pub setpoint_stale_s: Option<f64>,
     pub stale_reaction: Option<String>,
     pub stale_zero_force_s: Option<f64>,
+    pub master_heartbeat_s: Option<f64>,
+    pub rpdo_s: Option<f64>,
 }
 
 pub(crate) struct RawLoad {
@@ -211,6 +214,7 @@ fn read_rt<'a>(r: &mut Reader<'a>, s: &mut Section<'a>) -> RawRt {
         cpu: r.integer(s, "cpu"),
         pacing: r.string(s, "pacing"),
         sync_window_s: r.number(s, "sync_window_s"),
+        master_node_id: r.integer(s, "master_node_id"),
     }
 }
 
@@ -284,6 +288,8 @@ fn read_actuator<'a>(r: &mut Reader<'a>, s: &mut Section<'a>) -> RawActuator {
             setpoint_stale_s: r.number(s, "setpoint_stale_s"),
             stale_reaction: r.string(s, "stale_reaction"),
             stale_zero_force_s: r.number(s, "stale_zero_force_s"),
+            master_heartbeat_s: r.number(s, "master_heartbeat_s"),
+            rpdo_s: r.number(s, "rpdo_s"),
         }),
         load: sub(r, s, "load", |r, s| RawLoad {
             kind: r.string(s, "kind"),

@@ -38,6 +38,9 @@ pub struct RtConfig {
     /// How long after SYNC to wait for the cycle's TPDOs, in s; 0 < window < period
     /// (default half the period).
     pub sync_window_s: f64,
+    /// sead's own CANopen node id, 1–127 (default 127): its heartbeat (COB-ID 0x700 + id)
+    /// is what every drive's consumer heartbeat (0x1016) watches. No actuator may use it.
+    pub master_node_id: u8,
 }
 
 /// The CAN FD data phase of a bus.
@@ -434,6 +437,13 @@ pub struct Timeouts {
     pub stale_reaction: StaleReaction,
     /// How long zero force is held before disabling, in s, ≥ 0 (default 0.5).
     pub stale_zero_force_s: f64,
+    /// The drive's consumer time of sead's heartbeat (0x1016), in s, > one period,
+    /// ≤ 65.535 (default 0.1): a drive that hears no heartbeat from sead for this long
+    /// executes its abort connection option (0x6007 = fault).
+    pub master_heartbeat_s: f64,
+    /// The drive's RPDO timeout (0x1400:05 event timer), in s, > one period, ≤ 65.535
+    /// (default 0.1): a drive that receives no command for this long does the same.
+    pub rpdo_s: f64,
 }
 
 /// An end stop under a falling mass (the drop test of §4.4.3).

@@ -282,7 +282,8 @@ pub(crate) fn validate(raw: RawRobot, map: SourceMap) -> Result<RobotConfig, Vec
         nyquist_hz: rt.rate_hz / 2.0,
     });
     let buses = buses(&mut c, raw.buses);
-    let actuators = actuators(&mut c, raw.actuators, &buses, timing);
+    let master = rt.as_ref().map(|rt| rt.master_node_id);
+    let actuators = actuators(&mut c, raw.actuators, &buses, timing, master);
     let errors = c.errors;
     if !errors.is_empty() {
         return Err(errors);
@@ -350,6 +351,13 @@ fn rt(c: &mut Check<'_>, raw: Option<RawRt>) -> Option<RtConfig> {
         None if c.written("rt.sync_window_s") => None,
         None => Some(period_s / 2.0),
     };
+    let master_node_id = c.integer_or(
+        "rt.master_node_id",
+        raw.master_node_id,
+        127,
+        (1, 127),
+        "sead's own CANopen node id (its heartbeat's COB-ID is 0x700 + id)",
+    );
     Some(RtConfig {
         rate_hz,
         period_s,
@@ -357,6 +365,7 @@ fn rt(c: &mut Check<'_>, raw: Option<RawRt>) -> Option<RtConfig> {
         cpu: cpu?.and_then(|c| u16::try_from(c).ok()),
         pacing: pacing?,
         sync_window_s: sync_window_s?,
+        master_node_id: u8::try_from(master_node_id?).ok()?,
     })
 }
 
@@ -473,6 +482,7 @@ fn actuators(
     raw: Vec<RawActuator>,
     buses: &[(String, Option<Bus>)],
     timing: Option<Timing>,
+    master: Option<u8>,
 ) -> Option<Vec<Actuator>> {
     if raw.is_empty() && !c.written("actuator") {
         c.error("actuator", "missing; add at least one [[actuator]]");
@@ -504,6 +514,18 @@ fn actuators(
         let node_id = c
             .required(&p("node_id"), a.node_id, "give the CANopen node id (1–127)")
             .and_then(|n| c.integer_in(&p("node_id"), n, (1, 127), "CANopen node id"));
+        if let (Some(node), Some(master)) = (node_id, master)
+            && node == i64::from(master)
+        {
+            c.error(
+                &p("node_id"),
+                format!(
+                    "node id {node} is sead's own (rt.master_node_id, the heartbeat every drive \
+                     watches): give the actuator another node id, or set rt.master_node_id to a \
+                     free one"
+                ),
+            );
+        }
         if let (Some(bus), Some(node)) = (bus, node_id) {
             let label = format!("{path} ({})", name.as_deref().unwrap_or("?"));
             if let Some(first) = nodes.get(&(bus.0, node)) {
@@ -1456,6 +1478,8 @@ fn timeouts(
         setpoint_stale_s: None,
         stale_reaction: None,
         stale_zero_force_s: None,
+        master_heartbeat_s: None,
+        rpdo_s: None,
     });
     let cycles = c.integer_or(
         &p("sensor_missing_cycles"),
@@ -1481,6 +1505,33 @@ fn timeouts(
                 _ => Some(v),
             }
         };
+    // The drive's own watchdogs of sead (0x1016 consumer time, 0x1400:05 event timer) are
+    // whole ms in a UNSIGNED16.
+    let drive_watchdog = |c: &mut Check<'_>, key: &str, value: Option<f64>, what: &'static str| {
+        let v = longer_than_period(c, key, value, 0.1, what)?;
+        if v > 65.535 {
+            c.error(
+                &p(key),
+                format!(
+                    "must be ≤ 65.535 s ({what}: the drive holds it in whole ms in 16 bits), got {v}"
+                ),
+            );
+            return None;
+        }
+        Some(v)
+    };
+    let master_heartbeat = drive_watchdog(
+        c,
+        "master_heartbeat_s",
+        raw.master_heartbeat_s,
+        "how long the drive waits for sead's heartbeat before its fault reaction",
+    );
+    let rpdo = drive_watchdog(
+        c,
+        "rpdo_s",
+        raw.rpdo_s,
+        "how long the drive waits for sead's command before its fault reaction",
+    );
     let heartbeat = longer_than_period(
         c,
         "heartbeat_s",
@@ -1522,6 +1573,8 @@ fn timeouts(
         setpoint_stale_s: stale?,
         stale_reaction: reaction?,
         stale_zero_force_s: hold?,
+        master_heartbeat_s: master_heartbeat?,
+        rpdo_s: rpdo?,
     })
 }
 

@@ -509,6 +509,37 @@ const CASES: &[Case] = &[
         ],
     },
     Case {
+        name: "an actuator on sead's own node id",
+        edits: &[(
+            "sync_window_s = 0.0005",
+            "sync_window_s = 0.0005\nmaster_node_id = 1",
+        )],
+        expected: &[
+            "robot.toml:23:11: actuator[0].node_id: node id 1 is sead's own (rt.master_node_id, the heartbeat every drive watches): give the actuator another node id, or set rt.master_node_id to a free one",
+            "robot.toml:42:11: actuator[1].node_id: node id 1 is sead's own (rt.master_node_id, the heartbeat every drive watches): give the actuator another node id, or set rt.master_node_id to a free one",
+        ],
+    },
+    Case {
+        name: "master heartbeat timeout longer than the drive can hold",
+        edits: &[(
+            "kind = \"em\"\n",
+            "kind = \"em\"\ntimeouts = { master_heartbeat_s = 70.0 }\n",
+        )],
+        expected: &[
+            "robot.toml:24:35: actuator[0].timeouts.master_heartbeat_s: must be ≤ 65.535 s (how long the drive waits for sead's heartbeat before its fault reaction: the drive holds it in whole ms in 16 bits), got 70",
+        ],
+    },
+    Case {
+        name: "RPDO timeout not longer than a period",
+        edits: &[(
+            "kind = \"em\"\n",
+            "kind = \"em\"\ntimeouts = { rpdo_s = 0.001 }\n",
+        )],
+        expected: &[
+            "robot.toml:24:23: actuator[0].timeouts.rpdo_s: must be > the cycle period 0.001 s (how long the drive waits for sead's command before its fault reaction), got 0.001",
+        ],
+    },
+    Case {
         name: "unknown stale reaction, with a suggestion",
         edits: &[(
             "kind = \"em\"\n",
