@@ -64,7 +64,9 @@ pub trait CanBus {
     /// Queues `frame` for transmission without waiting.
     ///
     /// Errors: [`BusError::TxQueueFull`] when the transmit queue has no room (retry later,
-    /// this never waits), [`BusError::BusOff`] while the controller is bus-off,
+    /// this never waits), [`BusError::BusOff`] while the controller is bus-off (the
+    /// loopback's emulated controller; SocketCAN leaves that to the kernel, which refuses
+    /// frames of a bus-off controller with a full queue),
     /// [`BusError::InterfaceDown`], [`BusError::FrameNotSupported`] for a CAN FD frame on a
     /// [`BusMode::Classic`] endpoint or interface, [`BusError::Io`] for anything else.
     /// Sending while error-passive succeeds: the controller still transmits; the state is

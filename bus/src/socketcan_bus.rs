@@ -22,7 +22,7 @@ use socketcan::{
 
 use crate::filter::IdFilter;
 use crate::status::bump;
-use crate::{BusError, BusMode, BusStatus, CanBus, status::BusState};
+use crate::{BusError, BusMode, BusStatus, CanBus};
 
 /// A non-blocking SocketCAN raw socket bound to one interface.
 ///
@@ -33,8 +33,9 @@ use crate::{BusError, BusMode, BusStatus, CanBus, status::BusState};
 /// [`CanBus::set_filters`] is called.
 ///
 /// Bus state comes from error frames, which are read on the receive path: keep receiving
-/// (every cycle) for [`CanBus::status`] to stay current and for [`BusError::BusOff`] on
-/// `send` to clear once the controller reports its restart. The kernel reports an interface
+/// (every cycle) for [`CanBus::status`] to stay current. It is advisory: `send` hands every
+/// frame to the kernel whatever the state says (an error frame can be forged by any local
+/// process; a really bus-off controller makes the kernel refuse frames). The kernel reports an interface
 /// going down to a receiver once (`ENETDOWN` → [`BusError::InterfaceDown`]), later receives
 /// just find nothing; `send` reports it every time.
 #[derive(Debug)]
@@ -209,9 +210,10 @@ impl AsFd for SocketCanBus {
 
 impl CanBus for SocketCanBus {
     fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
-        if self.status.state == BusState::BusOff {
-            return Err(BusError::BusOff);
-        }
+        // Every frame goes to the kernel whatever the error frames said: they are what a
+        // controller reports, but any local process with a raw socket can forge one, and a
+        // sender that believed a forged bus-off would fall silent (issue 13 finding 1). A
+        // really bus-off controller refuses frames itself (a full queue, ENOBUFS).
         let id = hal_id(frame.id()).ok_or(BusError::FrameNotSupported)?;
         let result = match frame.kind() {
             FrameKind::Classic => {

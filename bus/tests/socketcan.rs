@@ -87,7 +87,9 @@ fn vcan_error_frames_fold_into_bus_state() {
     raw.write_frame(&marker_raw(3)).unwrap();
     assert_eq!(expect_frame(&mut bus), marker(3));
     assert_eq!(bus.status().state, BusState::BusOff);
-    assert_eq!(bus.send(&marker(4)), Err(BusError::BusOff));
+    // Issue 13 finding 1: a (forged) bus-off report does not silence the sender; the
+    // kernel, not the report, decides what can be sent.
+    bus.send(&marker(4)).unwrap();
 
     // CAN_ERR_RESTARTED.
     let restarted = CanErrorFrame::new_error(0x100, &[0; 8]).unwrap();
@@ -98,8 +100,8 @@ fn vcan_error_frames_fold_into_bus_state() {
     assert_eq!(s.state, BusState::ErrorActive);
     assert_eq!((s.error_frames, s.bus_off_events, s.restarts), (3, 1, 1));
     bus.send(&marker(6)).unwrap();
-    // peer saw markers 3 and 5 from raw and 6 from bus (and decoded the error frames too).
-    for n in [3, 5, 6] {
+    // peer saw markers 3 and 5 from raw, 4 and 6 from bus (and decoded the error frames too).
+    for n in [3, 4, 5, 6] {
         assert_eq!(expect_frame(&mut peer), marker(n));
     }
 }

@@ -220,6 +220,9 @@ pub enum RtReply {
         result: ControlResult,
         /// The first actuator that could not take the command.
         actuator: u32,
+        /// The [`FaultFlags`](sea_protocol::shm::telemetry::FaultFlags) bits of the fault
+        /// conditions the refusal waits for (0: none, or not a fault).
+        detail: u32,
     },
 }
 

@@ -13,7 +13,9 @@
 //! - the reference node's PDO ranges: the command limit and the deflection limit must be
 //!   representable in the default PDO maps of the actuator's kind;
 //! - the heartbeat: the drive's producer time (0x1017, whole ms) is a third of the consumer
-//!   timeout, so the timeout must be at least 3 ms;
+//!   timeout, so the timeout must be at least 3 ms; sead's own heartbeat, which every drive
+//!   watches (0x1016), goes out at a quarter of the shortest consumer time the drives are
+//!   given ([`MASTER_HEARTBEATS_PER_TIMEOUT`]);
 //! - sea-control's own construction checks (estimator, law, supervisor, gain schedule);
 //! - design targets (`control.design`) are turned into gains by `sea-model`'s design rules
 //!   through sea-config's conversion ([`sea_config::to_model::ModelActuator`], eqs. 5.22–5.23
@@ -56,6 +58,14 @@ pub const IMPEDANCE_DAMPING_PER_STIFFNESS_S: f64 = 0.05;
 
 /// The consumer heartbeat timeout covers this many producer periods.
 pub const HEARTBEAT_PERIODS_PER_TIMEOUT: f64 = 3.0;
+
+/// The drives' consumer time of sead's heartbeat covers this many of its periods (one lost
+/// or late heartbeat frame never trips a drive).
+pub const MASTER_HEARTBEATS_PER_TIMEOUT: f64 = 4.0;
+
+/// The abort connection option sead configures (0x6007): 1, fault signal — the drive goes
+/// through its fault reaction to *fault* (command off), and stays there until a fault reset.
+pub const ABORT_CONNECTION_FAULT: i16 = 1;
 
 /// What the daemon expects in the drive's identity object 0x1018.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -105,6 +115,10 @@ pub struct ActuatorPlan {
     pub heartbeat_producer_ms: u16,
     /// Consumer heartbeat timeout, s.
     pub heartbeat_timeout: f64,
+    /// The drive's consumer time of sead's heartbeat, written to its 0x1016:01, ms.
+    pub master_heartbeat_ms: u16,
+    /// The drive's RPDO timeout, written to its 0x1400:05, ms.
+    pub rpdo_timeout_ms: u16,
     /// Setpoints it accepts.
     pub setpoint_bounds: SetpointBounds,
     /// Gains `SetGains` may set (contract form).
@@ -153,6 +167,10 @@ pub struct RtPlan {
     pub actuators: Vec<ActuatorPlan>,
     /// The robot file the plan was made from, as the config names it.
     pub robot_file: String,
+    /// sead's own node id: its heartbeat goes out on 0x700 + id on every bus.
+    pub master_node: NodeId,
+    /// sead's heartbeat period, s: a quarter of the shortest consumer time of the drives.
+    pub master_heartbeat_period_s: f64,
 }
 
 impl RtPlan {
@@ -207,9 +225,27 @@ impl RtPlan {
             }
             buses.push(plan);
         }
+        let master_node = NodeId::new(rt.master_node_id).map_err(|e| {
+            config.error_at(
+                "rt.master_node_id",
+                format!("{} is not a CANopen node id; use 1–127", e.raw),
+            )
+        });
+        let master_node = match master_node {
+            Ok(node) => Some(node),
+            Err(e) => {
+                errors.push(e);
+                None
+            }
+        };
         if let Some(e) = ConfigErrors::from_errors(errors) {
             return Err(e);
         }
+        let Some(master_node) = master_node else {
+            return Err(ConfigErrors::from(
+                config.error_at("rt.master_node_id", "not a CANopen node id; use 1–127"),
+            ));
+        };
         Ok(Self {
             instance,
             period_ns: (rt.period_s * 1e9).round() as u64,
@@ -219,8 +255,10 @@ impl RtPlan {
             cpu: rt.cpu,
             pacing: rt.pacing,
             buses,
+            master_heartbeat_period_s: master_heartbeat_period(&actuators, rt.period_s),
             actuators,
             robot_file: config.file().to_owned(),
+            master_node,
         })
     }
 
@@ -292,6 +330,20 @@ impl RtPlan {
                 })
                 .collect(),
         }
+    }
+}
+
+/// sead's heartbeat period: a [`MASTER_HEARTBEATS_PER_TIMEOUT`]th of the shortest consumer
+/// time a drive is given, at least one cycle (1 s with no actuator).
+fn master_heartbeat_period(actuators: &[ActuatorPlan], period_s: f64) -> f64 {
+    let shortest = actuators
+        .iter()
+        .map(|a| f64::from(a.master_heartbeat_ms) * 1e-3)
+        .fold(f64::INFINITY, f64::min);
+    if shortest.is_finite() {
+        (shortest / MASTER_HEARTBEATS_PER_TIMEOUT).max(period_s)
+    } else {
+        1.0
     }
 }
 
@@ -564,6 +616,10 @@ fn actuator_plan(
         ));
     }
     let heartbeat_producer_ms = producer_ms.clamp(1.0, f64::from(u16::MAX)) as u16;
+    // The drive's watchdogs of sead: sea-config bounds both to (period, 65.535 s].
+    let whole_ms = |s: f64| (s * 1000.0).round().clamp(1.0, f64::from(u16::MAX)) as u16;
+    let master_heartbeat_ms = whole_ms(a.timeouts.master_heartbeat_s);
+    let rpdo_timeout_ms = whole_ms(a.timeouts.rpdo_s);
 
     // Estimator.
     let calibration = Calibration::new(a.sensor.offset, a.sensor.scale)
@@ -861,6 +917,8 @@ fn actuator_plan(
         },
         heartbeat_producer_ms,
         heartbeat_timeout: a.timeouts.heartbeat_s,
+        master_heartbeat_ms,
+        rpdo_timeout_ms,
         setpoint_bounds,
         gain_bounds,
         feedforward,

@@ -377,16 +377,17 @@ impl Control {
 
     fn take_replies(&mut self) {
         while let Some(reply) = self.ports.replies.recv() {
-            let (id, result, actuator) = match reply {
-                RtReply::Done { request_id } => (request_id, ControlResult::Ok, NO_ACTUATOR),
+            let (id, result, actuator, detail) = match reply {
+                RtReply::Done { request_id } => (request_id, ControlResult::Ok, NO_ACTUATOR, 0),
                 RtReply::Refused {
                     request_id,
                     result,
                     actuator,
-                } => (request_id, result, actuator),
+                    detail,
+                } => (request_id, result, actuator, detail),
             };
             if let Some(p) = self.pending.remove(&id) {
-                self.respond(&p.request, &p.copy, result, actuator, 0);
+                self.respond(&p.request, &p.copy, result, actuator, detail);
             }
         }
     }

@@ -5,11 +5,21 @@
 //! 2. SDO uploads of the identity object 0x1018 (vendor id, product code, major revision),
 //!    each compared with what the configuration expects;
 //! 3. SDO download of the heartbeat producer time 0x1017 (the consumer timeout / 3, ms);
-//! 4. SDO download of the mode of operation 0x6060 (10 torque, 9 velocity, −1 valve);
-//! 5. NMT start (0x000 `01 nn`), wait for the first TPDO;
-//! 6. CiA 402 to *switched on* through the RPDO's controlword (shutdown → switch on); the
+//! 4. the drive's protection against a master that goes quiet (DESIGN.md §9, issue 13):
+//!    SDO downloads of its consumer heartbeat time 0x1016:01 (sead's node id and the
+//!    consumer time), its RPDO timeout 0x1400:05 and its abort connection option 0x6007
+//!    (1: fault) — a drive that stops hearing sead's heartbeat or commands faults by itself;
+//! 5. SDO download of the mode of operation 0x6060 (10 torque, 9 velocity, −1 valve);
+//! 6. NMT start (0x000 `01 nn`), wait for the first TPDO;
+//! 7. CiA 402 to *switched on* through the RPDO's controlword (shutdown → switch on); the
 //!    drive stays there, power stage on and command zero, until a client enables the
 //!    actuator (then enable operation).
+//!
+//! A bring-up either switches the drive on at its end ([`BringUp::begin`]: at start and
+//! after a clear) or only configures and starts it ([`BringUp::recover`] after the bus came
+//! back, [`BringUp::recover_after_boot`] after the drive rebooted): its frames flow again, so
+//! the latched faults' causes can go away, and a clear then only switches it on
+//! ([`BringUp::switch_on`]).
 //!
 //! One request is outstanding at a time; each waits a bounded number of cycles and is
 //! retried [`MAX_ATTEMPTS`] times before bring-up fails with a typed [`BringUpError`]. No
@@ -22,7 +32,7 @@ use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::reference_node as rn;
 use sea_protocol::sdo::{ObjectAddr, SdoData, SdoRequest, SdoResponse};
 
-use crate::rtconfig::ActuatorPlan;
+use crate::rtconfig::{ABORT_CONNECTION_FAULT, ActuatorPlan};
 
 /// Attempts per request before bring-up fails.
 pub const MAX_ATTEMPTS: u8 = 3;
@@ -34,7 +44,7 @@ pub const SDO_TIMEOUT_S: f64 = 0.1;
 pub const START_TIMEOUT_S: f64 = 0.5;
 
 /// The SDO requests of bring-up, in order.
-pub const SDO_STEPS: usize = 5;
+pub const SDO_STEPS: usize = 8;
 
 /// One SDO step: read and compare, or write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,7 +119,8 @@ pub enum Phase {
     Start,
     /// Moving the drive to *switched on* through the controlword.
     Cia402,
-    /// Done: the drive is switched on and its frames flow.
+    /// Done: the drive is configured and its frames flow (switched on, unless the bring-up
+    /// only configured it).
     Up,
     /// Failed (latched until faults are cleared).
     Failed(BringUpError),
@@ -142,6 +153,8 @@ pub enum Event {
     HeartbeatConfigured,
     /// The drive is switched on: the supervisor goes to Ready.
     Complete,
+    /// The drive is configured and started (a bring-up that does not switch it on).
+    Configured,
     /// Bring-up failed.
     Failed(BringUpError),
 }
@@ -154,6 +167,8 @@ pub struct BringUp {
     sent: bool,
     waited: u32,
     attempts: u8,
+    /// Whether this bring-up ends with the drive switched on.
+    switch_on: bool,
     steps: [SdoStep; SDO_STEPS],
     boot_timeout: u32,
     sdo_timeout: u32,
@@ -184,8 +199,9 @@ pub const fn ready_controlword(state: DriveState) -> Controlword {
 }
 
 impl BringUp {
-    /// The bring-up of `plan`'s drive at loop period `period` (s).
-    pub fn new(plan: &ActuatorPlan, period: f64) -> Self {
+    /// The bring-up of `plan`'s drive at loop period `period` (s), whose consumer heartbeat
+    /// watches `master` (sead's node id).
+    pub fn new(plan: &ActuatorPlan, master: NodeId, period: f64) -> Self {
         let id = plan.identity;
         Self {
             node: plan.node,
@@ -193,6 +209,7 @@ impl BringUp {
             sent: false,
             waited: 0,
             attempts: 0,
+            switch_on: true,
             steps: [
                 SdoStep::Check {
                     addr: rn::VENDOR_ID,
@@ -212,6 +229,20 @@ impl BringUp {
                 SdoStep::Write {
                     addr: rn::HEARTBEAT_TIME,
                     data: SdoData::u16(plan.heartbeat_producer_ms),
+                },
+                SdoStep::Write {
+                    addr: rn::CONSUMER_HEARTBEAT_TIME,
+                    data: SdoData::u32(
+                        (u32::from(master.get()) << 16) | u32::from(plan.master_heartbeat_ms),
+                    ),
+                },
+                SdoStep::Write {
+                    addr: rn::RPDO1_EVENT_TIMER,
+                    data: SdoData::u16(plan.rpdo_timeout_ms),
+                },
+                SdoStep::Write {
+                    addr: rn::ABORT_CONNECTION_OPTION,
+                    data: SdoData::i16(ABORT_CONNECTION_FAULT),
                 },
                 SdoStep::Write {
                     addr: rn::MODES_OF_OPERATION,
@@ -240,9 +271,36 @@ impl BringUp {
         self.sent && matches!(self.phase, Phase::Reset | Phase::Sdo(_))
     }
 
-    /// (Re)starts from the NMT reset.
+    /// (Re)starts from the NMT reset, to end with the drive switched on.
     pub fn begin(&mut self) {
+        self.switch_on = true;
         self.enter(Phase::Reset);
+    }
+
+    /// Configures and starts the drive again from the NMT reset (the bus came back: the
+    /// drive's state is unknown), without switching it on.
+    pub fn recover(&mut self) {
+        self.switch_on = false;
+        self.enter(Phase::Reset);
+    }
+
+    /// Configures and starts a drive that rebooted (it sent its boot-up message: no reset
+    /// needed), without switching it on.
+    pub fn recover_after_boot(&mut self) {
+        self.switch_on = false;
+        self.enter(Phase::Sdo(0));
+    }
+
+    /// Takes a configured, started drive ([`Phase::Up`]) to *switched on*.
+    pub fn switch_on(&mut self) {
+        self.switch_on = true;
+        self.enter(Phase::Cia402);
+        self.sent = true;
+    }
+
+    /// Whether a bring-up request is under way (reset, set-up or start).
+    pub fn in_progress(&self) -> bool {
+        matches!(self.phase, Phase::Reset | Phase::Sdo(_) | Phase::Start)
     }
 
     /// Back to idle (shutdown).
@@ -371,7 +429,13 @@ impl BringUp {
                 }
             }
             Phase::Start => {
-                if seen.drive_state.is_some() {
+                if seen.drive_state.is_some() && !self.switch_on {
+                    self.enter(Phase::Up);
+                    Action {
+                        send: None,
+                        event: Some(Event::Configured),
+                    }
+                } else if seen.drive_state.is_some() {
                     self.enter(Phase::Cia402);
                     self.sent = true;
                     idle

@@ -29,7 +29,7 @@ pub mod drive;
 
 use std::time::{Duration, Instant};
 
-use sea_bus::{BusError, CanBus};
+use sea_bus::{BusError, BusState, CanBus};
 use sea_config::Pacing;
 use sea_control::{
     CycleInput, Directive, FaultKind, FaultSet, ForceEstimator, ForceLaw, GainSchedule, LawInput,
@@ -50,7 +50,8 @@ use sea_protocol::shm::setpoint::{
     ActuatorSetpoint, Setpoint, SetpointBounds, SetpointFrame, SetpointMode,
 };
 use sea_protocol::shm::telemetry::{
-    ActuatorState, ActuatorTelemetry, DRIVE_STATE_UNKNOWN, FaultFlags, TelemetryFrame,
+    ActuatorState, ActuatorTelemetry, BringUpPhase, BusHealth, DRIVE_STATE_UNKNOWN, FaultFlags,
+    TelemetryFrame,
 };
 use sea_protocol::sync::Sync;
 
@@ -61,6 +62,11 @@ use crate::ports::{
 use crate::rtconfig::RtPlan;
 
 use drive::{BringUp, Event, Observed, Phase, ready_controlword};
+
+/// Consecutive cycles a bus must look bus-off (nothing received, and the controller reported
+/// bus-off or the SYNC could not be queued) before it counts as bus-off: one full transmit
+/// queue is no bus-off.
+pub const BUS_OFF_CYCLES: u32 = 3;
 
 /// Frames received per bus per cycle at most (a flood cannot keep the loop busy past it).
 pub const MAX_FRAMES_PER_BUS_PER_CYCLE: usize = 512;
@@ -78,6 +84,14 @@ pub const SHUTDOWN_DISABLE_CYCLES: u32 = 10;
 
 /// How long a clear-faults request keeps retrying the drive's fault reset, s.
 pub const CLEAR_RETRY_S: f64 = 0.5;
+
+/// How long after a failed automatic bring-up (bus back, drive rebooted) the next one
+/// starts, s.
+pub const RECOVERY_RETRY_S: f64 = 1.0;
+
+/// Automatic bring-ups of a drive per recovery at most; after the last one fails the drive
+/// waits for a clear (BRING_UP_FAILED).
+pub const MAX_RECOVERY_ATTEMPTS: u8 = 5;
 
 /// Options of the core that are not in the plan.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,6 +141,8 @@ pub struct BusCounters {
     pub rejected: u64,
     /// Cycles that stopped receiving at [`MAX_FRAMES_PER_BUS_PER_CYCLE`].
     pub receive_limit_hits: u64,
+    /// Times the bus went bad (bus-off or down) and came back.
+    pub recoveries: u64,
 }
 
 const NO_ACTUATOR: u8 = u8::MAX;
@@ -139,6 +155,74 @@ struct BusRt<B> {
     actuators: [u8; MAX_ACTUATORS],
     count: usize,
     counters: BusCounters,
+    /// The bus as the daemon judges it, from what it can send and receive (see
+    /// [`BusRt::judge`]).
+    health: BusHealth,
+    /// The interface reported down, and nothing was sent or received since.
+    down: bool,
+    /// This cycle's SYNC could not be sent for bus-off or a full transmit queue.
+    blocked: bool,
+    /// Frames received this cycle.
+    received: usize,
+    /// Consecutive cycles that looked bus-off.
+    off_cycles: u32,
+    /// When sead's heartbeat last went out on this bus: core time (s) and CLOCK_MONOTONIC
+    /// (ns).
+    heartbeat_sent: Option<(f64, u64)>,
+}
+
+impl<B: CanBus> BusRt<B> {
+    /// Notes a send's outcome for the bus's health.
+    fn note_send(&mut self, result: Result<(), BusError>) {
+        match result {
+            Ok(()) => {
+                self.counters.sent = self.counters.sent.saturating_add(1);
+                self.down = false;
+            }
+            Err(e) => {
+                self.counters.send_errors = self.counters.send_errors.saturating_add(1);
+                match e {
+                    BusError::InterfaceDown => self.down = true,
+                    BusError::BusOff | BusError::TxQueueFull => self.blocked = true,
+                    _ => {}
+                }
+            }
+        }
+    }
+
+    /// The bus's health after this cycle's sends and receives. Evidence first: a bus that
+    /// delivered a frame this cycle is on the bus, whatever an error frame claimed (an
+    /// error frame can be forged by any local process with a raw socket, and a real
+    /// bus-off controller receives nothing). Bus-off: the controller said so, or the SYNC
+    /// could not be queued, and nothing arrived. Down: the kernel said so and nothing got
+    /// through since. Error-warning or -passive (or a bus-off report contradicted by
+    /// arriving frames) is degraded: frames flow, the timeouts watch for losses.
+    fn judge(&mut self) -> BusHealth {
+        if self.received > 0 {
+            self.down = false;
+        }
+        let state = self.bus.status().state;
+        self.off_cycles = if self.received == 0 && (self.blocked || state == BusState::BusOff) {
+            self.off_cycles.saturating_add(1)
+        } else {
+            0
+        };
+        self.health = if self.down {
+            BusHealth::Down
+        } else if self.off_cycles >= BUS_OFF_CYCLES {
+            BusHealth::BusOff
+        } else if state != BusState::ErrorActive {
+            BusHealth::Degraded
+        } else {
+            BusHealth::Ok
+        };
+        self.health
+    }
+}
+
+/// Whether frames flow on a bus of this health.
+fn carries_frames(health: BusHealth) -> bool {
+    matches!(health, BusHealth::Ok | BusHealth::Degraded)
 }
 
 /// The shutdown sequence's stage.
@@ -157,6 +241,8 @@ pub enum ShutdownStage {
 struct ActuatorRt {
     // From the plan.
     node: NodeId,
+    /// Index of its bus.
+    bus: usize,
     kind: DriveKind,
     frame_kind: FrameKind,
     tpdo: PdoMap,
@@ -184,10 +270,14 @@ struct ActuatorRt {
     setpoint_at: Option<f64>,
     /// The `sequence` of the frame the setpoint came from (0: none).
     setpoint_sequence: u64,
-    // Faults the supervisor has no kind for, latched until cleared (FaultFlags bits).
-    rt_faults: u32,
     /// Cycles left to retry a clear request (the drive's fault reset first).
     clear_cycles: u32,
+    /// Bring-ups started (telemetry's `bring_ups`).
+    bring_ups: u32,
+    /// Automatic bring-ups left in this recovery.
+    recovery_attempts_left: u8,
+    /// When the next automatic bring-up starts (core time, s), after one failed.
+    retry_at: Option<f64>,
     // This cycle's outputs, for telemetry.
     measured: f64,
     deflection: f64,
@@ -202,6 +292,8 @@ struct ActuatorRt {
     rejected_setpoints: u64,
     rejected_frames: u64,
     missed_frames: u64,
+    foreign_setpoints: u64,
+    dropped_commands: u64,
 }
 
 /// Loop timing counters (fixed; DESIGN.md §2 step 7).
@@ -245,8 +337,11 @@ pub struct RtCore<B, S, T> {
     now_s: f64,
     stage: ShutdownStage,
     started: bool,
+    master_node: NodeId,
+    heartbeat_period_s: f64,
 }
 
+/// The contract's fault bits of a set of supervisor faults.
 fn fault_flags(set: FaultSet) -> u32 {
     let mut f = 0;
     for (kind, flag) in [
@@ -261,6 +356,10 @@ fn fault_flags(set: FaultSet) -> u32 {
         (FaultKind::DeflectionLimit, FaultFlags::DEFLECTION_LIMIT),
         (FaultKind::MotorPositionLimit, FaultFlags::POSITION_LIMIT),
         (FaultKind::CommandSaturated, FaultFlags::COMMAND_LIMIT),
+        (FaultKind::BusError, FaultFlags::BUS_ERROR),
+        (FaultKind::BringUpFailed, FaultFlags::BRING_UP_FAILED),
+        (FaultKind::ClientLost, FaultFlags::CLIENT_LOST),
+        (FaultKind::DriveRestarted, FaultFlags::DRIVE_RESTARTED),
     ] {
         if set.contains(kind) {
             f |= flag;
@@ -279,9 +378,10 @@ fn secs_to_cycles(seconds: f64, period: f64) -> u32 {
 }
 
 impl ActuatorRt {
-    fn new(plan: &crate::rtconfig::ActuatorPlan, period: f64) -> Self {
+    fn new(plan: &crate::rtconfig::ActuatorPlan, master: NodeId, period: f64) -> Self {
         Self {
             node: plan.node,
+            bus: plan.bus,
             kind: plan.kind,
             frame_kind: plan.frame_kind,
             tpdo: plan.tpdo,
@@ -292,7 +392,7 @@ impl ActuatorRt {
             supervisor: plan.supervisor,
             bounds: plan.setpoint_bounds,
             feedforward: plan.feedforward,
-            bring_up: BringUp::new(plan, period),
+            bring_up: BringUp::new(plan, master, period),
             observed: Observed::default(),
             feedback: None,
             last_feedback: None,
@@ -306,8 +406,10 @@ impl ActuatorRt {
             setpoint_client: 0,
             setpoint_at: None,
             setpoint_sequence: 0,
-            rt_faults: 0,
             clear_cycles: 0,
+            bring_ups: 0,
+            recovery_attempts_left: 0,
+            retry_at: None,
             measured: 0.0,
             deflection: 0.0,
             load_x: 0.0,
@@ -320,19 +422,64 @@ impl ActuatorRt {
             rejected_setpoints: 0,
             rejected_frames: 0,
             missed_frames: 0,
+            foreign_setpoints: 0,
+            dropped_commands: 0,
         }
     }
 
     fn state(&self) -> ActuatorState {
-        if self.rt_faults != 0 {
-            return ActuatorState::Fault;
-        }
         match self.supervisor.state() {
             State::Off => ActuatorState::Off,
             State::BringingUp => ActuatorState::BringingUp,
             State::Ready => ActuatorState::Ready,
             State::Enabled => ActuatorState::Enabled,
             State::Fault => ActuatorState::Fault,
+        }
+    }
+
+    /// Starts a full bring-up (NMT reset, set-up, start, switched on).
+    fn start_bring_up(&mut self) {
+        self.bring_up.begin();
+        self.bring_ups = self.bring_ups.saturating_add(1);
+        self.retry_at = None;
+    }
+
+    /// Starts an automatic bring-up that configures and starts the drive without switching
+    /// it on (the bus came back, or the drive rebooted: `after_boot`), with
+    /// [`MAX_RECOVERY_ATTEMPTS`] tries.
+    fn start_recovery(&mut self, after_boot: bool) {
+        if after_boot {
+            self.bring_up.recover_after_boot();
+        } else {
+            self.bring_up.recover();
+        }
+        self.bring_ups = self.bring_ups.saturating_add(1);
+        self.recovery_attempts_left = MAX_RECOVERY_ATTEMPTS.saturating_sub(1);
+        self.retry_at = None;
+    }
+
+    /// After a successful clear: a drive that is configured and started only needs
+    /// switching on; any other is brought up from the reset.
+    fn after_clear(&mut self) {
+        self.clear_cycles = 0;
+        if self.bring_up.phase() == Phase::Up {
+            self.bring_up.switch_on();
+        } else {
+            self.start_bring_up();
+        }
+    }
+
+    /// The bring-up phase as telemetry shows it.
+    fn bring_up_phase(&self) -> BringUpPhase {
+        match self.bring_up.phase() {
+            _ if self.retry_at.is_some() => BringUpPhase::Waiting,
+            Phase::Idle => BringUpPhase::Idle,
+            Phase::Reset => BringUpPhase::Reset,
+            Phase::Sdo(_) => BringUpPhase::Configure,
+            Phase::Start => BringUpPhase::Start,
+            Phase::Cia402 => BringUpPhase::Cia402,
+            Phase::Up => BringUpPhase::Up,
+            Phase::Failed(_) => BringUpPhase::Failed,
         }
     }
 
@@ -411,7 +558,7 @@ impl ActuatorRt {
             (State::Fault, Directive::Disable) if self.clear_cycles > 0 => {
                 next_step(state, Goal::FaultReset, self.last_controlword).controlword()
             }
-            (State::Ready, Directive::Disable) if self.rt_faults == 0 => ready_controlword(state),
+            (State::Ready, Directive::Disable) => ready_controlword(state),
             (State::BringingUp, Directive::Disable) if self.bring_up.phase() == Phase::Cia402 => {
                 ready_controlword(state)
             }
@@ -441,7 +588,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             .actuators
             .iter()
             .take(MAX_ACTUATORS)
-            .map(|a| ActuatorRt::new(a, plan.period_s))
+            .map(|a| ActuatorRt::new(a, plan.master_node, plan.period_s))
             .collect();
         let buses = buses
             .into_iter()
@@ -463,6 +610,12 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     actuators: list,
                     count,
                     counters: BusCounters::default(),
+                    health: BusHealth::Ok,
+                    down: false,
+                    blocked: false,
+                    received: 0,
+                    off_cycles: 0,
+                    heartbeat_sent: None,
                 }
             })
             .collect();
@@ -490,6 +643,8 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             now_s: 0.0,
             stage: ShutdownStage::Running,
             started: false,
+            master_node: plan.master_node,
+            heartbeat_period_s: plan.master_heartbeat_period_s,
         })
     }
 
@@ -594,7 +749,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             self.start_ns = wake_ns;
             for a in &mut self.actuators {
                 if a.supervisor.begin_bring_up().is_ok() {
-                    a.bring_up.begin();
+                    a.start_bring_up();
                 }
             }
         } else {
@@ -610,21 +765,29 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         }
         self.take_setpoints();
         let sync = encode(&Message::Sync(Sync { counter: None }));
+        let heartbeat = encode(&Message::Heartbeat {
+            node: self.master_node,
+            state: NmtState::Operational,
+        });
+        let period_s = self.heartbeat_period_s;
+        let period_ns = (period_s * 1e9) as u64;
         for b in &mut self.buses {
-            match b.bus.send(&sync) {
-                Ok(()) => b.counters.sent = b.counters.sent.saturating_add(1),
-                Err(e) => Self::send_failed(b, &mut self.actuators, e),
-            }
-        }
-    }
-
-    fn send_failed(b: &mut BusRt<B>, actuators: &mut [ActuatorRt], e: BusError) {
-        b.counters.send_errors = b.counters.send_errors.saturating_add(1);
-        if matches!(e, BusError::BusOff | BusError::InterfaceDown) {
-            for &i in b.actuators.iter().take(b.count) {
-                if let Some(a) = actuators.get_mut(usize::from(i)) {
-                    a.rt_faults |= FaultFlags::BUS_ERROR;
+            b.blocked = false;
+            b.received = 0;
+            let result = b.bus.send(&sync);
+            b.note_send(result);
+            // sead's heartbeat, which every drive watches (0x1016): due when a period has
+            // passed in the core's time (lockstep: cycles) or on the wall clock (a slow
+            // lockstep loop must not starve a drive that watches with its own clock).
+            let due = b.heartbeat_sent.is_none_or(|(at_s, at_ns)| {
+                self.now_s - at_s >= period_s - 1e-9 || wake_ns.saturating_sub(at_ns) >= period_ns
+            });
+            if due && self.stage != ShutdownStage::Stopped {
+                let result = b.bus.send(&heartbeat);
+                if result.is_ok() {
+                    b.heartbeat_sent = Some((self.now_s, wake_ns));
                 }
+                b.note_send(result);
             }
         }
     }
@@ -692,10 +855,17 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 } else {
                     b.bus.try_recv()
                 };
-                let Ok(frame) = result else {
-                    break;
+                let frame = match result {
+                    Ok(frame) => frame,
+                    Err(e) => {
+                        if e == BusError::InterfaceDown {
+                            b.down = true;
+                        }
+                        break;
+                    }
                 };
                 received += 1;
+                b.received = received;
                 b.counters.received = b.counters.received.saturating_add(1);
                 let message = match decode(&frame) {
                     Ok(m) => m,
@@ -740,28 +910,37 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         let period = self.period_s;
         let stage = self.stage;
         for b in &mut self.buses {
-            for &i in b.actuators.iter().take(b.count) {
+            let was_ok = carries_frames(b.health);
+            let bus_ok = carries_frames(b.judge());
+            let recovered = bus_ok && !was_ok;
+            if recovered {
+                b.counters.recoveries = b.counters.recoveries.saturating_add(1);
+            }
+            let on_bus = b.actuators;
+            for &i in on_bus.iter().take(b.count) {
                 let Some(a) = self.actuators.get_mut(usize::from(i)) else {
                     continue;
                 };
-                let send = Self::actuator_cycle(a, now, period, stage);
+                // The bus is back: its drives may have reset or faulted on their own
+                // watchdogs meanwhile; configure them again from the reset.
+                if recovered && a.bring_up.phase() != Phase::Idle {
+                    a.start_recovery(false);
+                }
+                let send = Self::actuator_cycle(a, now, period, stage, bus_ok);
                 for message in send.iter().flatten() {
-                    match b.bus.send(&encode(message)) {
-                        Ok(()) => b.counters.sent = b.counters.sent.saturating_add(1),
-                        Err(e) => {
-                            b.counters.send_errors = b.counters.send_errors.saturating_add(1);
-                            if matches!(e, BusError::BusOff | BusError::InterfaceDown) {
-                                a.rt_faults |= FaultFlags::BUS_ERROR;
-                            }
-                        }
+                    let result = b.bus.send(&encode(message));
+                    if result.is_err() {
+                        a.dropped_commands = a.dropped_commands.saturating_add(1);
                     }
+                    b.note_send(result);
                 }
             }
         }
         let sent_ns = clock::now_ns();
         self.advance_shutdown();
-        self.publish(sent_ns);
+        // This cycle's timing, then the frame that reports it.
         self.account(sent_ns);
+        self.publish(sent_ns);
         self.apply_commands();
         self.ports.status.set_cycle(self.timing.cycles);
         self.ports.status.set_ready(self.all_brought_up());
@@ -773,25 +952,50 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         now: f64,
         period: f64,
         stage: ShutdownStage,
+        bus_ok: bool,
     ) -> [Option<Message>; 3] {
         let mut out = [None, None, None];
         // Whether this cycle's TPDO was due (before bring-up moves on: a drive started now
         // sends its first TPDO next cycle).
         let expected = a.expects_tpdo();
-        // Bring-up.
-        if a.supervisor.state() == State::BringingUp
-            && a.rt_faults & FaultFlags::BRING_UP_FAILED == 0
+        // A boot-up message from a drive that was configured (it rebooted and lost its
+        // set-up) or whose bring-up had failed (it was off and came on): configure it again.
+        if a.observed.booted
+            && matches!(
+                a.bring_up.phase(),
+                Phase::Start | Phase::Cia402 | Phase::Up | Phase::Failed(_)
+            )
+        {
+            a.supervisor.report(FaultKind::DriveRestarted);
+            a.start_recovery(true);
+        }
+        // A failed automatic bring-up's next try.
+        if bus_ok && a.retry_at.is_some_and(|t| now >= t) {
+            a.retry_at = None;
+            a.bring_up.recover();
+            a.bring_ups = a.bring_ups.saturating_add(1);
+        }
+        // Bring-up: while bringing up, and while an automatic one runs in a fault; not while
+        // the bus carries nothing (its requests could only time out).
+        let state = a.supervisor.state();
+        if bus_ok
+            && a.retry_at.is_none()
+            && (state == State::BringingUp || (state == State::Fault && a.bring_up.in_progress()))
         {
             let action = a.bring_up.step(&a.observed);
             out[0] = action.send;
             match action.event {
                 Some(Event::HeartbeatConfigured) => a.heartbeat_at = Some(now),
                 Some(Event::Complete) => {
-                    // Only fails if the supervisor left BringingUp, checked above.
+                    // Only fails if the supervisor left BringingUp: nothing to do then.
                     let _ = a.supervisor.bring_up_complete();
                 }
-                Some(Event::Failed(_)) => a.rt_faults |= FaultFlags::BRING_UP_FAILED,
-                None => {}
+                Some(Event::Failed(_)) if a.recovery_attempts_left > 0 => {
+                    a.recovery_attempts_left -= 1;
+                    a.retry_at = Some(now + RECOVERY_RETRY_S);
+                }
+                Some(Event::Failed(_)) => a.supervisor.report(FaultKind::BringUpFailed),
+                Some(Event::Configured) | None => {}
             }
         }
         if expected && a.feedback.is_none() {
@@ -818,6 +1022,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             heartbeat_age,
             setpoint_age,
             drive_fault,
+            bus_ok,
             emcy: a.emcy,
         });
         if out_sv.reset_law {
@@ -828,15 +1033,10 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         if a.clear_cycles > 0 {
             a.clear_cycles -= 1;
             if a.supervisor.clear().is_ok() {
-                a.clear_cycles = 0;
-                a.bring_up.begin();
+                a.after_clear();
             }
         }
         let mut directive = out_sv.directive;
-        // Latched daemon-level faults (bring-up, bus, client lost) keep the loop off.
-        if a.rt_faults != 0 {
-            directive = Directive::Disable;
-        }
         match stage {
             ShutdownStage::Running => {}
             ShutdownStage::ZeroForce(_) => {
@@ -905,6 +1105,9 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     Pdo::new(PdoChannel::rpdo(PdoNumber::One), a.node, a.frame_kind, p).ok()
                 })
                 .map(Message::Pdo);
+            if out[1].is_none() {
+                a.dropped_commands = a.dropped_commands.saturating_add(1);
+            }
         }
         if stage == ShutdownStage::Stopped && a.bring_up.phase() != Phase::Idle {
             out[2] = Some(Message::Nmt(NmtCommand {
@@ -985,13 +1188,17 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 rejected_setpoints: a.rejected_setpoints,
                 rejected_frames: a.rejected_frames,
                 missed_frames: a.missed_frames,
-                foreign_setpoints: 0,
-                dropped_commands: 0,
-                active_faults: 0,
-                bring_ups: 0,
-                bring_up_phase: 0,
-                bus_health: 0,
-                faults: fault_flags(record.latched) | a.rt_faults,
+                foreign_setpoints: a.foreign_setpoints,
+                dropped_commands: a.dropped_commands,
+                active_faults: fault_flags(a.supervisor.waiting_for()),
+                bring_ups: a.bring_ups,
+                bring_up_phase: a.bring_up_phase().raw(),
+                bus_health: self
+                    .buses
+                    .get(a.bus)
+                    .map_or(BusHealth::Ok, |b| b.health)
+                    .raw(),
+                faults: fault_flags(record.latched),
                 last_emcy_code: record.emcy_code.unwrap_or(a.last_emcy_code),
                 statusword: fb.map_or(0, |f| f.statusword.raw()),
                 state: a.state().raw(),
@@ -1031,10 +1238,22 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
     }
 
     fn refuse(request_id: u64, result: ControlResult, actuator: usize) -> RtReply {
+        Self::refuse_waiting(request_id, result, actuator, FaultSet::EMPTY)
+    }
+
+    /// A refusal that names the fault conditions it waits for (`detail`: their
+    /// [`FaultFlags`] bits).
+    fn refuse_waiting(
+        request_id: u64,
+        result: ControlResult,
+        actuator: usize,
+        waiting: FaultSet,
+    ) -> RtReply {
         RtReply::Refused {
             request_id,
             result,
             actuator: actuator as u32,
+            detail: fault_flags(waiting),
         }
     }
 
@@ -1054,15 +1273,24 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                         return Self::refuse(id, ControlResult::NoSuchActuator, i);
                     };
                     let mut sv = a.supervisor;
-                    let result = match sv.state() {
+                    let refusal = match sv.state() {
                         State::Enabled => continue,
-                        State::Fault => Some(ControlResult::Faulted),
-                        State::Off | State::BringingUp => Some(ControlResult::NotReady),
-                        State::Ready if a.rt_faults != 0 => Some(ControlResult::Faulted),
-                        State::Ready => sv.enable().err().map(|_| ControlResult::Faulted),
+                        State::Fault => Some((ControlResult::Faulted, sv.faults().latched)),
+                        State::Off | State::BringingUp => {
+                            Some((ControlResult::NotReady, FaultSet::EMPTY))
+                        }
+                        State::Ready => sv.enable().err().map(|e| {
+                            let waiting = e.waiting_for();
+                            // Only the setpoint is missing: not a fault, a step to take.
+                            if waiting == FaultSet::of(FaultKind::SetpointStale) {
+                                (ControlResult::NoFreshSetpoint, waiting)
+                            } else {
+                                (ControlResult::Faulted, waiting)
+                            }
+                        }),
                     };
-                    if let Some(result) = result {
-                        return Self::refuse(id, result, i);
+                    if let Some((result, waiting)) = refusal {
+                        return Self::refuse_waiting(id, result, i, waiting);
                     }
                 }
                 for i in mask.iter().take(n) {
@@ -1090,30 +1318,25 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                         return Self::refuse(id, ControlResult::NoSuchActuator, i);
                     };
                     if a.supervisor.state() == State::Fault {
-                        let mut sv = a.supervisor;
-                        if let Err(sea_control::TransitionError::CausePersists(set)) = sv.clear() {
-                            // The daemon can reset a drive fault or an EMCY (fault reset,
-                            // then EMCY 0x0000); any other persisting cause refuses.
-                            let resettable = FaultSet::of(FaultKind::DriveFault)
-                                .union(FaultSet::of(FaultKind::Emcy));
-                            if set.bits() & !resettable.bits() != 0 {
-                                return Self::refuse(id, ControlResult::Faulted, i);
-                            }
+                        // The daemon can reset a drive fault or an EMCY (fault reset, then
+                        // EMCY 0x0000); any other persisting cause refuses, named.
+                        let resettable = FaultSet::of(FaultKind::DriveFault)
+                            .union(FaultSet::of(FaultKind::Emcy))
+                            .bits();
+                        let waiting = a.supervisor.waiting_for();
+                        if waiting.bits() & !resettable != 0 {
+                            return Self::refuse_waiting(id, ControlResult::Faulted, i, waiting);
                         }
                     }
                 }
                 for i in mask.iter().take(n) {
-                    if let Some(a) = self.actuators.get_mut(i) {
-                        let bring_up_failed = a.rt_faults & FaultFlags::BRING_UP_FAILED != 0;
-                        a.rt_faults = 0;
-                        if a.supervisor.state() == State::Fault {
-                            if a.supervisor.clear().is_ok() {
-                                a.bring_up.begin();
-                            } else {
-                                a.clear_cycles = retry;
-                            }
-                        } else if bring_up_failed && a.supervisor.state() == State::BringingUp {
-                            a.bring_up.begin();
+                    if let Some(a) = self.actuators.get_mut(i)
+                        && a.supervisor.state() == State::Fault
+                    {
+                        if a.supervisor.clear().is_ok() {
+                            a.after_clear();
+                        } else {
+                            a.clear_cycles = retry;
                         }
                     }
                 }
@@ -1143,14 +1366,18 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             RtCommand::ReleaseToSafe { reason, .. } => {
                 for i in mask.iter().take(n) {
                     if let Some(a) = self.actuators.get_mut(i) {
-                        let _ = a.supervisor.disable();
+                        match reason {
+                            // Latched before anything else: an enabled actuator takes the
+                            // stale setpoint's reaction (zero force, then disabled).
+                            ReleaseReason::ClientLost => a.supervisor.report(FaultKind::ClientLost),
+                            ReleaseReason::Released => {
+                                let _ = a.supervisor.disable();
+                            }
+                        }
                         a.setpoint = Setpoint::Off;
                         a.setpoint_client = 0;
                         a.setpoint_at = None;
                         a.setpoint_sequence = 0;
-                        if reason == ReleaseReason::ClientLost {
-                            a.rt_faults |= FaultFlags::CLIENT_LOST;
-                        }
                     }
                 }
                 RtReply::Done { request_id: id }

@@ -208,7 +208,10 @@ pub enum ControlResult {
     NotOwner = 5,
     /// 6: gains out of bounds (`detail` = [`GainsRejection::detail`], `actuator`).
     InvalidGains = 6,
-    /// 7: cannot enable while a fault is latched (`actuator`); clear it first.
+    /// 7: refused for faults (`actuator`; `detail` = the
+    /// [`FaultFlags`](super::telemetry::FaultFlags) bits it waits for): an enable while a
+    /// fault is latched or a fault condition is present, a clear while a latched fault's
+    /// cause persists.
     Faulted = 7,
     /// 8: the daemon is still starting (drives bringing up).
     NotReady = 8,
@@ -218,6 +221,9 @@ pub enum ControlResult {
     ReservedNotZero = 10,
     /// 11: `client_id` is zero.
     NoClientId = 11,
+    /// 12: enable refused: no fresh setpoint from the owner yet (`actuator`); send one, then
+    /// enable.
+    NoFreshSetpoint = 12,
 }
 
 impl ControlResult {
@@ -236,6 +242,7 @@ impl ControlResult {
             9 => Some(Self::EmptyMask),
             10 => Some(Self::ReservedNotZero),
             11 => Some(Self::NoClientId),
+            12 => Some(Self::NoFreshSetpoint),
             _ => None,
         }
     }
