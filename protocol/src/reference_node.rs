@@ -596,6 +596,24 @@ pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
         Value::Fixed(1000),
     ),
     obj(
+        0x1016,
+        0,
+        "consumer heartbeat time: highest subindex",
+        U8,
+        Const,
+        false,
+        Value::Fixed(1),
+    ),
+    obj(
+        0x1016,
+        1,
+        "consumer heartbeat time (master node id << 16 | ms)",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
         0x1017,
         0,
         "producer heartbeat time (ms)",
@@ -656,7 +674,7 @@ pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
         U8,
         Const,
         false,
-        Value::Fixed(2),
+        Value::Fixed(5),
     ),
     obj(
         0x1400,
@@ -675,6 +693,15 @@ pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
         Rw,
         false,
         Value::Fixed(1),
+    ),
+    obj(
+        0x1400,
+        5,
+        "RPDO1 event timer (ms)",
+        U16,
+        Rw,
+        false,
+        Value::Fixed(0),
     ),
     obj(
         0x1600,
@@ -873,6 +900,15 @@ pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
         Rw,
         false,
         Value::Fixed(15_000),
+    ),
+    obj(
+        0x6007,
+        0,
+        "abort connection option code",
+        I16,
+        Rw,
+        false,
+        Value::Fixed(1),
     ),
     obj(0x603F, 0, "error code", U16, Ro, true, Value::Live),
     obj(0x6040, 0, "controlword", U16, Rw, true, Value::Live),
@@ -1231,6 +1267,12 @@ mod tests {
             Some(1 << 16)
         );
         assert_eq!(default_value(em, c, 0, HEARTBEAT_TIME), Some(100));
+        // The master-loss objects: not monitored until configured; a lost master faults.
+        assert_eq!(default_value(em, c, 0, CONSUMER_HEARTBEAT_TIME), Some(0));
+        assert_eq!(default_value(em, c, 0, RPDO1_EVENT_TIMER), Some(0));
+        assert_eq!(default_value(em, c, 0, ABORT_CONNECTION_OPTION), Some(1));
+        assert_eq!(default_value(em, c, 0, ObjectAddr::new(0x1400, 0)), Some(5));
+        assert!(!has_object(em, c, ObjectAddr::new(0x1400, 3)));
         assert!(!has_object(em, c, ObjectAddr::new(0x1234, 0)));
         assert_eq!(DriveKind::HydraulicValve.mode().raw(), -1);
         for kind in DriveKind::ALL {
