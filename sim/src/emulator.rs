@@ -17,15 +17,31 @@ use sea_model::plant::{LoadInput, Outputs};
 use sea_model::sim::{SimError, Simulator};
 use sea_protocol::cob::{Cob, NodeId, PdoChannel, PdoNumber};
 use sea_protocol::frame::{CanId, Frame};
-use sea_protocol::message::{Message, decode};
+use sea_protocol::message::{DecodeError, Message, decode};
 use sea_protocol::pdo_map::PdoFormat;
 use sea_protocol::reference_node::{self as rn, DriveKind};
 
 use crate::fault::{FaultKind, FaultSpec};
 use crate::from_config::{NodeModel, node_model};
-use crate::node::{LoadDrive, Node, NodeSetup};
+use crate::node::{LoadDrive, Node, NodeSetup, earliest};
 use crate::od::Overrides;
 use crate::rng::Rng;
+
+/// The clock the drives' watchdogs run on (the master's heartbeat, 0x1016:01, and RPDO1's
+/// deadline, 0x1400:05), apart from the emulator's time (which the physics, heartbeats and
+/// injected faults run on).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DriveClock {
+    /// The process's monotonic clock (`std::time::Instant`) since the emulator started, in
+    /// either pacing: a drive's timers run whatever its master does, and a master that falls
+    /// silent sends no SYNC to move lockstep time on. The default, and the `sea-sim`
+    /// process's.
+    #[default]
+    Monotonic,
+    /// A clock that only [`Emulator::advance_drive_clock`] moves, from 0: for deterministic
+    /// tests of the watchdogs (and harnesses that step a master by hand).
+    Manual,
+}
 
 /// How the emulator runs, beyond the robot file.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,6 +63,8 @@ pub struct Options {
     pub max_periods_per_sync: u32,
     /// Seed of the garbage-frame generator (default 1).
     pub seed: u64,
+    /// The drives' watchdog clock (default [`DriveClock::Monotonic`]).
+    pub drive_clock: DriveClock,
 }
 
 impl Options {
@@ -59,6 +77,7 @@ impl Options {
             max_step_s: 50e-6,
             max_periods_per_sync: 100,
             seed: 1,
+            drive_clock: DriveClock::Monotonic,
         }
     }
 }
@@ -101,6 +120,9 @@ pub enum EmulatorError {
     /// A fault that cannot be scheduled (no node for a node's fault, a time or rate that is
     /// negative or not finite).
     BadFault(String),
+    /// The drive clock cannot be moved that way (it is not manual, or the step is negative
+    /// or not finite).
+    DriveClock(String),
 }
 
 impl fmt::Display for EmulatorError {
@@ -124,6 +146,7 @@ impl fmt::Display for EmulatorError {
             Self::UnknownNode(n) => write!(f, "no node {n} on this bus"),
             Self::NotPrescribed(n) => write!(f, "node {n} has no prescribed load"),
             Self::BadFault(m) => write!(f, "fault: {m}"),
+            Self::DriveClock(m) => write!(f, "drive clock: {m}"),
         }
     }
 }
@@ -135,7 +158,8 @@ impl std::error::Error for EmulatorError {}
 pub struct Counters {
     /// Frames received.
     pub received: u64,
-    /// Received frames that are not valid CANopen (ignored, as a drive ignores them).
+    /// Received frames that are not valid CANopen or not supported (ignored, as a drive
+    /// ignores them, except SDO requests the server does not take: answered with an abort).
     pub undecodable: u64,
     /// Frames sent.
     pub sent: u64,
@@ -187,6 +211,9 @@ pub struct Emulator<B: CanBus> {
     out: Vec<Frame>,
     started: Option<Instant>,
     sim_time: f64,
+    drive_clock: DriveClock,
+    /// The manual drive clock's time, s.
+    manual_clock: f64,
     last_sync: Option<Instant>,
     residual: f64,
     counters: Counters,
@@ -327,6 +354,8 @@ impl<B: CanBus> Emulator<B> {
             out: Vec::with_capacity(64),
             started: None,
             sim_time: 0.0,
+            drive_clock: options.drive_clock,
+            manual_clock: 0.0,
             last_sync: None,
             residual: 0.0,
             counters: Counters::default(),
@@ -382,6 +411,34 @@ impl<B: CanBus> Emulator<B> {
             (Pacing::Lockstep, _) | (Pacing::Realtime, None) => self.sim_time,
             (Pacing::Realtime, Some(start)) => start.elapsed().as_secs_f64(),
         }
+    }
+
+    /// The drives' own clock, s: what their watchdogs run on (see [`DriveClock`]); 0 until
+    /// the first [`Emulator::poll`] for the monotonic one.
+    pub fn drive_time(&self) -> f64 {
+        match (self.drive_clock, self.started) {
+            (DriveClock::Manual, _) => self.manual_clock,
+            (DriveClock::Monotonic, Some(start)) => start.elapsed().as_secs_f64(),
+            (DriveClock::Monotonic, None) => 0.0,
+        }
+    }
+
+    /// Moves a manual drive clock on by `dt` s; the drives see the new time at the next
+    /// [`Emulator::poll`] (or frame).
+    pub fn advance_drive_clock(&mut self, dt: f64) -> Result<(), EmulatorError> {
+        if self.drive_clock != DriveClock::Manual {
+            return Err(EmulatorError::DriveClock(
+                "it is the monotonic clock; choose Options::drive_clock = DriveClock::Manual"
+                    .into(),
+            ));
+        }
+        if !(dt.is_finite() && dt >= 0.0) {
+            return Err(EmulatorError::DriveClock(format!(
+                "a step of {dt} s: it moves forward only, by a finite time"
+            )));
+        }
+        self.manual_clock += dt;
+        Ok(())
     }
 
     /// Schedules a fault (times are emulator time; see [`Emulator::time`]).
@@ -505,33 +562,50 @@ impl<B: CanBus> Emulator<B> {
         }
     }
 
-    /// The instant of the next timer (realtime only: lockstep time moves with SYNC alone).
+    /// The instant of the next timer: the emulator's (realtime only: lockstep time moves
+    /// with SYNC alone) and the watchdogs' on the monotonic drive clock (a watchdog expires
+    /// strictly after its deadline, so the wake is 1 µs past it).
     fn next_wake(&self) -> Option<Instant> {
         let start = self.started?;
-        if self.pacing == Pacing::Lockstep {
-            return None;
-        }
-        let now = self.time();
-        let nodes = self.nodes.iter().filter_map(Node::next_deadline);
-        let faults = self.faults.iter().filter_map(|f| next_fault_time(f, now));
-        nodes
-            .chain(faults)
-            .fold(None, |acc: Option<f64>, t| {
-                Some(acc.map_or(t, |a| a.min(t)))
-            })
-            .map(|t| start + Duration::from_secs_f64(t.max(0.0)))
+        let timers = if self.pacing == Pacing::Realtime {
+            let now = self.time();
+            let nodes = self.nodes.iter().filter_map(Node::next_deadline);
+            let faults = self.faults.iter().filter_map(|f| next_fault_time(f, now));
+            nodes.chain(faults).fold(None, |a, t| earliest(a, Some(t)))
+        } else {
+            None
+        };
+        let watchdogs = if self.drive_clock == DriveClock::Monotonic {
+            self.nodes
+                .iter()
+                .filter_map(Node::next_watchdog)
+                .fold(None, |a, t| earliest(a, Some(t + 1e-6)))
+        } else {
+            None
+        };
+        earliest(timers, watchdogs).map(|t| start + Duration::from_secs_f64(t.max(0.0)))
     }
 
     fn process(&mut self, frame: &Frame) {
         self.counters.received += 1;
+        let clock = self.drive_time();
         match decode(frame) {
             Ok(Message::Sync(_)) => self.sync(),
             Ok(message) => {
                 for node in &mut self.nodes {
-                    node.handle(&message, &mut self.out);
+                    node.handle(&message, clock, &mut self.out);
                 }
             }
-            Err(_) => self.counters.undecodable += 1,
+            Err(error) => {
+                self.counters.undecodable += 1;
+                // An SDO request (0x600 + node) the server does not take is aborted.
+                if let DecodeError::Sdo { node: id, error } = error
+                    && Cob::from_id(frame.id()) == Ok(Cob::SdoRx(id))
+                    && let Some(node) = self.nodes.iter_mut().find(|n| n.id() == id)
+                {
+                    node.refuse_sdo(frame.data(), error, clock, &mut self.out);
+                }
+            }
         }
     }
 
@@ -545,10 +619,11 @@ impl<B: CanBus> Emulator<B> {
         }
         self.counters.syncs += 1;
         let now = self.time();
+        let clock = self.drive_time();
         self.apply_faults(now);
         for node in &mut self.nodes {
-            node.on_sync(now, &mut self.out);
-            node.tick(now, &mut self.out);
+            node.on_sync(now, clock, &mut self.out);
+            node.tick(now, clock, &mut self.out);
         }
     }
 
@@ -601,8 +676,8 @@ impl<B: CanBus> Emulator<B> {
         }
     }
 
-    /// Sets each node's active faults at `now`, fires drive faults, emits garbage and flood
-    /// frames due by `now`.
+    /// Sets each node's active faults at `now`, fires drive faults and reboots, emits garbage
+    /// and flood frames due by `now`.
     fn apply_faults(&mut self, now: f64) {
         for node in &mut self.nodes {
             node.faults = Default::default();
@@ -613,12 +688,21 @@ impl<B: CanBus> Emulator<B> {
                 .spec
                 .node
                 .and_then(|id| self.nodes.iter().position(|n| n.id().get() == id));
-            if let FaultKind::DriveFault { code } = f.spec.kind {
+            if matches!(
+                f.spec.kind,
+                FaultKind::DriveFault { .. } | FaultKind::Reboot
+            ) {
                 if now >= f.spec.at
                     && !f.fired
                     && let Some(n) = node
                 {
-                    self.nodes[n].raise_fault(code, f.spec.at + f.spec.duration, &mut self.out);
+                    let until = f.spec.at + f.spec.duration;
+                    match f.spec.kind {
+                        FaultKind::DriveFault { code } => {
+                            self.nodes[n].raise_fault(code, until, &mut self.out);
+                        }
+                        _ => self.nodes[n].reboot(now, until, &mut self.out),
+                    }
                     self.faults[i].fired = true;
                 }
                 continue;
@@ -661,6 +745,7 @@ impl<B: CanBus> Emulator<B> {
                             FaultKind::FreezeSensor => a.freeze_sensor = true,
                             FaultKind::SensorOutOfRange => a.sensor_out_of_range = true,
                             FaultKind::HeartbeatStop => a.heartbeat_stopped = true,
+                            FaultKind::Stall => a.stalled = true,
                             _ => {}
                         }
                     }
@@ -674,9 +759,10 @@ impl<B: CanBus> Emulator<B> {
             return;
         }
         let now = self.time();
+        let clock = self.drive_time();
         self.apply_faults(now);
         for node in &mut self.nodes {
-            node.tick(now, &mut self.out);
+            node.tick(now, clock, &mut self.out);
         }
     }
 
@@ -794,7 +880,8 @@ fn next_fault_time(f: &Scheduled, now: f64) -> Option<f64> {
         FaultKind::Garbage { rate } | FaultKind::Flood { rate, .. } if now < end => {
             Some(f.spec.at + f.frames as f64 / rate)
         }
-        FaultKind::DriveFault { .. } => None,
+        // A reboot's boot-up is the node's own deadline.
+        FaultKind::DriveFault { .. } | FaultKind::Reboot => None,
         _ if now < end => Some(end),
         _ => None,
     }

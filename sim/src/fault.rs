@@ -27,6 +27,15 @@ pub enum FaultKind {
     },
     /// The node sends no heartbeats (it keeps working otherwise).
     HeartbeatStop,
+    /// The drive reboots (a watchdog reset, a brown-out): it resets itself — dictionary back
+    /// to its defaults, CiA 402 back to the start, power stage off — is silent for `for` (its
+    /// boot time, 0 by default), then sends its boot-up message (0x700 + node, 0x00) and
+    /// waits pre-operational in switch on disabled, as after power-on.
+    Reboot,
+    /// The drive stalls (its firmware hangs): it sends nothing and handles nothing (SYNC,
+    /// NMT, SDO, RPDO) for `for`, then resumes where it was; meanwhile its plant goes on
+    /// with the command it applied.
+    Stall,
     /// Garbage frames at `rate` per second: half on random identifiers (never NMT 0x000 or
     /// SYNC 0x080) with random lengths, half on the node's own COB-IDs (TPDO1, EMCY,
     /// heartbeat, SDO response) with a length their strict decoders reject.
@@ -54,6 +63,8 @@ impl FaultKind {
             Self::SensorOutOfRange => "sensor-out-of-range",
             Self::DriveFault { .. } => "drive-fault",
             Self::HeartbeatStop => "heartbeat-stop",
+            Self::Reboot => "reboot",
+            Self::Stall => "stall",
             Self::Garbage { .. } => "garbage",
             Self::Flood { .. } => "flood",
         }
@@ -72,7 +83,8 @@ pub struct FaultSpec {
     pub node: Option<u8>,
     /// When it starts, s of emulator time.
     pub at: f64,
-    /// How long it lasts, s (a drive fault's condition; 0 for a momentary drive fault).
+    /// How long it lasts, s (a drive fault's condition, 0 for a momentary drive fault; a
+    /// reboot's boot time, 0 for an immediate boot-up).
     pub duration: f64,
     /// What goes wrong.
     pub kind: FaultKind,
@@ -86,7 +98,7 @@ impl FaultSpec {
 
     /// Parses the command-line form: comma-separated `key=value` pairs, keys `node`, `at`,
     /// `for`, `kind` (required: `at`, `kind`; `node` for every kind but `flood`; `for` for
-    /// every kind but `drive-fault`), and per kind `delay` (delay-tpdo), `code`
+    /// every kind but `drive-fault` and `reboot`), and per kind `delay` (delay-tpdo), `code`
     /// (drive-fault, default 0x1000), `rate` (garbage, flood), `id` (flood, default 0x001).
     /// Times take a unit `s`, `ms` or `us`; integers may be hexadecimal (`0x2310`).
     pub fn parse(text: &str) -> Result<Self, FaultParseError> {
@@ -138,6 +150,8 @@ impl FaultSpec {
                 code: code.unwrap_or(0x1000),
             },
             "heartbeat-stop" => FaultKind::HeartbeatStop,
+            "reboot" => FaultKind::Reboot,
+            "stall" => FaultKind::Stall,
             "garbage" => FaultKind::Garbage {
                 rate: need(rate, "rate")?,
             },
@@ -148,7 +162,8 @@ impl FaultSpec {
             other => {
                 return Err(err(format!(
                     "unknown kind {other:?}; kinds: drop-tpdo, delay-tpdo, freeze-sensor, \
-                     sensor-out-of-range, drive-fault, heartbeat-stop, garbage, flood"
+                     sensor-out-of-range, drive-fault, heartbeat-stop, reboot, stall, garbage, \
+                     flood"
                 )));
             }
         };
@@ -157,7 +172,7 @@ impl FaultSpec {
         }
         let at = at.ok_or_else(|| err("missing at=…".into()))?;
         let duration = match kind {
-            FaultKind::DriveFault { .. } => duration.unwrap_or(0.0),
+            FaultKind::DriveFault { .. } | FaultKind::Reboot => duration.unwrap_or(0.0),
             _ => need(duration, "for")?,
         };
         Ok(Self {
@@ -270,7 +285,16 @@ mod tests {
             }
         );
         assert_eq!(f.node, None);
-        for k in ["freeze-sensor", "sensor-out-of-range", "heartbeat-stop"] {
+        let r = FaultSpec::parse("node=2,at=1s,kind=reboot").unwrap();
+        assert_eq!((r.kind, r.duration), (FaultKind::Reboot, 0.0));
+        let r = FaultSpec::parse("node=2,at=1s,kind=reboot,for=300ms").unwrap();
+        assert!((r.duration - 0.3).abs() < 1e-15);
+        for k in [
+            "freeze-sensor",
+            "sensor-out-of-range",
+            "heartbeat-stop",
+            "stall",
+        ] {
             let s = FaultSpec::parse(&format!("node=3,at=1us,for=1s,kind={k}")).unwrap();
             assert_eq!(s.kind.name(), k);
         }
@@ -296,6 +320,8 @@ mod tests {
             msg("node=1,at=1s,kind=drop-tpdo"),
             "kind=drop-tpdo needs for=…"
         );
+        assert_eq!(msg("node=1,at=1s,kind=stall"), "kind=stall needs for=…");
+        assert_eq!(msg("at=1s,kind=reboot"), "kind=reboot needs node=…");
         assert_eq!(
             msg("node=1,at=1s,for=1s,kind=delay-tpdo"),
             "kind=delay-tpdo needs delay=…"

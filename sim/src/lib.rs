@@ -36,6 +36,6 @@ pub mod process;
 pub mod rng;
 pub mod sensor;
 
-pub use emulator::{Counters, Emulator, EmulatorError, Options, Pacing, Running};
+pub use emulator::{Counters, DriveClock, Emulator, EmulatorError, Options, Pacing, Running};
 pub use fault::{FaultKind, FaultParseError, FaultSpec};
 pub use node::{Node, NodeCounters, NodeSnapshot};

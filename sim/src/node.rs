@@ -3,8 +3,21 @@
 //!
 //! The node is sans-I/O: `Node::handle` takes a received frame, `Node::on_sync` a SYNC,
 //! `Node::tick` the passage of time; each pushes the frames the drive sends into an outbox.
-//! Time is the emulator's clock in seconds (simulated time in lockstep, wall time in
-//! realtime).
+//! Two times come from the caller, both in seconds: the emulator's time `now` (simulated in
+//! lockstep, wall time in realtime), which the physics, the heartbeat producer, delayed
+//! TPDOs and injected faults run on; and the drive's own `clock`, which its watchdogs run
+//! on (the master's heartbeat, 0x1016:01, and RPDO1's deadline, 0x1400:05). A master that
+//! falls silent sends no SYNC either, so a watchdog on lockstep time would never expire: the
+//! `sea-sim` process gives the node its monotonic wall clock, in-process tests a clock they
+//! advance by hand ([`crate::emulator::DriveClock`]).
+//!
+//! Losing the master (no heartbeat from it for longer than its consumer time, or no RPDO1
+//! for longer than the event timer once operational) sends EMCY 0x8130 or 0x8250 and, while
+//! the drive has power on (switched on, operation enabled, quick stop active), performs the
+//! abort connection option 0x6007: 1 fault (fault reaction, then *fault*, command zero; a
+//! fault reset is refused until the master is back), 2 disable voltage, 3 quick stop, 0
+//! nothing. Each monitor starts with the first heartbeat (RPDO1) after it is configured and
+//! stops at the event until the next one arrives.
 //!
 //! One SYNC, in order: (1) the emulator has advanced the physics to the SYNC instant with the
 //! command applied since the previous SYNC; (2) the RPDO received since the previous SYNC is
@@ -21,9 +34,11 @@ use std::collections::VecDeque;
 
 use sea_model::plant::{LoadInput, Outputs};
 use sea_model::sim::Simulator;
-use sea_protocol::cia402::{Controlword, DriveState, OperationMode, Statusword, drive_transition};
+use sea_protocol::cia402::{
+    ControlCommand, Controlword, DriveState, OperationMode, Statusword, drive_transition,
+};
 use sea_protocol::cob::{NodeId, PdoChannel, PdoNumber};
-use sea_protocol::emcy::{Emcy, ErrorClass, ErrorRegister};
+use sea_protocol::emcy::{self, Emcy, ErrorClass, ErrorRegister};
 use sea_protocol::frame::Frame;
 use sea_protocol::heartbeat::NmtState;
 use sea_protocol::message::{Message, encode};
@@ -31,7 +46,7 @@ use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier};
 use sea_protocol::pdo::Pdo;
 use sea_protocol::pdo_map::{MAX_PDO_ENTRIES, PdoFormat, PdoMap};
 use sea_protocol::reference_node::{self as rn, DriveKind};
-use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoRequest, SdoResponse};
+use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoError, SdoRequest, SdoResponse};
 
 use crate::from_config::Sine;
 use crate::od::{self, Access, Overrides, Stored};
@@ -89,6 +104,59 @@ pub(crate) struct ActiveFaults {
     pub(crate) freeze_sensor: bool,
     pub(crate) sensor_out_of_range: bool,
     pub(crate) heartbeat_stopped: bool,
+    /// The node neither sends nor handles anything (its physics goes on).
+    pub(crate) stalled: bool,
+}
+
+/// A deadline monitor of something the master sends (its heartbeat, RPDO1), on the drive's
+/// clock.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Watchdog {
+    /// When the watched frame last arrived (drive clock, s); `None` before the first one
+    /// since the monitor was configured: not monitoring yet.
+    last: Option<f64>,
+    /// The deadline passed and nothing has arrived since: the cause of the master-loss
+    /// reaction is present.
+    expired: bool,
+}
+
+impl Watchdog {
+    /// Not monitoring until the next frame (configured anew, reset, left operational).
+    fn disarm(&mut self) {
+        *self = Self::default();
+    }
+
+    /// The watched frame arrived at `clock`: monitoring (again) from there.
+    fn feed(&mut self, clock: f64) {
+        self.last = Some(clock);
+        self.expired = false;
+    }
+
+    /// When the monitor expires with `timeout` s, if it is running.
+    fn deadline(&self, timeout: f64) -> Option<f64> {
+        match self.last {
+            Some(last) if !self.expired => Some(last + timeout),
+            _ => None,
+        }
+    }
+
+    /// Whether more than `timeout` s have passed at `clock` since the last frame; true once
+    /// per expiry.
+    fn expires(&mut self, timeout: f64, clock: f64) -> bool {
+        let late = self
+            .deadline(timeout)
+            .is_some_and(|d| clock > d + TIME_EPSILON);
+        self.expired |= late;
+        late
+    }
+
+    /// Restarts a running monitor from `clock` (the drive was stalled: the time lost was
+    /// its own, not the master's).
+    fn restart(&mut self, clock: f64) {
+        if self.last.is_some() && !self.expired {
+            self.last = Some(clock);
+        }
+    }
 }
 
 /// A snapshot of a node, for tests and the daemon's `--sim` diagnostics.
@@ -175,10 +243,23 @@ pub struct Node {
     /// so lockstep beats land exactly on their SYNCs).
     heartbeat_origin: f64,
     heartbeat_n: u64,
+    /// The master's heartbeat as 0x1016:01 configures its consumer.
+    master_heartbeat: Watchdog,
+    /// RPDO1's deadline (0x1400:05).
+    rpdo_deadline: Watchdog,
+    /// The present fault was raised by a lost master (0x6007 = 1): it cannot be reset while
+    /// the master is still missing.
+    master_lost_fault: bool,
+    /// An injected reboot: the node is initialising (silent) until this emulator time.
+    booting_until: Option<f64>,
+    /// The node was stalled at the last call: it resumes at the next one.
+    was_stalled: bool,
     pub(crate) faults: ActiveFaults,
     held: VecDeque<(f64, Frame)>,
     counters: NodeCounters,
     now: f64,
+    /// The drive's own clock, s (its watchdogs').
+    clock: f64,
 }
 
 /// What a node is built from.
@@ -234,10 +315,16 @@ impl Node {
             fault_condition_until: f64::NEG_INFINITY,
             heartbeat_origin: 0.0,
             heartbeat_n: 1,
+            master_heartbeat: Watchdog::default(),
+            rpdo_deadline: Watchdog::default(),
+            master_lost_fault: false,
+            booting_until: None,
+            was_stalled: false,
             faults: ActiveFaults::default(),
             held: VecDeque::new(),
             counters: NodeCounters::default(),
             now: 0.0,
+            clock: 0.0,
         }
     }
 
@@ -305,11 +392,54 @@ impl Node {
             self.state = drive_transition(self.state, self.controlword, self.controlword, false);
         }
         self.rebuild_maps();
+        self.master_heartbeat.disarm();
+        self.rpdo_deadline.disarm();
         out.push(encode(&Message::Heartbeat {
             node: self.id,
             state: NmtState::BootUp,
         }));
         self.restart_heartbeat(now);
+    }
+
+    /// An injected reboot at `now`: the node resets itself (dictionary back to its defaults,
+    /// CiA 402 back to the start, power stage off, delayed TPDOs lost), stays silent while it
+    /// initialises, and boots (boot-up message, pre-operational, switch on disabled) at
+    /// emulator time `until`.
+    pub(crate) fn reboot(&mut self, now: f64, until: f64, out: &mut Vec<Frame>) {
+        self.now = now;
+        self.stored = self.defaults.clone();
+        self.reset_application();
+        self.held.clear();
+        self.nmt = NmtState::BootUp;
+        self.booting_until = Some(until);
+        self.wake(now, self.clock, out);
+    }
+
+    /// Takes the caller's times; whether the node runs now: not while stalled (coming out of
+    /// a stall it resumes where it was, its running watchdogs restarted from `clock`: the
+    /// time lost was the drive's, not the master's), nor while it initialises after a
+    /// reboot (it boots when that time comes).
+    fn wake(&mut self, now: f64, clock: f64, out: &mut Vec<Frame>) -> bool {
+        self.now = now;
+        self.clock = clock;
+        if self.faults.stalled {
+            self.was_stalled = true;
+            return false;
+        }
+        if self.was_stalled {
+            self.was_stalled = false;
+            self.master_heartbeat.restart(clock);
+            self.rpdo_deadline.restart(clock);
+        }
+        match self.booting_until {
+            Some(t) if now + TIME_EPSILON >= t => {
+                self.booting_until = None;
+                self.boot(now, out);
+                true
+            }
+            Some(_) => false,
+            None => true,
+        }
     }
 
     fn restart_heartbeat(&mut self, now: f64) {
@@ -328,18 +458,39 @@ impl Node {
         (ms > 0).then_some(ms as f64 * 1e-3)
     }
 
-    /// The earliest time this node next has something to send by itself.
+    /// The earliest emulator time this node next has something to do by itself (none while
+    /// stalled: the stall's end is the fault's).
     pub(crate) fn next_deadline(&self) -> Option<f64> {
-        let held = self.held.front().map(|(t, _)| *t);
-        match (self.next_heartbeat(), held) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
+        if self.faults.stalled {
+            return None;
         }
+        if self.booting_until.is_some() {
+            return self.booting_until;
+        }
+        earliest(self.next_heartbeat(), self.held.front().map(|(t, _)| *t))
     }
 
-    /// Time has passed: due heartbeats and delayed TPDOs.
-    pub(crate) fn tick(&mut self, now: f64, out: &mut Vec<Frame>) {
-        self.now = now;
+    /// The earliest drive-clock time at which a running watchdog expires (none while the
+    /// node does not run).
+    pub(crate) fn next_watchdog(&self) -> Option<f64> {
+        if self.faults.stalled || self.booting_until.is_some() {
+            return None;
+        }
+        let heartbeat = self
+            .consumer_heartbeat()
+            .and_then(|(_, timeout)| self.master_heartbeat.deadline(timeout));
+        let rpdo = self
+            .rpdo_timeout()
+            .and_then(|timeout| self.rpdo_deadline.deadline(timeout));
+        earliest(heartbeat, rpdo)
+    }
+
+    /// Time has passed (emulator time `now`, drive clock `clock`): due heartbeats, delayed
+    /// TPDOs, the end of a reboot, the watchdogs.
+    pub(crate) fn tick(&mut self, now: f64, clock: f64, out: &mut Vec<Frame>) {
+        if !self.wake(now, clock, out) {
+            return;
+        }
         self.release_held(now, out);
         if let (Some(due), Some(period)) = (self.next_heartbeat(), self.heartbeat_period())
             && now + TIME_EPSILON >= due
@@ -355,6 +506,78 @@ impl Node {
             let missed = ((now + TIME_EPSILON - due) / period).floor().max(0.0) as u64;
             self.heartbeat_n += missed + 1;
         }
+        self.watch(out);
+    }
+
+    // ----- the master's watchdogs ----------------------------------------------------------
+
+    /// The master's node id and its heartbeat consumer time (s) from 0x1016:01; `None`: not
+    /// monitored (a time of 0, a node id of 0 or above 127, CiA 301 §7.5.2.31).
+    fn consumer_heartbeat(&self) -> Option<(u8, f64)> {
+        let entry = self.stored.get(rn::CONSUMER_HEARTBEAT_TIME).unwrap_or(0);
+        let master = ((entry >> 16) & 0xFF) as u8;
+        let ms = entry & 0xFFFF;
+        (ms > 0 && (1..=127).contains(&master)).then_some((master, ms as f64 * 1e-3))
+    }
+
+    /// RPDO1's deadline (s) while it is monitored: 0x1400:05 non-zero, RPDO1 valid, the node
+    /// operational.
+    fn rpdo_timeout(&self) -> Option<f64> {
+        let ms = self.stored.get(rn::RPDO1_EVENT_TIMER).unwrap_or(0);
+        (ms > 0 && self.nmt == NmtState::Operational && self.rpdo_valid())
+            .then_some(ms as f64 * 1e-3)
+    }
+
+    /// Whether RPDO1 is valid (0x1400:01 bit 31 clear).
+    fn rpdo_valid(&self) -> bool {
+        self.stored.get(ObjectAddr::new(0x1400, 1)).unwrap_or(0) & (1 << 31) == 0
+    }
+
+    /// The watchdogs at the present drive clock: an expiry loses the master.
+    fn watch(&mut self, out: &mut Vec<Frame>) {
+        let clock = self.clock;
+        if let Some((_, timeout)) = self.consumer_heartbeat()
+            && self.master_heartbeat.expires(timeout, clock)
+        {
+            self.lose_master(emcy::HEARTBEAT_ERROR, out);
+        }
+        if let Some(timeout) = self.rpdo_timeout()
+            && self.rpdo_deadline.expires(timeout, clock)
+        {
+            self.lose_master(emcy::RPDO_TIMEOUT, out);
+        }
+    }
+
+    /// The master is lost (EMCY `code`): while the power is on (switched on, operation
+    /// enabled, quick stop active), the abort connection option 0x6007: 1 a fault (reset
+    /// refused while the master is missing), 2 disable voltage, 3 quick stop; 0 (and any
+    /// state without power) nothing but the EMCY.
+    fn lose_master(&mut self, code: u16, out: &mut Vec<Frame>) {
+        let powered = matches!(
+            self.state,
+            DriveState::SwitchedOn | DriveState::OperationEnabled | DriveState::QuickStopActive
+        );
+        let option = self.stored.get(rn::ABORT_CONNECTION_OPTION).unwrap_or(0);
+        let command = match option {
+            _ if !powered => None,
+            1 => {
+                self.master_lost_fault = true;
+                self.raise_fault(code, self.now, out);
+                return;
+            }
+            2 => Some(ControlCommand::DisableVoltage),
+            3 => Some(ControlCommand::QuickStop),
+            _ => None,
+        };
+        self.emcy(code, out);
+        if let Some(command) = command {
+            // The lost master's last controlword no longer counts: coming back takes a new
+            // command from it.
+            self.pending = None;
+            let previous = self.controlword;
+            self.controlword = Controlword::from(command);
+            self.transition(previous, out);
+        }
     }
 
     fn release_held(&mut self, now: f64, out: &mut Vec<Frame>) {
@@ -369,6 +592,8 @@ impl Node {
     }
 
     fn nmt_command(&mut self, cmd: NmtCommand, out: &mut Vec<Frame>) {
+        // Reset node and reset communication set 0x1016 and 0x1400 back to their defaults
+        // (reset node 0x6007 too) and `boot` disarms the watchdogs.
         if !cmd.target.addresses(self.id) {
             return;
         }
@@ -388,6 +613,7 @@ impl Node {
             }
         }
         if was_operational && self.nmt != NmtState::Operational {
+            self.rpdo_deadline.disarm();
             self.lose_connection();
         }
     }
@@ -415,13 +641,27 @@ impl Node {
         self.target = 0.0;
         self.error_code = 0;
         self.error_register = 0;
+        self.master_lost_fault = false;
         self.update_applied();
     }
 
     // ----- frames in -----------------------------------------------------------------------
 
-    /// A frame received from the bus.
-    pub(crate) fn handle(&mut self, message: &Message, out: &mut Vec<Frame>) {
+    /// A frame arrives at drive clock `clock`: whether the node takes it. The watchdogs are
+    /// checked first: a frame arriving after a deadline does not undo the expiry.
+    fn arrive(&mut self, clock: f64, out: &mut Vec<Frame>) -> bool {
+        if !self.wake(self.now, clock, out) {
+            return false;
+        }
+        self.watch(out);
+        true
+    }
+
+    /// A frame received from the bus at drive clock `clock`.
+    pub(crate) fn handle(&mut self, message: &Message, clock: f64, out: &mut Vec<Frame>) {
+        if !self.arrive(clock, out) {
+            return;
+        }
         match *message {
             Message::Nmt(cmd) => self.nmt_command(cmd, out),
             Message::SdoRequest { node, request } if node == self.id => {
@@ -440,13 +680,60 @@ impl Node {
             {
                 self.rpdo(pdo, out);
             }
+            Message::Heartbeat { node, .. }
+                if self
+                    .consumer_heartbeat()
+                    .is_some_and(|(master, _)| master == node.get()) =>
+            {
+                self.master_heartbeat.feed(self.clock);
+            }
             _ => {}
         }
     }
 
+    /// An SDO request to this node that the decoder refused, received at drive clock
+    /// `clock`: a segmented or block transfer, a segment without a transfer, an undefined or
+    /// malformed command. Answered with an abort, never with silence (CiA 301: the server
+    /// aborts what it cannot serve; the codes are those CANopenNode answers without
+    /// segmented and block transfer): a segmented download initiate the object's own abort
+    /// (unknown object or subindex, read-only) or else 0x0601_0000 (unsupported access: this
+    /// server transfers expedited only); anything else 0x0504_0001 (command specifier not
+    /// valid). Frames of the wrong length are not SDO requests, and an abort from the client
+    /// is never answered.
+    pub(crate) fn refuse_sdo(
+        &mut self,
+        data: &[u8],
+        error: SdoError,
+        clock: f64,
+        out: &mut Vec<Frame>,
+    ) {
+        if !self.arrive(clock, out)
+            || !matches!(self.nmt, NmtState::PreOperational | NmtState::Operational)
+        {
+            return;
+        }
+        let addr = request_multiplexer(data);
+        let code = match error {
+            SdoError::WrongLength { .. } => return,
+            SdoError::ReservedBitsSet { command } if command >> 5 == 4 => return,
+            SdoError::Segmented { .. } => match od::lookup(self.kind, self.format, addr) {
+                Err(code) => code,
+                Ok(info) if info.access == Access::ReadOnly => SdoAbortCode::ReadOnly,
+                Ok(_) => SdoAbortCode::UnsupportedAccess,
+            },
+            SdoError::UnsupportedCommand { .. } | SdoError::ReservedBitsSet { .. } => {
+                SdoAbortCode::InvalidCommand
+            }
+        };
+        self.counters.sdo_requests += 1;
+        out.push(encode(&Message::SdoResponse {
+            node: self.id,
+            response: SdoResponse::Abort { addr, code },
+        }));
+    }
+
     fn rpdo(&mut self, pdo: &Pdo, out: &mut Vec<Frame>) {
-        let invalid = self.stored.get(ObjectAddr::new(0x1400, 1)).unwrap_or(0) & (1 << 31) != 0;
-        if self.nmt != NmtState::Operational || invalid {
+        if self.nmt != NmtState::Operational || !self.rpdo_valid() {
             return;
         }
         let Some(map) = self.rpdo_map else {
@@ -466,13 +753,18 @@ impl Node {
         let command = values.si_of(&map, self.kind.command_object());
         self.pending = Some((cw, command));
         self.counters.rpdos += 1;
+        self.rpdo_deadline.feed(self.clock);
     }
 
     // ----- SYNC ----------------------------------------------------------------------------
 
-    /// A SYNC at time `now`, the physics already advanced to it.
-    pub(crate) fn on_sync(&mut self, now: f64, out: &mut Vec<Frame>) {
-        self.now = now;
+    /// A SYNC at emulator time `now` (drive clock `clock`), the physics already advanced to
+    /// it.
+    pub(crate) fn on_sync(&mut self, now: f64, clock: f64, out: &mut Vec<Frame>) {
+        if !self.wake(now, clock, out) {
+            return;
+        }
+        self.watch(out);
         self.syncs += 1;
         self.release_held(now, out);
         self.check_travel(out);
@@ -630,8 +922,12 @@ impl Node {
 
     // ----- CiA 402 -------------------------------------------------------------------------
 
+    /// Whether a fault's cause is still present (a fault reset is refused): an injected
+    /// condition that lasts, or the master whose loss raised the fault still missing.
     fn fault_present(&self) -> bool {
         self.now < self.fault_condition_until
+            || (self.master_lost_fault
+                && (self.master_heartbeat.expired || self.rpdo_deadline.expired))
     }
 
     fn apply_controlword(&mut self, cw: Controlword, out: &mut Vec<Frame>) {
@@ -655,6 +951,7 @@ impl Node {
         if was == DriveState::Fault && self.state != DriveState::Fault {
             self.error_code = 0;
             self.error_register = 0;
+            self.master_lost_fault = false;
             self.emcy(EMCY_ERROR_RESET, out);
         }
         self.update_applied();
@@ -677,8 +974,12 @@ impl Node {
     }
 
     fn emcy(&mut self, code: u16, out: &mut Vec<Frame>) {
-        let register = if code == EMCY_PDO_LENGTH {
-            ErrorRegister::GENERIC | ErrorRegister::COMMUNICATION
+        // A communication error that does not fault the drive still shows in the register.
+        let register = if matches!(
+            code,
+            EMCY_PDO_LENGTH | emcy::HEARTBEAT_ERROR | emcy::RPDO_TIMEOUT
+        ) {
+            self.error_register | error_register_for(code)
         } else {
             self.error_register
         };
@@ -842,6 +1143,13 @@ impl Node {
                 if addr == rn::HEARTBEAT_TIME {
                     self.restart_heartbeat(self.now);
                 }
+                // A monitor configured anew starts with the next frame it watches.
+                if addr == rn::CONSUMER_HEARTBEAT_TIME {
+                    self.master_heartbeat.disarm();
+                }
+                if addr == rn::RPDO1_EVENT_TIMER || addr == ObjectAddr::new(0x1400, 1) {
+                    self.rpdo_deadline.disarm();
+                }
                 self.update_applied();
             }
         }
@@ -881,6 +1189,23 @@ impl Node {
             }
             rn::QUICK_STOP_OPTION => {
                 if value == 6 {
+                    Ok(())
+                } else {
+                    Err(SdoAbortCode::InvalidValue)
+                }
+            }
+            // Bits 24–31 of a consumer heartbeat entry are reserved.
+            rn::CONSUMER_HEARTBEAT_TIME => {
+                if value >> 24 == 0 {
+                    Ok(())
+                } else {
+                    Err(SdoAbortCode::InvalidValue)
+                }
+            }
+            // 0 no action, 1 fault signal, 2 disable voltage, 3 quick stop (the
+            // manufacturer-specific negative values are not implemented).
+            rn::ABORT_CONNECTION_OPTION => {
+                if (0..=3).contains(&value) {
                     Ok(())
                 } else {
                     Err(SdoAbortCode::InvalidValue)
@@ -957,6 +1282,34 @@ impl Node {
         };
         self.rpdo_map = build(&self.stored, 0x1600, true);
         self.tpdo_map = build(&self.stored, 0x1A00, false);
+    }
+}
+
+/// The earlier of two optional times.
+pub(crate) fn earliest(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// The multiplexer (index, subindex) an abort of the refused SDO request `data` names: bytes
+/// 1–3 of an initiate (download, upload, block upload or download initiate), else 0000:00
+/// (a segment, a block sub-command or an undefined command names no object).
+fn request_multiplexer(data: &[u8]) -> ObjectAddr {
+    let &[cmd, i0, i1, sub, ..] = data else {
+        return ObjectAddr::new(0, 0);
+    };
+    let initiate = match cmd >> 5 {
+        1 | 2 => true,
+        5 => cmd & 0x03 == 0,
+        6 => cmd & 0x01 == 0,
+        _ => false,
+    };
+    if initiate {
+        ObjectAddr::new(u16::from_le_bytes([i0, i1]), sub)
+    } else {
+        ObjectAddr::new(0, 0)
     }
 }
 

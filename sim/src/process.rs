@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use sea_bus::{BusMode, SocketCanBus};
 use sea_config::RobotConfig;
 
-use crate::{Counters, Emulator, FaultSpec, Options, Pacing};
+use crate::{Counters, DriveClock, Emulator, FaultSpec, Options, Pacing};
 
 /// The usage text of `sea-sim` (and `sea sim`).
 pub const USAGE: &str = "\
@@ -26,7 +26,8 @@ options:
                         clock between SYNCs); default: the file's rt.pacing
   --fault <spec>        inject a fault, e.g. node=1,at=2s,kind=drop-tpdo,for=100ms
                         (kinds: drop-tpdo, delay-tpdo, freeze-sensor, sensor-out-of-range,
-                        drive-fault, heartbeat-stop, garbage, flood); repeatable
+                        drive-fault, heartbeat-stop, reboot, stall, garbage, flood);
+                        repeatable
   --couple <a,b,...>    these actuators push one shared load (the first one's); repeatable
   --seed <n>            seed of the garbage-frame generator (default 1)
   --fd                  open the interface in CAN FD mode (implied by a CAN FD bus)
@@ -188,6 +189,9 @@ pub fn run(args: &Args, stop: &dyn Fn() -> bool, program: &str) -> Result<Counte
         )
     })?;
     let mut options = Options::new(args.pacing.unwrap_or(config.rt().pacing));
+    // The drives' watchdogs on the wall clock in either pacing: a master that falls silent
+    // sends no SYNC, and lockstep time stands still without one.
+    options.drive_clock = DriveClock::Monotonic;
     options.faults = args.faults.clone();
     options.coupled = args.coupled.clone();
     if let Some(seed) = args.seed {
@@ -237,6 +241,10 @@ mod tests {
             "--fault",
             "node=1,at=1s,for=1s,kind=drop-tpdo",
             "--fault=at=0s,for=1ms,kind=flood,rate=100",
+            "--fault",
+            "node=1,at=2s,kind=reboot,for=500ms",
+            "--fault",
+            "node=1,at=3s,kind=stall,for=200ms",
             "--couple",
             "a, b",
             "--seed",
@@ -249,7 +257,9 @@ mod tests {
         assert_eq!(a.config, PathBuf::from("robot.toml"));
         assert_eq!(a.bus_name.as_deref(), Some("main"));
         assert_eq!(a.pacing, Some(Pacing::Lockstep));
-        assert_eq!(a.faults.len(), 2);
+        let kinds: Vec<&str> = a.faults.iter().map(|f| f.kind.name()).collect();
+        assert_eq!(kinds, ["drop-tpdo", "flood", "reboot", "stall"]);
+        assert_eq!((a.faults[2].at, a.faults[2].duration), (2.0, 0.5));
         assert_eq!(a.coupled, vec![vec!["a".to_owned(), "b".to_owned()]]);
         assert_eq!(a.seed, Some(7));
         assert!(a.fd);

@@ -7,12 +7,13 @@ use sea_bus::{BusMode, CanBus, LoopbackHub, LoopbackPort};
 use sea_config::RobotConfig;
 use sea_protocol::cia402::{DriveState, Statusword};
 use sea_protocol::cob::{NodeId, PdoChannel, PdoNumber};
+use sea_protocol::emcy::Emcy;
 use sea_protocol::frame::{CanId, Frame};
 use sea_protocol::message::{Message, decode, encode};
 use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::pdo_map::{PdoFormat, PdoMap};
 use sea_protocol::reference_node::{DriveKind, Feedback};
-use sea_protocol::sdo::{ObjectAddr, SdoData, SdoRequest, SdoResponse};
+use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoRequest, SdoResponse};
 use sea_protocol::sync::Sync;
 use sea_sim::{Emulator, Options, Pacing};
 
@@ -267,6 +268,40 @@ impl Rig {
         }
         last.unwrap()
     }
+}
+
+/// The abort of `index:sub` with `code`.
+pub fn abort(index: u16, sub: u8, code: SdoAbortCode) -> SdoResponse {
+    SdoResponse::Abort {
+        addr: ObjectAddr::new(index, sub),
+        code,
+    }
+}
+
+/// The confirmation of a download to `index:sub`.
+pub fn ok(index: u16, sub: u8) -> SdoResponse {
+    SdoResponse::Download {
+        addr: ObjectAddr::new(index, sub),
+    }
+}
+
+/// An upload's value, or a panic with the response.
+pub fn value(r: SdoResponse) -> u32 {
+    match r {
+        SdoResponse::Upload { data, .. } => data.to_u32(),
+        other => panic!("not an upload: {other:?}"),
+    }
+}
+
+/// The EMCYs of node `id` among `frames`.
+pub fn emcys(frames: &[Frame], id: u8) -> Vec<Emcy> {
+    frames
+        .iter()
+        .filter_map(|f| match decode(f) {
+            Ok(Message::Emcy { node: n, emcy }) if n.get() == id => Some(emcy),
+            _ => None,
+        })
+        .collect()
 }
 
 /// A frame from raw parts (for exact byte checks).
