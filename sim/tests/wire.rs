@@ -3,50 +3,19 @@
 
 mod common;
 
-use common::{PDO_SENSOR, Rig, frame, node, robot, state};
+use common::{PDO_SENSOR, Rig, abort, emcys, frame, node, ok, robot, state, value};
 use sea_model::sim::Simulator;
 use sea_protocol::cia402::DriveState;
-use sea_protocol::emcy::Emcy;
 use sea_protocol::heartbeat::NmtState;
 use sea_protocol::message::{Message, decode};
 use sea_protocol::nmt::NmtCommandSpecifier as Nmt;
-use sea_protocol::reference_node::{self as rn, DriveKind};
+use sea_protocol::reference_node::{self as rn, DriveKind, Feedback};
 use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoResponse};
-use sea_sim::{FaultKind, FaultSpec, Options, Pacing};
+use sea_sim::{DriveClock, FaultKind, FaultSpec, Options, Pacing};
 
 const EM: DriveKind = DriveKind::EmTorque;
 const VEL: DriveKind = DriveKind::VelocitySource;
 const VALVE: DriveKind = DriveKind::HydraulicValve;
-
-fn abort(index: u16, sub: u8, code: SdoAbortCode) -> SdoResponse {
-    SdoResponse::Abort {
-        addr: ObjectAddr::new(index, sub),
-        code,
-    }
-}
-
-fn ok(index: u16, sub: u8) -> SdoResponse {
-    SdoResponse::Download {
-        addr: ObjectAddr::new(index, sub),
-    }
-}
-
-fn value(r: SdoResponse) -> u32 {
-    match r {
-        SdoResponse::Upload { data, .. } => data.to_u32(),
-        other => panic!("not an upload: {other:?}"),
-    }
-}
-
-fn emcys(frames: &[sea_protocol::frame::Frame], id: u8) -> Vec<Emcy> {
-    frames
-        .iter()
-        .filter_map(|f| match decode(f) {
-            Ok(Message::Emcy { node: n, emcy }) if n.get() == id => Some(emcy),
-            _ => None,
-        })
-        .collect()
-}
 
 #[test]
 fn bring_up_to_operation_enabled_frame_by_frame() {
@@ -269,6 +238,95 @@ fn sdo_reads_writes_and_abort_codes() {
         rig.write(1, 0x2F00, 0, SdoData::u16(0)),
         abort(0x2F00, 0, A::ValueTooLow)
     );
+}
+
+#[test]
+fn finding_12_segmented_and_block_sdo_requests_are_aborted_not_ignored() {
+    let mut rig = Rig::lockstep(&robot(false, PDO_SENSOR));
+    rig.boot();
+    let request = |rig: &mut Rig, data: [u8; 8]| rig.exchange(frame(0x601, &data));
+    // A segmented download of 0x1017 (size indicated, 2 bytes): the server transfers
+    // expedited only, 0x0601_0000 unsupported access, on the wire byte for byte.
+    assert_eq!(
+        request(&mut rig, [0x21, 0x17, 0x10, 0x00, 0x02, 0, 0, 0]),
+        vec![frame(
+            0x581,
+            &[0x80, 0x17, 0x10, 0x00, 0x00, 0x00, 0x01, 0x06]
+        )]
+    );
+    use SdoAbortCode as A;
+    let aborted = |frames: Vec<sea_protocol::frame::Frame>| -> SdoResponse {
+        assert_eq!(frames.len(), 1, "one answer: {frames:?}");
+        match decode(&frames[0]) {
+            Ok(Message::SdoResponse { node: n, response }) if n == node(1) => response,
+            other => panic!("not node 1's SDO response: {other:?}"),
+        }
+    };
+    for (data, expected) in [
+        // Segmented download initiates: the object's own abort first (unknown index,
+        // unknown subindex, read-only), unsupported access otherwise; without a size too.
+        (
+            [0x21, 0x34, 0x12, 0x00, 4, 0, 0, 0],
+            abort(0x1234, 0, A::ObjectDoesNotExist),
+        ),
+        (
+            [0x21, 0x18, 0x10, 0x09, 4, 0, 0, 0],
+            abort(0x1018, 9, A::SubindexDoesNotExist),
+        ),
+        (
+            [0x21, 0x00, 0x10, 0x00, 4, 0, 0, 0],
+            abort(0x1000, 0, A::ReadOnly),
+        ),
+        (
+            [0x20, 0x60, 0x60, 0x00, 0, 0, 0, 0],
+            abort(0x6060, 0, A::UnsupportedAccess),
+        ),
+        // A download segment and an upload segment request with no transfer under way:
+        // command specifier not valid (0x0504_0001), naming no object.
+        (
+            [0x00, 1, 2, 3, 4, 5, 6, 7],
+            abort(0x0000, 0, A::InvalidCommand),
+        ),
+        (
+            [0x60, 0, 0, 0, 0, 0, 0, 0],
+            abort(0x0000, 0, A::InvalidCommand),
+        ),
+        // Block download and block upload initiates: not offered.
+        (
+            [0xC6, 0x17, 0x10, 0x00, 2, 0, 0, 0],
+            abort(0x1017, 0, A::InvalidCommand),
+        ),
+        (
+            [0xA4, 0x18, 0x10, 0x01, 127, 0, 0, 0],
+            abort(0x1018, 1, A::InvalidCommand),
+        ),
+        // An undefined specifier and a malformed upload initiate (reserved bits set).
+        (
+            [0xE0, 0x17, 0x10, 0x00, 0, 0, 0, 0],
+            abort(0x0000, 0, A::InvalidCommand),
+        ),
+        (
+            [0x41, 0x17, 0x10, 0x00, 0, 0, 0, 0],
+            abort(0x1017, 0, A::InvalidCommand),
+        ),
+    ] {
+        assert_eq!(aborted(request(&mut rig, data)), expected, "{data:02X?}");
+    }
+    // An abort from the client is never answered (not even a malformed one), nor is a frame
+    // that is not an SDO request at all (7 bytes).
+    assert!(request(&mut rig, [0x80, 0x17, 0x10, 0, 0, 0, 0x04, 0x05]).is_empty());
+    assert!(request(&mut rig, [0x81, 0x17, 0x10, 0, 0, 0, 0, 0]).is_empty());
+    assert!(
+        rig.exchange(frame(0x601, &[0x21, 0x17, 0x10, 0x00, 2, 0, 0]))
+            .is_empty()
+    );
+    // Stopped: no SDO at all, as for expedited requests.
+    rig.nmt(Nmt::Stop, 1);
+    assert!(request(&mut rig, [0x21, 0x17, 0x10, 0x00, 2, 0, 0, 0]).is_empty());
+    // The expedited transfers still work, and the answers are counted.
+    rig.nmt(Nmt::EnterPreOperational, 1);
+    assert_eq!(value(rig.read(1, 0x1017, 0)), 100);
+    assert_eq!(rig.emulator.node(1).unwrap().counters().sdo_requests, 12);
 }
 
 #[test]
@@ -689,6 +747,138 @@ fn a_stopped_heartbeat_is_silent_on_the_wire() {
     // Due every 10 ms from t = 0; stopped from 29.5 to 59.5 ms.
     let beats: Vec<usize> = (0..100).filter(|_| has(&rig.sync(), 0x702)).collect();
     assert_eq!(beats, vec![10, 20, 60, 70, 80, 90]);
+}
+
+#[test]
+fn a_rebooted_drive_boots_anew_with_its_defaults() {
+    // Node 2 reboots at t = 9.5 ms with a boot time of 3 ms: silent from the SYNC at 10 ms
+    // (loop index 7), its boot-up message at the first SYNC at or after 12.5 ms (13 ms,
+    // index 10), then pre-operational in switch on disabled with its dictionary's defaults.
+    let mut options = Options::new(Pacing::Lockstep);
+    options.faults = vec![FaultSpec::parse("node=2,at=9.5ms,for=3ms,kind=reboot").unwrap()];
+    let mut rig = Rig::new(&robot(false, PDO_SENSOR), options);
+    rig.boot();
+    assert_eq!(rig.write(2, 0x1017, 0, SdoData::u16(1)), ok(0x1017, 0));
+    assert_eq!(rig.write(2, 0x6007, 0, SdoData::i16(3)), ok(0x6007, 0));
+    rig.bring_up(2, VEL);
+    let mut per_sync = Vec::new();
+    for _ in 0..12 {
+        let mut frames = rig.cycle(2, VEL, 0x0F, 0.005);
+        // An SDO request is answered before and after the reboot, never during it.
+        frames.extend(rig.exchange(frame(0x602, &[0x40, 0x17, 0x10, 0x00, 0, 0, 0, 0])));
+        per_sync.push(frames);
+    }
+    let from_node_2 = |frames: &[sea_protocol::frame::Frame]| -> Vec<u32> {
+        frames
+            .iter()
+            .map(|f| f.id().raw())
+            .filter(|id| id & 0x7F == 2)
+            .collect()
+    };
+    for (i, frames) in per_sync.iter().enumerate().take(10) {
+        if i < 7 {
+            // TPDO, heartbeat (1 ms), SDO answer.
+            assert_eq!(from_node_2(frames), vec![0x182, 0x702, 0x582], "{i}");
+        } else {
+            assert!(from_node_2(frames).is_empty(), "silent while booting: {i}");
+        }
+    }
+    assert!(
+        per_sync[10].contains(&frame(0x702, &[0x00])),
+        "boot-up message"
+    );
+    assert_eq!(
+        from_node_2(&per_sync[10]),
+        vec![0x702, 0x582],
+        "no TPDO: pre-op"
+    );
+    let s = rig.emulator.node(2).unwrap().snapshot();
+    assert_eq!(
+        (s.nmt, s.drive_state, s.applied_command),
+        (NmtState::PreOperational, DriveState::SwitchOnDisabled, 0.0)
+    );
+    assert_eq!(
+        value(rig.read(2, 0x1017, 0)),
+        100,
+        "heartbeat time back to default"
+    );
+    assert_eq!(value(rig.read(2, 0x6007, 0)), 1, "0x6007 back to default");
+    assert_eq!(value(rig.read(2, 0x6060, 0)), 0, "mode back to default");
+    // The other nodes never noticed.
+    assert!(per_sync.iter().flatten().all(|f| f.id().raw() != 0x701));
+}
+
+#[test]
+fn a_stalled_drive_is_silent_then_resumes_where_it_was() {
+    // Node 2 stalls from t = 9.5 ms for 5 ms: the SYNCs of loop indices 7..=11 (t = 10..=14
+    // ms), and the frames between them (lockstep time is that of the last SYNC: the RPDOs
+    // of indices 8..=12).
+    let mut options = Options::new(Pacing::Lockstep);
+    options.faults = vec![FaultSpec::parse("node=2,at=9.5ms,for=5ms,kind=stall").unwrap()];
+    let mut rig = Rig::new(&robot(false, PDO_SENSOR), options);
+    rig.boot();
+    rig.bring_up(2, VEL);
+    let mut per_sync = Vec::new();
+    for i in 0..16 {
+        // During the stall the master tries to disable it and to read it: nothing arrives.
+        let cw = if (8..=12).contains(&i) { 0x00 } else { 0x0F };
+        let mut frames = rig.cycle(2, VEL, cw, 0.005);
+        frames.extend(rig.exchange(frame(0x602, &[0x40, 0x41, 0x60, 0x00, 0, 0, 0, 0])));
+        per_sync.push(frames);
+    }
+    let tpdo = |i: usize| {
+        per_sync[i]
+            .iter()
+            .find(|f| f.id().raw() == 0x182)
+            .map(|f| Feedback::decode(&VEL.tpdo(rig.format), VEL, f.data()).unwrap())
+    };
+    let silent: Vec<usize> = (0..16)
+        .filter(|&i| per_sync[i].iter().all(|f| f.id().raw() & 0x7F != 2))
+        .collect();
+    assert_eq!(silent, vec![7, 8, 9, 10, 11]);
+    // It resumes enabled (the disable it never saw), and its plant moved on meanwhile at the
+    // command it held: 6 periods of 5 mm/s between the TPDOs of 6 and 12.
+    assert_eq!(
+        state(tpdo(12).unwrap().statusword),
+        DriveState::OperationEnabled
+    );
+    let moved = tpdo(12).unwrap().motor_position - tpdo(6).unwrap().motor_position;
+    // One period of motion is 5 µm = 50 position counts; a count is the PDO's resolution.
+    assert!((moved - 6.0 * 5e-6).abs() <= 1e-7, "{moved}");
+    assert_eq!(rig.emulator.node(2).unwrap().snapshot().syncs, 3 + 16 - 5);
+}
+
+#[test]
+fn a_stall_longer_than_the_consumer_time_is_not_a_lost_master() {
+    // The master's heartbeats go on during the stall (the drive misses them); coming back,
+    // the drive's watchdog restarts from there instead of blaming the master.
+    let mut options = Options::new(Pacing::Lockstep);
+    options.drive_clock = DriveClock::Manual;
+    options.faults = vec![FaultSpec::parse("node=1,at=10ms,for=200ms,kind=stall").unwrap()];
+    let mut rig = Rig::new(&robot(false, PDO_SENSOR), options);
+    rig.boot();
+    let entry = (127u32 << 16) | 50;
+    assert_eq!(rig.write(1, 0x1016, 1, SdoData::u32(entry)), ok(0x1016, 1));
+    rig.bring_up(1, EM);
+    let mut sent = Vec::new();
+    for k in 0..400 {
+        if k % 10 == 0 {
+            sent.extend(rig.exchange(frame(0x77F, &[0x05])));
+        }
+        rig.emulator.advance_drive_clock(1e-3).unwrap();
+        sent.extend(rig.cycle(1, EM, 0x0F, 0.0));
+    }
+    assert!(emcys(&sent, 1).is_empty(), "{:?}", emcys(&sent, 1));
+    assert_eq!(
+        rig.emulator.node(1).unwrap().snapshot().drive_state,
+        DriveState::OperationEnabled
+    );
+    // The watchdog does run after the stall: the master falls silent, the drive faults.
+    for _ in 0..51 {
+        rig.emulator.advance_drive_clock(1e-3).unwrap();
+        sent.extend(rig.sync());
+    }
+    assert_eq!(emcys(&sent, 1)[0].error_code, 0x8130);
 }
 
 #[test]
