@@ -152,9 +152,51 @@ impl Master {
         assert_eq!(&got, expected, "{what}");
     }
 
+    /// Sends `request`; the next frame.
+    fn next_after(&mut self, request: &Frame) -> Frame {
+        self.bus.send(request).unwrap();
+        self.next(Duration::from_secs(10))
+    }
+
     fn exchange(&mut self, request: &Frame, expected: &Frame, what: &str) {
         self.bus.send(request).unwrap();
         self.expect(expected, what);
+    }
+}
+
+/// The master's socket on `ifname` (open before the process starts, so it sees the boot-up),
+/// then `sea-sim --bus <ifname> --config examples/<config> <extra>...`, whose first frame
+/// must be node 1's boot-up message (process start-up in the guest takes seconds).
+fn start(ifname: &str, mode: BusMode, config: &str, extra: &[&str]) -> (Master, Sim) {
+    let mut m = Master {
+        bus: SocketCanBus::open(ifname, mode).unwrap(),
+    };
+    let config = example(config);
+    let mut args = vec!["--bus", ifname, "--config", &config];
+    args.extend_from_slice(extra);
+    let sim = Sim::spawn(&args);
+    assert_eq!(
+        m.next(Duration::from_secs(60)),
+        classic(0x701, &[0x00]),
+        "boot-up"
+    );
+    (m, sim)
+}
+
+/// The velocity source node 1, operational, to operation enabled over RPDO1 [controlword,
+/// target velocity 0], one SYNC each (lockstep), its TPDO checked at each.
+fn enable_velocity_node(m: &mut Master) {
+    for (cw, sw, state) in [
+        (0x06, 0x31, "ready to switch on"),
+        (0x07, 0x33, "switched on"),
+        (0x0F, 0x37, "operation enabled"),
+    ] {
+        m.bus.send(&classic(0x201, &[cw, 0, 0, 0, 0, 0])).unwrap();
+        m.exchange(
+            &classic(0x080, &[]),
+            &classic(0x181, &[sw, 0x02, 0, 0, 0, 0, 0, 0]),
+            state,
+        );
     }
 }
 
@@ -162,17 +204,13 @@ impl Master {
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_sea_sim_process_brings_a_node_up_frame_by_frame() {
     let ifname = interface("SEA_VCAN_CLASSIC", "vcan0");
-    // The master's socket is open before the process starts, so it sees the boot-up.
-    let mut m = Master {
-        bus: SocketCanBus::open(&ifname, BusMode::Classic).unwrap(),
-    };
-    let config = example("minimal.toml"); // one velocity source, node 1, on bus "main"
-    let sim = Sim::spawn(&[
-        "--bus", &ifname, "--config", &config, "--pacing", "lockstep",
-    ]);
-    // Boot-up: 0x701 [00], the first frame (process start-up in the guest takes seconds).
-    let boot = m.next(Duration::from_secs(60));
-    assert_eq!(boot, classic(0x701, &[0x00]), "boot-up");
+    // One velocity source, node 1, on bus "main".
+    let (mut m, sim) = start(
+        &ifname,
+        BusMode::Classic,
+        "minimal.toml",
+        &["--pacing", "lockstep"],
+    );
     // Identity over SDO, pre-operational.
     m.exchange(
         &classic(0x601, &[0x40, 0x18, 0x10, 0x01, 0, 0, 0, 0]),
@@ -207,19 +245,7 @@ fn vcan_sea_sim_process_brings_a_node_up_frame_by_frame() {
         &classic(0x181, &[0x40, 0x02, 0, 0, 0, 0, 0, 0]),
         "TPDO: switch on disabled",
     );
-    // CiA 402 over RPDO1 [controlword, target velocity], one SYNC each.
-    for (cw, sw, state) in [
-        (0x06, 0x31, "ready to switch on"),
-        (0x07, 0x33, "switched on"),
-        (0x0F, 0x37, "operation enabled"),
-    ] {
-        m.bus.send(&classic(0x201, &[cw, 0, 0, 0, 0, 0])).unwrap();
-        m.exchange(
-            &classic(0x080, &[]),
-            &classic(0x181, &[sw, 0x02, 0, 0, 0, 0, 0, 0]),
-            state,
-        );
-    }
+    enable_velocity_node(&mut m);
     // 10 mm/s (10000 µm/s) from the next SYNC: one period later the motor has moved 10 µm
     // into the fixed load: deflection 20 × 0.5 µm, position 100 × 0.1 µm.
     m.bus
@@ -257,24 +283,12 @@ fn vcan_sea_sim_process_brings_a_node_up_frame_by_frame() {
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_sea_sim_process_serves_a_can_fd_bus() {
     let ifname = interface("SEA_VCAN_FD", "vcan3");
-    let mut m = Master {
-        bus: SocketCanBus::open(&ifname, BusMode::Fd).unwrap(),
-    };
-    let config = example("sim-robot.toml"); // hydro-bus: CAN FD, the valve drive, node 1
-    let sim = Sim::spawn(&[
-        "--bus",
+    // hydro-bus: CAN FD, the valve drive, node 1.
+    let (mut m, sim) = start(
         &ifname,
-        "--config",
-        &config,
-        "--bus-name",
-        "hydro-bus",
-        "--pacing",
-        "lockstep",
-    ]);
-    assert_eq!(
-        m.next(Duration::from_secs(60)),
-        classic(0x701, &[0x00]),
-        "boot-up"
+        BusMode::Fd,
+        "sim-robot.toml",
+        &["--bus-name", "hydro-bus", "--pacing", "lockstep"],
     );
     m.exchange(
         &classic(0x601, &[0x40, 0x18, 0x10, 0x02, 0, 0, 0, 0]),
@@ -303,23 +317,12 @@ fn vcan_sea_sim_process_serves_a_can_fd_bus() {
 #[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
 fn vcan_sea_sim_process_runs_realtime_with_a_command_line_fault() {
     let ifname = interface("SEA_VCAN_CLASSIC", "vcan0");
-    let mut m = Master {
-        bus: SocketCanBus::open(&ifname, BusMode::Classic).unwrap(),
-    };
     // minimal.toml paces realtime: heartbeats every 100 ms of wall time (0x1017 default).
-    let config = example("minimal.toml");
-    let sim = Sim::spawn(&[
-        "--bus",
+    let (mut m, sim) = start(
         &ifname,
-        "--config",
-        &config,
-        "--fault",
-        "node=1,at=0s,kind=drive-fault,code=0x2310",
-    ]);
-    assert_eq!(
-        m.next(Duration::from_secs(60)),
-        classic(0x701, &[0x00]),
-        "boot-up"
+        BusMode::Classic,
+        "minimal.toml",
+        &["--fault", "node=1,at=0s,kind=drive-fault,code=0x2310"],
     );
     m.expect(
         &classic(0x081, &[0x10, 0x23, 0x03, 0, 0, 0, 0, 0]),
@@ -359,4 +362,100 @@ fn vcan_sea_sim_process_runs_realtime_with_a_command_line_fault() {
     let (code, err) = sim.terminate();
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("Realtime"), "{err}");
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_finding_1_sea_sim_faults_a_drive_whose_master_falls_silent() {
+    // Lockstep pacing, yet the heartbeat consumer runs on the process's wall clock: once the
+    // master stops (no heartbeat, no SYNC), the drive faults by itself.
+    let ifname = interface("SEA_VCAN_CLASSIC", "vcan0");
+    let (mut m, sim) = start(
+        &ifname,
+        BusMode::Classic,
+        "minimal.toml",
+        &["--pacing", "lockstep"],
+    );
+    // sead's bring-up writes: consumer heartbeat of node 127 at 100 ms, 0x6007 = 1, mode 9;
+    // each confirmed.
+    for (index, sub, data) in [
+        (0x1016u16, 1u8, [0x23, 0x64, 0x00, 0x7F, 0x00]),
+        (0x6007, 0, [0x2B, 0x01, 0x00, 0, 0]),
+        (0x6060, 0, [0x2F, 0x09, 0, 0, 0]),
+    ] {
+        let [i0, i1] = index.to_le_bytes();
+        let [cmd, d0, d1, d2, d3] = data;
+        m.exchange(
+            &classic(0x601, &[cmd, i0, i1, sub, d0, d1, d2, d3]),
+            &classic(0x581, &[0x60, i0, i1, sub, 0, 0, 0, 0]),
+            &format!("write {index:04X}:{sub:02X}"),
+        );
+    }
+    m.bus.send(&classic(0x000, &[0x01, 0x01])).unwrap();
+    enable_velocity_node(&mut m);
+    // One heartbeat of the master, then nothing.
+    m.bus.send(&classic(0x77F, &[0x05])).unwrap();
+    let quiet = Instant::now();
+    m.expect(
+        &classic(0x081, &[0x30, 0x81, 0x11, 0, 0, 0, 0, 0]),
+        "EMCY 0x8130 (generic + communication)",
+    );
+    let after = quiet.elapsed();
+    assert!(after >= Duration::from_millis(100), "{after:?}");
+    m.exchange(
+        &classic(0x601, &[0x40, 0x41, 0x60, 0x00, 0, 0, 0, 0]),
+        &classic(0x581, &[0x4B, 0x41, 0x60, 0x00, 0x08, 0x02, 0, 0]),
+        "statusword: fault",
+    );
+    let (code, err) = sim.terminate();
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("SYNCs 3,"), "{err}");
+}
+
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_sea_sim_process_reboots_a_drive_from_the_command_line() {
+    let ifname = interface("SEA_VCAN_CLASSIC", "vcan0");
+    let (mut m, sim) = start(
+        &ifname,
+        BusMode::Classic,
+        "minimal.toml",
+        &[
+            "--pacing",
+            "lockstep",
+            "--fault",
+            "node=1,at=4.5ms,kind=reboot",
+        ],
+    );
+    m.exchange(
+        &classic(0x601, &[0x2B, 0x17, 0x10, 0x00, 0x32, 0x00, 0, 0]),
+        &classic(0x581, &[0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0]),
+        "0x1017 = 50 ms",
+    );
+    m.bus.send(&classic(0x000, &[0x01, 0x01])).unwrap();
+    // SYNCs at t = 0..4 ms bring TPDOs; the one at 5 ms finds the drive rebooted.
+    for k in 0..5 {
+        let f = m.next_after(&classic(0x080, &[]));
+        assert_eq!(f.id().raw(), 0x181, "TPDO of SYNC {k}");
+    }
+    assert_eq!(
+        m.next_after(&classic(0x080, &[])),
+        classic(0x701, &[0x00]),
+        "boot-up again"
+    );
+    m.exchange(
+        &classic(0x601, &[0x40, 0x17, 0x10, 0x00, 0, 0, 0, 0]),
+        &classic(0x581, &[0x4B, 0x17, 0x10, 0x00, 0x64, 0x00, 0, 0]),
+        "0x1017 back to its default, 100 ms",
+    );
+    // Pre-operational: a SYNC brings no TPDO.
+    m.bus.send(&classic(0x080, &[])).unwrap();
+    assert!(
+        m.bus
+            .recv_until(Instant::now() + Duration::from_millis(200))
+            .is_err(),
+        "no TPDO before NMT start"
+    );
+    let (code, err) = sim.terminate();
+    assert_eq!(code, Some(0), "{err}");
 }
