@@ -27,9 +27,10 @@ use std::time::Instant;
 
 use sea_bus::{BusError, BusMode, BusStatus, CanBus, Frame, IdFilter, LoopbackHub, LoopbackPort};
 use sea_config::RobotConfig;
+use sea_protocol::cob::COB_SYNC;
 use sea_protocol::shm::MAX_ACTUATORS;
 use sea_protocol::shm::telemetry::TelemetryFrame;
-use sea_sim::{Emulator, EmulatorError, Pacing};
+use sea_sim::{DriveClock, Emulator, EmulatorError, Options, Pacing};
 
 use crate::ports::TelemetrySink;
 use crate::rtconfig::RtPlan;
@@ -51,6 +52,14 @@ impl SimBus {
 
 impl CanBus for SimBus {
     fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
+        // The drives' watchdog clock moves one period per SYNC, like their physics: they
+        // run in the daemon's thread, so a daemon that falls silent stops them too, and a
+        // descheduled process must not look like a lost master to its own drives.
+        if frame.id().raw() == u32::from(COB_SYNC) && frame.data().is_empty() {
+            let period = self.emulator.period();
+            // Cannot fail: the clock is manual (see `start`) and the period finite.
+            let _ = self.emulator.advance_drive_clock(period);
+        }
         self.port.send(frame)
     }
 
@@ -88,7 +97,9 @@ pub fn start(config: &RobotConfig, plan: &RtPlan) -> Result<Vec<SimBus>, Emulato
     for bus in &plan.buses {
         let hub = LoopbackHub::default();
         let port = hub.port(bus.mode);
-        let emulator = Emulator::new(config, &bus.name, hub.port(bus.mode), Pacing::Lockstep)?;
+        let mut options = Options::new(Pacing::Lockstep);
+        options.drive_clock = DriveClock::Manual;
+        let emulator = Emulator::with_options(config, &bus.name, hub.port(bus.mode), options)?;
         buses.push(SimBus { port, emulator });
     }
     Ok(buses)

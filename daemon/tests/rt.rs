@@ -12,7 +12,7 @@ use sea_protocol::reference_node as rn;
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::control::{ControlResult, Gains};
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
-use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags};
+use sea_protocol::shm::telemetry::{ActuatorState, BringUpPhase, FaultFlags};
 use sea_sim::{FaultKind, FaultSpec};
 use sead::ports::{ReleaseReason, RtCommand, RtReply};
 use sead::rt::drive::{BringUpError, Phase};
@@ -264,7 +264,7 @@ fn drive_fault_and_emcy_latch_then_clear_brings_up_again() {
         actuators: em(),
     });
     assert_eq!(refused(r), Some(ControlResult::Faulted));
-    // Clear: fault reset (0x0080) on the wire, EMCY 0x0000 back, bring-up again, Ready.
+    // Clear: fault reset (0x0080) on the wire, EMCY 0x0000 back, switched on again, Ready.
     let from = h.cycles;
     let r = h.command(RtCommand::ClearFaults {
         request_id: 6,
@@ -283,8 +283,9 @@ fn drive_fault_and_emcy_latch_then_clear_brings_up_again() {
             .iter()
             .any(|f| f.id().raw() == 0x081 && f.data()[..2] == [0x00, 0x00])
     );
+    // The drive kept its set-up: switched on again without an NMT reset.
     assert!(
-        frames
+        !frames
             .iter()
             .any(|f| f.id().raw() == 0x000 && f.data() == [0x81, 0x01])
     );
@@ -377,13 +378,24 @@ fn client_death_goes_to_the_safe_state_and_latches() {
         reason: ReleaseReason::ClientLost,
     });
     assert_eq!(r, RtReply::Done { request_id: 0 });
-    h.run(5);
+    // The safe state of an SEA: closed-loop zero force (the lost client's force is gone at
+    // once), for the safe stop time, then disabled.
+    h.cycle();
     let t = h.tele(0);
     assert_eq!(t.state(), Some(ActuatorState::Fault));
     assert!(h.faults(0).contains(FaultFlags::CLIENT_LOST));
-    assert_eq!(t.command, 0.0);
     assert_eq!(t.desired_force, 0.0);
     assert_eq!(t.setpoint_sequence, 0, "the lost client's setpoint is gone");
+    assert_eq!(
+        t.drive_state(),
+        Some(DriveState::OperationEnabled),
+        "zero force"
+    );
+    let stop = h.core.safe_stop_cycles(0).unwrap();
+    assert!(stop > 10, "a zero-force phase to see: {stop} cycles");
+    h.run(u64::from(stop) + 3);
+    let t = h.tele(0);
+    assert_eq!(t.command, 0.0);
     assert_eq!(
         t.drive_state(),
         Some(DriveState::SwitchOnDisabled),
@@ -425,12 +437,17 @@ fn commands_all_or_none_and_gains() {
         actuators: ActuatorMask::single(5).unwrap(),
     });
     assert_eq!(refused(r), Some(ControlResult::NoSuchActuator));
-    // Enable without a fresh setpoint: a stale setpoint is a present condition.
+    // Enable without a fresh setpoint (issue 13 finding 12: right after the claim): not a
+    // fault, a step to take, and the answer says so.
     let r = h.command(RtCommand::Enable {
         request_id: 1,
         actuators: em(),
     });
-    assert_eq!(refused(r), Some(ControlResult::Faulted));
+    assert_eq!(refused(r), Some(ControlResult::NoFreshSetpoint));
+    assert!(
+        matches!(r, RtReply::Refused { detail, .. } if detail == FaultFlags::SETPOINT_STALE),
+        "{r:?}"
+    );
     assert_eq!(h.core.supervisor_state(0), Some(State::Ready));
     // Gains: PD on the EM actuator (feedforward must stay 1), PI gains refused for it.
     let pd = Gains {
@@ -522,4 +539,153 @@ fn bring_up_failure_is_typed_and_latched() {
         .filter(|f| f.id().raw() == 0 && f.data() == [0x81, 0x01])
         .count();
     assert_eq!(resets, 3);
+}
+
+/// Issue 13 finding 1: when sead falls silent (no SYNC, heartbeat or RPDO) the drive protects
+/// itself: within its consumer time of sead's heartbeat it sends EMCY 0x8130 and goes to
+/// fault (0x6007 = 1), whatever it was commanded last — here 100 N, enabled.
+#[test]
+fn finding_1_a_silent_sead_leaves_no_drive_enabled() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..100 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(100.0))]);
+        h.cycle();
+    }
+    assert_eq!(h.tele(0).drive_state(), Some(DriveState::OperationEnabled));
+    let from = h.cycles;
+    // sead's heartbeat period is a quarter of the 0.1 s consumer time: one heartbeat at
+    // least every 25 cycles went out while it ran.
+    let beats = h
+        .frames_since(0, 0)
+        .iter()
+        .filter(|f| f.id().raw() == 0x77F && f.data() == [0x05])
+        .count() as u64;
+    assert!(
+        beats * 25 >= h.cycles - 1,
+        "{beats} heartbeats in {} cycles",
+        h.cycles
+    );
+    h.silence(0.2);
+    let frames = h.frames_since(0, from);
+    let emcy = frames
+        .iter()
+        .position(|f| f.id().raw() == 0x081 && f.data()[..2] == [0x30, 0x81])
+        .expect("EMCY 0x8130 (heartbeat lost) from the drive");
+    // No SYNC, so no TPDO shows it: the emulated drive's own state does.
+    let snapshot = h.emulators[0].node(1).unwrap().snapshot();
+    assert_eq!(
+        snapshot.drive_state,
+        DriveState::Fault,
+        "the drive faulted by itself"
+    );
+    assert_eq!(snapshot.applied_command, 0.0);
+    // Within the consumer time (0.1 s = 100 periods) plus one step of the drive clock.
+    let at = h
+        .wire
+        .iter()
+        .filter(|s| s.bus == 0 && s.cycle >= from)
+        .nth(emcy)
+        .map(|s| s.cycle - from)
+        .unwrap();
+    assert!(at <= 101, "EMCY {at} periods after sead fell silent");
+}
+
+/// Issue 13 finding 4: a drive that reboots (boot-up message, dictionary back to its
+/// defaults, pre-operational) is configured again by itself — no clear needed for that —
+/// latches DRIVE_RESTARTED, and once its frames flow again a clear succeeds and it can be
+/// enabled. Before, it stayed pre-operational for good: clearing needed sensor data, the
+/// drive sent none until started, starting needed a clear.
+#[test]
+fn finding_4_a_rebooted_drive_is_brought_up_again_and_can_be_cleared() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..20 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(50.0))]);
+        h.cycle();
+    }
+    let bring_ups = h.tele(0).bring_ups;
+    let now = h.emulators[0].time();
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at: now,
+            duration: 0.05,
+            kind: FaultKind::Reboot,
+        })
+        .unwrap();
+    // It reboots, boots in 50 ms, and is configured and started again automatically.
+    let cycles = h.run_until(2000, |h| {
+        h.tele(0).bring_up_phase == BringUpPhase::Up.raw() && h.tele(0).bring_ups > bring_ups
+    });
+    let t = h.tele(0);
+    assert_eq!(t.state(), Some(ActuatorState::Fault));
+    assert!(
+        h.faults(0).contains(FaultFlags::DRIVE_RESTARTED),
+        "{:#x}",
+        t.faults
+    );
+    assert_eq!(t.bring_ups, bring_ups + 1, "one automatic bring-up");
+    assert!(
+        cycles < 200,
+        "configured again {cycles} cycles after the reboot"
+    );
+    // Its frames flow again: nothing holds a clear back.
+    h.run(3);
+    assert_eq!(h.tele(0).active_faults, 0, "{:#x}", h.tele(0).active_faults);
+    let r = h.command(RtCommand::ClearFaults {
+        request_id: 1,
+        actuators: em(),
+    });
+    assert_eq!(r, RtReply::Done { request_id: 1 });
+    h.run_until(100, |h| h.core.supervisor_state(0) == Some(State::Ready));
+    assert_eq!(h.tele(0).faults, 0);
+    for _ in 0..3 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(50.0))]);
+        h.cycle();
+    }
+    h.enable(0);
+    assert_eq!(h.core.supervisor_state(0), Some(State::Enabled));
+}
+
+/// Issue 13 finding 4 (the clear's answer): while a cause persists the clear is refused and
+/// names it; here the drive is silent (stalled), so its heartbeat and sensor are missing.
+#[test]
+fn finding_4_a_refused_clear_names_what_it_waits_for() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    let now = h.emulators[0].time();
+    h.emulators[0]
+        .inject(FaultSpec {
+            node: Some(1),
+            at: now,
+            duration: 1.0,
+            kind: FaultKind::Stall,
+        })
+        .unwrap();
+    h.run_until(500, |h| h.tele(0).state() == Some(ActuatorState::Fault));
+    h.run(150);
+    let r = h.command(RtCommand::ClearFaults {
+        request_id: 1,
+        actuators: em(),
+    });
+    let RtReply::Refused { result, detail, .. } = r else {
+        panic!("clear accepted while the drive is silent: {r:?}");
+    };
+    assert_eq!(result, ControlResult::Faulted);
+    assert!(
+        FaultFlags(detail).contains(FaultFlags::SENSOR_TIMEOUT | FaultFlags::HEARTBEAT_LOST),
+        "{detail:#x}"
+    );
+    assert_eq!(h.tele(0).active_faults, detail);
+    // The stall ends: the causes go, the clear succeeds.
+    h.run_until(2000, |h| h.tele(0).active_faults == 0);
+    let r = h.command(RtCommand::ClearFaults {
+        request_id: 2,
+        actuators: em(),
+    });
+    assert_eq!(r, RtReply::Done { request_id: 2 });
+    h.run_until(100, |h| h.core.supervisor_state(0) == Some(State::Ready));
 }

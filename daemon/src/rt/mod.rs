@@ -695,6 +695,13 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         self.actuators.get(index).map(|a| a.supervisor.state())
     }
 
+    /// Actuator `index`'s zero-force phase of its fault reactions, whole cycles.
+    pub fn safe_stop_cycles(&self, index: usize) -> Option<u32> {
+        self.actuators
+            .get(index)
+            .map(|a| a.supervisor.safe_stop_cycles())
+    }
+
     /// Actuator `index`'s current law gains.
     pub fn law_gains(&self, index: usize) -> Option<sea_control::Gains> {
         self.actuators.get(index).map(|a| a.law.gains())

@@ -166,6 +166,9 @@ impl<B: CanBus> Harness<B> {
             let sniffer = open(BusMode::Fd, "sniffer");
             buses.push(core_end);
             let mut o = sea_sim::Options::new(Pacing::Lockstep);
+            // The drives' watchdogs of sead run on a clock the harness moves one period a
+            // cycle: a test thread descheduled on a loaded machine is no lost master.
+            o.drive_clock = sea_sim::DriveClock::Manual;
             options(&b.name, &mut o);
             emulators.push(
                 Emulator::with_options(&config, &b.name, emulator_end, o)
@@ -208,6 +211,8 @@ impl<B: CanBus> Harness<B> {
     pub fn cycle(&mut self) {
         self.core.begin_cycle(clock::now_ns());
         for e in &mut self.emulators {
+            e.advance_drive_clock(self.plan.period_s)
+                .unwrap_or_else(|err| panic!("emulator: {err}"));
             e.poll().unwrap_or_else(|err| panic!("emulator: {err}"));
         }
         self.core.collect(Instant::now());
@@ -225,6 +230,21 @@ impl<B: CanBus> Harness<B> {
                     frame,
                 });
             }
+        }
+    }
+
+    /// sead falls silent for `seconds` (no cycle: no SYNC, no heartbeat, no RPDO) while the
+    /// drives' clocks run on, in steps of one period; what the drives send is sniffed.
+    pub fn silence(&mut self, seconds: f64) {
+        let steps = (seconds / self.plan.period_s).ceil() as u64;
+        for _ in 0..steps {
+            for e in &mut self.emulators {
+                e.advance_drive_clock(self.plan.period_s)
+                    .unwrap_or_else(|err| panic!("emulator: {err}"));
+                e.poll().unwrap_or_else(|err| panic!("emulator: {err}"));
+            }
+            self.record();
+            self.cycles += 1;
         }
     }
 

@@ -75,31 +75,26 @@ fn assert_bring_up_conversation<B: CanBus>(
         .unwrap_or_else(|| panic!("{name}: an NMT reset on the wire"));
     assert_eq!(seen[start..start + expected.len()], expected[..], "{name}");
     let rest = &seen[start + expected.len()..];
-    // Revision answer, then heartbeat producer (0x1017), mode of operation (0x6060).
+    // Revision answer, then heartbeat producer (0x1017), the drive's watchdogs of sead
+    // (0x1016:01 = node 127 << 16 | 100 ms, 0x1400:05 = 100 ms, 0x6007 = 1 fault), mode of
+    // operation (0x6060), each downloaded and confirmed.
     assert_eq!(rest[0].0, 0x581, "{name}");
     assert_eq!(rest[0].1[..4], [0x43, 0x18, 0x10, 0x03], "{name}");
+    let downloads: [(u8, [u8; 3], [u8; 4]); 5] = [
+        (0x2B, [0x17, 0x10, 0x00], [heartbeat_ms, 0, 0, 0]),
+        (0x23, [0x16, 0x10, 0x01], [100, 0, 127, 0]),
+        (0x2B, [0x00, 0x14, 0x05], [100, 0, 0, 0]),
+        (0x2B, [0x07, 0x60, 0x00], [1, 0, 0, 0]),
+        (0x2F, [0x60, 0x60, 0x00], [mode as u8, 0, 0, 0]),
+    ];
+    for (k, (command, addr, value)) in downloads.into_iter().enumerate() {
+        let request = [vec![command], addr.to_vec(), value.to_vec()].concat();
+        assert_eq!(rest[1 + 2 * k], (0x601, request), "{name}: download {k}");
+        let confirm = [vec![0x60], addr.to_vec(), vec![0; 4]].concat();
+        assert_eq!(rest[2 + 2 * k], (0x581, confirm), "{name}: download {k}");
+    }
     assert_eq!(
-        rest[1],
-        (0x601, vec![0x2B, 0x17, 0x10, 0x00, heartbeat_ms, 0, 0, 0]),
-        "{name}"
-    );
-    assert_eq!(
-        rest[2],
-        (0x581, vec![0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0]),
-        "{name}"
-    );
-    assert_eq!(
-        rest[3],
-        (0x601, vec![0x2F, 0x60, 0x60, 0x00, mode as u8, 0, 0, 0]),
-        "{name}"
-    );
-    assert_eq!(
-        rest[4],
-        (0x581, vec![0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0]),
-        "{name}"
-    );
-    assert_eq!(
-        rest[5],
+        rest[11],
         (0x000, vec![0x01, 0x01]),
         "{name}: NMT start node 1"
     );
@@ -117,7 +112,7 @@ fn assert_bring_up_conversation<B: CanBus>(
 /// node 1 each): NMT, SDO identity/heartbeat/mode, CiA 402 to switched on, on both buses.
 pub fn bring_up_on_the_wire<B: CanBus>(mut h: Harness<B>) {
     let cycles = h.bring_up();
-    // Reset + 5 SDO round trips + start + TPDO + 2 controlword transitions: a handful of
+    // Reset + 8 SDO round trips + start + TPDO + 2 controlword transitions: a handful of
     // cycles in lockstep (each answer arrives in the next cycle).
     assert!(cycles < 20, "bring-up took {cycles} cycles");
     // Heartbeat producer 33 ms (the 0.1 s consumer timeout / 3); modes 10 (cyclic
