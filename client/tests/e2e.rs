@@ -207,6 +207,7 @@ fn the_second_claimant_is_refused_and_told_by_whom() {
             actuator: Some(EM as u32),
             owner: Some((first.client_id(), std::process::id())),
             gains: None,
+            waiting_for: 0,
         }
     );
     // The CLI says it too, naming the process (this test binary) and its pid.

@@ -198,6 +198,7 @@ impl Daemon {
                                         request_id: id,
                                         result: ControlResult::Faulted,
                                         actuator: i as u32,
+                                        detail: 0,
                                     };
                                 }
                             }
@@ -338,6 +339,7 @@ fn claim_enable_setpoint_and_the_second_claimant_is_told_by_whom() {
             actuator: Some(1),
             owner: Some((a.client_id(), std::process::id())),
             gains: None,
+            waiting_for: 0,
         }
     );
     assert!(refused.to_string().contains("owned by client"), "{refused}");
@@ -352,7 +354,8 @@ fn claim_enable_setpoint_and_the_second_claimant_is_told_by_whom() {
             result: ControlResult::NotOwner,
             actuator: Some(0),
             owner: None,
-            gains: None
+            gains: None,
+            waiting_for: 0,
         }
     );
 
@@ -392,6 +395,7 @@ fn claim_enable_setpoint_and_the_second_claimant_is_told_by_whom() {
             actuator: Some(0),
             owner: None,
             gains: Some(GainsRejection::AboveMax(GainField::Kp)),
+            waiting_for: 0,
         }
     );
     a.set_gains(
@@ -489,7 +493,8 @@ fn a_killed_client_s_actuators_go_safe() {
             result: ControlResult::Faulted,
             actuator: Some(2),
             owner: None,
-            gains: None
+            gains: None,
+            waiting_for: 0,
         },
         "CLIENT_LOST stays latched until cleared"
     );

@@ -106,7 +106,8 @@ pub struct CycleLoad {
     pub frames: usize,
 }
 
-/// The load of a cycle with the given (TPDO length, RPDO length) per node.
+/// The load of a cycle with the given (TPDO length, RPDO length) per node, in the cycles that
+/// also carry sead's heartbeat (one classic frame of one byte, sent after the RPDOs).
 pub fn cycle_load(timing: &BusTiming, pdo_lengths: &[(usize, usize)]) -> CycleLoad {
     let sync = timing.sync_time();
     let mut tpdos = BusTime::ZERO;
@@ -116,10 +117,11 @@ pub fn cycle_load(timing: &BusTiming, pdo_lengths: &[(usize, usize)]) -> CycleLo
         rpdos = rpdos.plus(timing.pdo_time(r));
     }
     let window = sync.plus(tpdos);
+    let heartbeat = classic_frame_time(1, timing.bitrate);
     CycleLoad {
         window,
-        cycle: window.plus(rpdos),
-        frames: 1 + 2 * pdo_lengths.len(),
+        cycle: window.plus(rpdos).plus(heartbeat),
+        frames: 2 + 2 * pdo_lengths.len(),
     }
 }
 
@@ -175,8 +177,14 @@ mod tests {
         let four = cycle_load(&timing, &uniform(4, (8, 4)));
         assert!(fits(&three, 1e-3, 0.5e-3));
         assert!(!fits(&four, 1e-3, 0.5e-3));
-        assert_eq!(four.frames, 9);
+        assert_eq!(four.frames, 10, "SYNC, 4 TPDOs, 4 RPDOs, sead's heartbeat");
         // SYNC 55 + 4 × 135 = 595 bits = 595 µs.
         assert!((us(four.window.worst) - 595.0).abs() < 1e-6);
+        // The heartbeat (1 byte) is in the period, after the RPDOs: with 3 actuators the
+        // cycle is SYNC + 3 × (TPDO + RPDO) + heartbeat, still under 1 ms worst case.
+        let without = us(three.window.worst) + 3.0 * us(classic_frame_time(4, 1_000_000).worst);
+        let heartbeat = us(classic_frame_time(1, 1_000_000).worst);
+        assert!((us(three.cycle.worst) - without - heartbeat).abs() < 1e-6);
+        assert!(three.cycle.worst < 1e-3, "{} µs", us(three.cycle.worst));
     }
 }

@@ -3,6 +3,7 @@
 use std::fmt;
 
 use sea_protocol::shm::control::{ControlResult, GainsRejection};
+use sea_protocol::shm::telemetry::FaultFlags;
 
 /// Why [`Client::connect`](super::Client::connect) failed.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -80,6 +81,10 @@ pub enum ClientError {
         owner: Option<(u64, u32)>,
         /// For [`ControlResult::InvalidGains`]: which gain and why.
         gains: Option<GainsRejection>,
+        /// For [`ControlResult::Faulted`] and [`ControlResult::NoFreshSetpoint`]: the
+        /// [`FaultFlags`](sea_protocol::shm::telemetry::FaultFlags) bits of the conditions the
+        /// request waits for (0: none named).
+        waiting_for: u32,
     },
     /// The daemon did not answer within the timeout.
     Timeout,
@@ -107,6 +112,7 @@ impl fmt::Display for ClientError {
                 actuator,
                 owner,
                 gains,
+                waiting_for,
             } => {
                 write!(f, "refused: {result:?}")?;
                 if let Some(a) = actuator {
@@ -122,7 +128,27 @@ impl fmt::Display for ClientError {
                     write!(f, ": {g:?}")?;
                 }
                 match result {
+                    ControlResult::Faulted if *waiting_for != 0 => {
+                        f.write_str(": waiting for ")?;
+                        let mut names = FaultFlags::NAMES
+                            .iter()
+                            .filter(|(bit, _)| waiting_for & bit != 0)
+                            .map(|(_, name)| *name);
+                        if let Some(first) = names.next() {
+                            f.write_str(first)?;
+                        }
+                        for name in names {
+                            write!(f, ", {name}")?;
+                        }
+                        f.write_str(" to go away (then clear)")
+                    }
                     ControlResult::Faulted => write!(f, ": clear the fault first"),
+                    ControlResult::NoFreshSetpoint => {
+                        write!(
+                            f,
+                            ": no setpoint from this client yet; send one, then enable"
+                        )
+                    }
                     ControlResult::NotOwner => write!(f, ": claim the actuator first"),
                     ControlResult::NotReady => write!(f, ": the drives are still bringing up"),
                     _ => Ok(()),

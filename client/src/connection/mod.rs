@@ -289,6 +289,10 @@ fn outcome(response: &ControlResponse) -> Result<(), ClientError> {
         } else {
             None
         },
+        waiting_for: match result {
+            ControlResult::Faulted | ControlResult::NoFreshSetpoint => response.detail,
+            _ => 0,
+        },
     })
 }
 

@@ -772,27 +772,38 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         }
         self.take_setpoints();
         let sync = encode(&Message::Sync(Sync { counter: None }));
+        for b in &mut self.buses {
+            b.blocked = false;
+            b.received = 0;
+            let result = b.bus.send(&sync);
+            b.note_send(result);
+        }
+    }
+
+    /// Sends sead's heartbeat, which every drive watches (0x1016), on the buses where it is
+    /// due: a period has passed in the core's time (lockstep: cycles) or on the wall clock
+    /// (a slow lockstep loop must not starve a drive that watches with its own clock). After
+    /// the RPDOs, so it never delays a TPDO in the sync window (its identifier, 0x700 +
+    /// node, loses arbitration to theirs anyway, but not a frame already on the wire).
+    fn send_heartbeats(&mut self, now_ns: u64) {
+        if self.stage == ShutdownStage::Stopped {
+            return;
+        }
         let heartbeat = encode(&Message::Heartbeat {
             node: self.master_node,
             state: NmtState::Operational,
         });
         let period_s = self.heartbeat_period_s;
         let period_ns = (period_s * 1e9) as u64;
+        let now_s = self.now_s;
         for b in &mut self.buses {
-            b.blocked = false;
-            b.received = 0;
-            let result = b.bus.send(&sync);
-            b.note_send(result);
-            // sead's heartbeat, which every drive watches (0x1016): due when a period has
-            // passed in the core's time (lockstep: cycles) or on the wall clock (a slow
-            // lockstep loop must not starve a drive that watches with its own clock).
             let due = b.heartbeat_sent.is_none_or(|(at_s, at_ns)| {
-                self.now_s - at_s >= period_s - 1e-9 || wake_ns.saturating_sub(at_ns) >= period_ns
+                now_s - at_s >= period_s - 1e-9 || now_ns.saturating_sub(at_ns) >= period_ns
             });
-            if due && self.stage != ShutdownStage::Stopped {
+            if due {
                 let result = b.bus.send(&heartbeat);
                 if result.is_ok() {
-                    b.heartbeat_sent = Some((self.now_s, wake_ns));
+                    b.heartbeat_sent = Some((now_s, now_ns));
                 }
                 b.note_send(result);
             }
@@ -943,6 +954,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 }
             }
         }
+        self.send_heartbeats(self.wake_ns);
         let sent_ns = clock::now_ns();
         self.advance_shutdown();
         // This cycle's timing, then the frame that reports it.
@@ -1282,7 +1294,8 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     let mut sv = a.supervisor;
                     let refusal = match sv.state() {
                         State::Enabled => continue,
-                        State::Fault => Some((ControlResult::Faulted, sv.faults().latched)),
+                        // Latched: a clear comes first (its refusal names the causes).
+                        State::Fault => Some((ControlResult::Faulted, FaultSet::EMPTY)),
                         State::Off | State::BringingUp => {
                             Some((ControlResult::NotReady, FaultSet::EMPTY))
                         }

@@ -76,6 +76,23 @@ impl FaultFlags {
     /// after the bus came back): the daemon configured it again; clear to use it.
     pub const DRIVE_RESTARTED: u32 = 1 << 12;
 
+    /// Every bit with its stable name (as the CLI and the JSON forms print it), in bit order.
+    pub const NAMES: [(u32, &'static str); 13] = [
+        (Self::FORCE_LIMIT, "force_limit"),
+        (Self::DEFLECTION_LIMIT, "deflection_limit"),
+        (Self::COMMAND_LIMIT, "command_limit"),
+        (Self::POSITION_LIMIT, "position_limit"),
+        (Self::SENSOR_TIMEOUT, "sensor_timeout"),
+        (Self::HEARTBEAT_LOST, "heartbeat_lost"),
+        (Self::SETPOINT_STALE, "setpoint_stale"),
+        (Self::DRIVE_FAULT, "drive_fault"),
+        (Self::EMCY, "emcy"),
+        (Self::BUS_ERROR, "bus_error"),
+        (Self::BRING_UP_FAILED, "bring_up_failed"),
+        (Self::CLIENT_LOST, "client_lost"),
+        (Self::DRIVE_RESTARTED, "drive_restarted"),
+    ];
+
     /// Whether every bit of `mask` is set.
     pub const fn contains(self, mask: u32) -> bool {
         self.0 & mask == mask
