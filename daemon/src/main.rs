@@ -249,7 +249,11 @@ fn run<B: CanBus + Send + 'static>(
         .name("sead-rt".into())
         .stack_size(os::rt::RT_STACK_BYTES)
         .spawn(move || {
-            let mut bring_up = locked;
+            // The process step's warnings were printed already; its bits carry on.
+            let mut bring_up = os::rt::RtBringUp {
+                degraded: locked.degraded,
+                warnings: Vec::new(),
+            };
             match os::rt::bring_up_rt_thread(
                 plan_rt.priority,
                 plan_rt.cpu,

@@ -5,11 +5,19 @@
 //! `CAP_SYS_NICE` / `LimitRTPRIO`, a CPU outside the allowed set) becomes a warning and a
 //! [`DegradedFlags`] bit, so a developer's laptop still runs the daemon; with `require_rt`
 //! the first failure is an [`RtError`] instead.
+//!
+//! Memory is locked only where the lock cannot bite later: `MCL_FUTURE` makes every later
+//! mapping (thread stacks, iceoryx2's shared memory, heap growth) count against
+//! `RLIMIT_MEMLOCK`, so under a finite limit without `CAP_IPC_LOCK` (an ordinary user's
+//! 8 MiB) the mlockall itself may succeed and a later `pthread_create` or `mmap` fail with
+//! `EAGAIN`. [`lock_memory`] therefore locks nothing under a finite limit (it first raises
+//! the soft limit to an infinite hard one) and says why: degraded, never a later failure.
 
 use std::fmt;
 
 use nix::sched::{CpuSet, sched_setaffinity};
 use nix::sys::mman::{MlockAllFlags, mlockall};
+use nix::sys::resource::{RLIM_INFINITY, Resource, getrlimit, setrlimit};
 use nix::unistd::Pid;
 use sea_protocol::shm::telemetry::DegradedFlags;
 use thread_priority::{
@@ -92,15 +100,106 @@ impl RtBringUp {
     }
 }
 
-/// Process-wide step, before any other thread starts: `mlockall(MCL_CURRENT | MCL_FUTURE)`.
+/// What grants a full memory lock, for the messages.
+const LOCK_GRANT: &str = "needs CAP_IPC_LOCK or LimitMEMLOCK=infinity in sead.service";
+
+/// Whether memory can be locked for good, from what the process may lock.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LockPlan {
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)`: no limit applies (`CAP_IPC_LOCK`, or an
+    /// infinite `RLIMIT_MEMLOCK`).
+    Everything,
+    /// Lock nothing: the soft `RLIMIT_MEMLOCK` is this many bytes and the process has no
+    /// `CAP_IPC_LOCK`, so locking future mappings would make a later mapping fail once
+    /// they reach the limit, and locking only the current ones would make the main
+    /// thread's locked stack unable to grow past it (`SIGSEGV`).
+    Nothing {
+        /// The soft limit, bytes.
+        limit_bytes: u64,
+    },
+}
+
+impl LockPlan {
+    /// The plan for a soft `RLIMIT_MEMLOCK` of `soft_limit` bytes ([`RLIM_INFINITY`]: none)
+    /// and whether the process holds `CAP_IPC_LOCK` (which ignores the limit).
+    pub fn new(soft_limit: u64, cap_ipc_lock: bool) -> Self {
+        if cap_ipc_lock || soft_limit == RLIM_INFINITY {
+            Self::Everything
+        } else {
+            Self::Nothing {
+                limit_bytes: soft_limit,
+            }
+        }
+    }
+
+    /// The plan for this process: raises a finite soft `RLIMIT_MEMLOCK` to an infinite hard
+    /// one first (any process may), then reads the limit and the effective capabilities.
+    pub fn for_this_process() -> Self {
+        let (soft, hard) = getrlimit(Resource::RLIMIT_MEMLOCK).unwrap_or((0, 0));
+        let soft = if soft != RLIM_INFINITY
+            && hard == RLIM_INFINITY
+            && setrlimit(Resource::RLIMIT_MEMLOCK, RLIM_INFINITY, RLIM_INFINITY).is_ok()
+        {
+            RLIM_INFINITY
+        } else {
+            soft
+        };
+        Self::new(soft, has_cap_ipc_lock())
+    }
+}
+
+/// `CAP_IPC_LOCK` (capability 14) in the effective set, from `/proc/self/status`; `false`
+/// when that cannot be read (the cautious answer: then nothing is locked).
+fn has_cap_ipc_lock() -> bool {
+    const CAP_IPC_LOCK: u32 = 14;
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|status| {
+            let hex = status.lines().find_map(|l| l.strip_prefix("CapEff:"))?;
+            u64::from_str_radix(hex.trim(), 16).ok()
+        })
+        .is_some_and(|caps| caps & (1 << CAP_IPC_LOCK) != 0)
+}
+
+/// A byte count for a message: `8 MiB`, `64 KiB`, `1000 bytes`.
+fn bytes_text(bytes: u64) -> String {
+    match bytes {
+        b if b >= 1 << 20 && b % (1 << 20) == 0 => format!("{} MiB", b >> 20),
+        b if b >= 1 << 10 && b % (1 << 10) == 0 => format!("{} KiB", b >> 10),
+        b => format!("{b} bytes"),
+    }
+}
+
+/// Process-wide step, before any other thread starts: `mlockall(MCL_CURRENT | MCL_FUTURE)`
+/// if [`LockPlan::for_this_process`] says no limit applies, else nothing (degraded, with
+/// the limit in the warning).
 pub fn lock_memory(require_rt: bool) -> Result<RtBringUp, RtError> {
+    lock_memory_as(LockPlan::for_this_process(), require_rt)
+}
+
+/// [`lock_memory`] with a given plan.
+pub fn lock_memory_as(plan: LockPlan, require_rt: bool) -> Result<RtBringUp, RtError> {
     let mut out = RtBringUp::default();
-    if let Err(e) = mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
-        out.fail(
+    match plan {
+        LockPlan::Everything => {
+            if let Err(e) = mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
+                out.fail(
+                    RtStep::LockMemory,
+                    format!("mlockall: {e} ({LOCK_GRANT})"),
+                    require_rt,
+                )?;
+            }
+        }
+        LockPlan::Nothing { limit_bytes } => out.fail(
             RtStep::LockMemory,
-            format!("mlockall: {e} (needs CAP_IPC_LOCK or LimitMEMLOCK=infinity in sead.service)"),
+            format!(
+                "memory not locked: RLIMIT_MEMLOCK is {} and there is no CAP_IPC_LOCK, so \
+                 locking future mappings would make later thread stacks and shared memory \
+                 fail once they reach it ({LOCK_GRANT})",
+                bytes_text(limit_bytes)
+            ),
             require_rt,
-        )?;
+        )?,
     }
     Ok(out)
 }
@@ -246,15 +345,62 @@ mod tests {
         assert_eq!(e.step, RtStep::StackPrefault);
     }
 
-    #[test]
-    fn lock_memory_reports_what_happened() {
-        let r = lock_memory(false).unwrap();
+    /// Held by the tests that lock or measure locked memory: the process's lock is shared
+    /// by the test threads, so they take turns.
+    static MEMORY_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+    fn locked_kib() -> u64 {
         let status = std::fs::read_to_string("/proc/self/status").unwrap();
-        let locked_kb: u64 = status
+        status
             .lines()
             .find_map(|l| l.strip_prefix("VmLck:"))
             .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-            .unwrap();
+            .unwrap()
+    }
+
+    /// Issue 13 finding 8: under an ordinary user's finite RLIMIT_MEMLOCK (8 MiB) the old
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)` could succeed and a later thread stack fail with
+    /// EAGAIN; a finite limit without CAP_IPC_LOCK now locks nothing and says so.
+    #[test]
+    fn finding_8_a_finite_memlock_limit_locks_nothing_and_says_why() {
+        const LIMIT: u64 = 8 << 20;
+        let _turn = MEMORY_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        assert_eq!(
+            LockPlan::new(LIMIT, false),
+            LockPlan::Nothing { limit_bytes: LIMIT }
+        );
+        assert_eq!(LockPlan::new(LIMIT, true), LockPlan::Everything);
+        assert_eq!(LockPlan::new(RLIM_INFINITY, false), LockPlan::Everything);
+
+        let before = locked_kib();
+        let r = lock_memory_as(LockPlan::Nothing { limit_bytes: LIMIT }, false).unwrap();
+        assert_eq!(r.degraded, DegradedFlags::NO_MLOCK);
+        assert_eq!(r.warnings.len(), 1);
+        assert!(
+            r.warnings[0].contains("RLIMIT_MEMLOCK is 8 MiB")
+                && r.warnings[0].contains("CAP_IPC_LOCK"),
+            "{:?}",
+            r.warnings
+        );
+        assert_eq!(locked_kib(), before, "nothing was locked");
+        let e = lock_memory_as(LockPlan::Nothing { limit_bytes: LIMIT }, true).unwrap_err();
+        assert_eq!(e.step, RtStep::LockMemory);
+        assert!(e.reason.contains("RLIMIT_MEMLOCK is 8 MiB"), "{e}");
+    }
+
+    #[test]
+    fn byte_counts_read_as_people_write_them() {
+        assert_eq!(bytes_text(8 << 20), "8 MiB");
+        assert_eq!(bytes_text(64 << 10), "64 KiB");
+        assert_eq!(bytes_text(1000), "1000 bytes");
+        assert_eq!(bytes_text((8 << 20) + 1), "8388609 bytes");
+    }
+
+    #[test]
+    fn lock_memory_reports_what_happened() {
+        let _turn = MEMORY_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        let r = lock_memory(false).unwrap();
+        let locked_kb = locked_kib();
         if r.degraded == 0 {
             assert!(locked_kb > 0, "mlockall succeeded, so VmLck > 0");
         } else {
