@@ -29,6 +29,8 @@ pub struct ConfigError {
     location: Option<Location>,
     path: String,
     message: String,
+    /// Reading stopped here (a cap was reached): kept whatever [`MAX_ERRORS`] cuts.
+    stopped_reading: bool,
 }
 
 impl ConfigError {
@@ -47,7 +49,15 @@ impl ConfigError {
             location,
             path: path.into(),
             message: message.into(),
+            stopped_reading: false,
         }
+    }
+
+    /// Marks this error as the place where reading stopped (a cap on the actuators or
+    /// buses): it is shown even when [`MAX_ERRORS`] cuts the errors before it.
+    pub(crate) fn stopped_reading(mut self) -> Self {
+        self.stopped_reading = true;
+        self
     }
 
     /// The file as it was named when it was read.
@@ -94,14 +104,52 @@ pub struct ConfigErrors {
     errors: Vec<ConfigError>,
 }
 
+/// Errors one [`ConfigErrors`] shows at most; one more says how many were left out.
+///
+/// A screenful or two: past it the same mistake is usually repeated (a wrong table header,
+/// a unit off by a factor), fixing the first errors changes the rest, and a list of 30,000
+/// lines helps nobody. Errors where reading stopped (too many actuators or buses) are shown
+/// whatever the cut.
+pub const MAX_ERRORS: usize = 100;
+
 impl ConfigErrors {
     /// Wraps errors, sorting them by position in the file (errors without one come first).
     /// Returns `None` when there are none, so an empty `ConfigErrors` cannot exist.
+    ///
+    /// More than [`MAX_ERRORS`] are cut to the first ones in file order (and every error
+    /// where reading stopped), followed by one error saying how many more there were.
     pub fn from_errors(mut errors: Vec<ConfigError>) -> Option<Self> {
         if errors.is_empty() {
             return None;
         }
         errors.sort_by_key(|e| e.location);
+        if errors.len() > MAX_ERRORS {
+            let total = errors.len();
+            let file = errors[0].file.clone();
+            let stops = errors.iter().filter(|e| e.stopped_reading).count();
+            let mut ordinary = MAX_ERRORS.saturating_sub(stops);
+            errors.retain(|e| {
+                if e.stopped_reading {
+                    return true;
+                }
+                let keep = ordinary > 0;
+                ordinary = ordinary.saturating_sub(1);
+                keep
+            });
+            let more = match total - errors.len() {
+                1 => "1 more error".to_owned(),
+                n => format!("{n} more errors"),
+            };
+            errors.push(ConfigError::new(
+                file,
+                None,
+                "",
+                format!(
+                    "{more} not shown ({total} in all, the first {MAX_ERRORS} above); fix \
+                     these and check again"
+                ),
+            ));
+        }
         Some(Self { errors })
     }
 

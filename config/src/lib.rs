@@ -6,7 +6,8 @@
 //! what would be valid. The daemon, the emulator and the design tool all read this format,
 //! so it lives in its own crate.
 //!
-//! **Allowed dependencies:** `toml`.
+//! **Allowed dependencies:** `toml`; `sea-model` (the design conversions of [`to_model`]),
+//! `sea-protocol` (the actuator cap), `libc` (the flags of the bounded file read).
 //!
 //! Two stages, like ripgrep's `lowargs` → `hiargs`:
 //! 1. *low* (`reader`, `raw`): the TOML document with a span for every key and value
@@ -56,6 +57,7 @@
 //! ```
 
 mod error;
+mod file;
 mod raw;
 mod reader;
 mod source;
@@ -66,8 +68,18 @@ mod validate;
 
 use std::path::Path;
 
-pub use error::{ConfigError, ConfigErrors, Location};
+pub use error::{ConfigError, ConfigErrors, Location, MAX_ERRORS};
+pub use file::MAX_FILE_BYTES;
 pub use types::*;
+
+/// Actuators one robot file describes at most: what one daemon serves (the width of the
+/// shared-memory contract, [`sea_protocol::shm::MAX_ACTUATORS`]). Reading stops there, with
+/// one error saying how many more the file has.
+pub const MAX_ACTUATORS: usize = sea_protocol::shm::MAX_ACTUATORS;
+
+/// Buses one robot file describes at most: as many as actuators (a bus serves at least one
+/// to be of use). Reading stops there too.
+pub const MAX_BUSES: usize = MAX_ACTUATORS;
 
 use source::SourceMap;
 
@@ -102,25 +114,25 @@ impl RobotConfig {
     }
 
     /// Reads and validates the robot file at `path`; errors name the file as `path` shows.
+    ///
+    /// Only a regular file of at most [`MAX_FILE_BYTES`] is read; a FIFO, a device or a
+    /// directory is refused without waiting and without reading it.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigErrors> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let source = std::fs::read_to_string(path).map_err(|e| {
-            ConfigErrors::from(ConfigError::new(
-                &file,
-                None,
-                "",
-                format!("cannot read the robot file: {e}"),
-            ))
-        })?;
+        let source = file::read(path, &file)?;
         Self::parse(&source, &file)
     }
 
     /// Parses and validates `source`; `file` is the name errors will show.
     ///
     /// Returns every problem found: all syntax errors if the TOML is malformed, otherwise
-    /// all unknown keys, type errors, missing fields, range and consistency violations.
+    /// all unknown keys, type errors, missing fields, range and consistency violations; at
+    /// most [`MAX_ERRORS`] of them, then one saying how many more. A source longer than
+    /// [`MAX_FILE_BYTES`] is refused unread; actuators past [`MAX_ACTUATORS`] and buses past
+    /// [`MAX_BUSES`] are not read (one error says how many there are).
     pub fn parse(source: &str, file: &str) -> Result<Self, ConfigErrors> {
+        file::check_len(source.len(), file)?;
         let (document, syntax_errors) = toml::de::DeTable::parse_recoverable(source);
         let mut reader = reader::Reader::new(source, file);
         if !syntax_errors.is_empty() {

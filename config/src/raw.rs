@@ -179,7 +179,12 @@ pub(crate) fn read_robot<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawR
     });
     let rt = sub(r, root, "rt", read_rt);
     let buses = r
-        .sections(root, "bus")
+        .sections(
+            root,
+            "bus",
+            crate::MAX_BUSES,
+            "a bus is of use with an actuator on it, and one file has at most 64",
+        )
         .into_iter()
         .map(|mut s| {
             let bus = read_bus(r, &mut s);
@@ -188,7 +193,12 @@ pub(crate) fn read_robot<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawR
         })
         .collect();
     let actuators = r
-        .sections(root, "actuator")
+        .sections(
+            root,
+            "actuator",
+            crate::MAX_ACTUATORS,
+            "what one sead serves: give the others an instance and a file of their own",
+        )
         .into_iter()
         .map(|mut s| {
             let actuator = read_actuator(r, &mut s);

@@ -44,6 +44,8 @@ pub(crate) struct Reader<'a> {
     lines: LineIndex<'a>,
     map: SourceMap,
     errors: Vec<ConfigError>,
+    /// Lines with a syntax error reported (one per line).
+    syntax_lines: std::collections::HashSet<u32>,
 }
 
 /// Joins a table path and a key: `("", "rt")` → `rt`, `("rt", "rate_hz")` → `rt.rate_hz`.
@@ -84,6 +86,7 @@ impl<'a> Reader<'a> {
             lines: LineIndex::new(source),
             map: SourceMap::new(file),
             errors: Vec::new(),
+            syntax_lines: std::collections::HashSet::new(),
         }
     }
 
@@ -103,10 +106,9 @@ impl<'a> Reader<'a> {
     /// that line (the parser's recovery tends to cascade within a line).
     pub(crate) fn syntax_error(&mut self, offset: Option<usize>, message: &str) {
         let location = offset.map(|o| self.lines.locate(o));
-        let same_line = |e: &ConfigError| {
-            e.location().map(|l| l.line) == location.map(|l| l.line) && location.is_some()
-        };
-        if self.errors.iter().any(same_line) {
+        if let Some(at) = location
+            && !self.syntax_lines.insert(at.line)
+        {
             return;
         }
         self.errors.push(ConfigError::new(
@@ -309,11 +311,15 @@ impl<'a> Reader<'a> {
         }
     }
 
-    /// An array of tables (`[[key]]`); element `i` has the path `key[i]`.
+    /// An array of tables (`[[key]]`); element `i` has the path `key[i]`. At most
+    /// `at_most` are read: past them one error, at the first left unread, says how many
+    /// there are and `why` there may be no more.
     pub(crate) fn sections(
         &mut self,
         section: &mut Section<'a>,
         key: &'static str,
+        at_most: usize,
+        why: &str,
     ) -> Vec<Section<'a>> {
         let Some((path, value)) = self.get(section, key) else {
             return Vec::new();
@@ -326,8 +332,23 @@ impl<'a> Reader<'a> {
             );
             return Vec::new();
         };
-        let mut sections = Vec::with_capacity(array.len());
-        for (i, element) in array.iter().enumerate() {
+        if let Some(first_unread) = array.get(at_most) {
+            let unread_path = format!("{path}[{at_most}]");
+            self.record(&unread_path, first_unread);
+            let unread = match array.len() - at_most - 1 {
+                0 => "this one was".to_owned(),
+                n => format!("this one and the {n} after it were"),
+            };
+            let message = format!(
+                "{} [[{path}]] tables, more than the {at_most} a robot file may have ({why}); \
+                 {unread} not read",
+                array.len(),
+            );
+            let error = self.map.error(&unread_path, message).stopped_reading();
+            self.errors.push(error);
+        }
+        let mut sections = Vec::with_capacity(array.len().min(at_most));
+        for (i, element) in array.iter().take(at_most).enumerate() {
             let element_path = format!("{path}[{i}]");
             self.record(&element_path, element);
             match element.get_ref() {

@@ -5,10 +5,15 @@ use std::collections::BTreeMap;
 
 use crate::error::{ConfigError, Location};
 
-/// Turns byte offsets into 1-based line/column positions.
+/// Turns byte offsets into 1-based line/column positions, each in O(log lines): the
+/// characters before every byte are counted once, so a file with many errors on one long
+/// line costs no more than one with them spread out.
 pub(crate) struct LineIndex<'s> {
     source: &'s str,
     line_starts: Vec<usize>,
+    /// `chars_before[i]`: characters in `source[..i]`, for every byte offset `i` (and the
+    /// end). 4 bytes per byte of a file of at most [`crate::MAX_FILE_BYTES`].
+    chars_before: Vec<u32>,
 }
 
 impl<'s> LineIndex<'s> {
@@ -16,9 +21,20 @@ impl<'s> LineIndex<'s> {
         let line_starts = std::iter::once(0)
             .chain(source.match_indices('\n').map(|(i, _)| i + 1))
             .collect();
+        let mut chars_before = Vec::with_capacity(source.len() + 1);
+        let mut count = 0u32;
+        for &b in source.as_bytes() {
+            chars_before.push(count);
+            // Every byte but a UTF-8 continuation byte starts a character.
+            if b & 0xC0 != 0x80 {
+                count = count.saturating_add(1);
+            }
+        }
+        chars_before.push(count);
         Self {
             source,
             line_starts,
+            chars_before,
         }
     }
 
@@ -30,10 +46,10 @@ impl<'s> LineIndex<'s> {
         }
         let line = self.line_starts.partition_point(|&start| start <= offset);
         let start = self.line_starts[line - 1];
-        let column = self.source[start..offset].chars().count() + 1;
+        let column = self.chars_before[offset] - self.chars_before[start] + 1;
         Location {
             line: to_u32(line),
-            column: to_u32(column),
+            column,
         }
     }
 }

@@ -5,6 +5,8 @@
 //! when that file differs from the table, and `UPDATE_BAD_CONFIGS=1 cargo test -p
 //! sea-config --test bad_configs` rewrites it.
 
+use std::path::Path;
+
 use sea_config::RobotConfig;
 
 /// A valid robot: an EM and a hydraulic actuator on two buses.
@@ -550,6 +552,161 @@ const CASES: &[Case] = &[
     },
 ];
 
+/// One file that is not read as it stands, or stops being read (issue 13 finding 11): what
+/// is at the path `robot.toml`, made by `make` in an empty directory.
+struct FileCase {
+    name: &'static str,
+    /// How the file is made, for the rendered table.
+    how: &'static str,
+    make: fn(&Path),
+    expected: Vec<String>,
+}
+
+/// The knee actuator of the base, as it is written there.
+fn knee() -> &'static str {
+    let start = BASE
+        .find("[[actuator]]\nname = \"knee\"")
+        .expect("the knee");
+    let end = BASE
+        .find("[[actuator]]\nname = \"ankle\"")
+        .expect("the ankle");
+    &BASE[start..end]
+}
+
+fn file_cases() -> Vec<FileCase> {
+    const RIGHT: &str =
+        "give the path of a robot description: a regular TOML file of at most 1 MiB";
+    let base_lines = BASE.lines().count();
+    let knee_lines = knee().lines().count();
+    vec![
+        FileCase {
+            name: "a FIFO (named pipe) with no writer: refused at once, not waited on",
+            how: "`mkfifo robot.toml`",
+            make: |path| {
+                let made = std::process::Command::new("mkfifo").arg(path).status();
+                assert!(made.as_ref().is_ok_and(|s| s.success()), "mkfifo: {made:?}");
+            },
+            expected: vec![format!(
+                "robot.toml: is a FIFO (named pipe), not a regular file; {RIGHT}"
+            )],
+        },
+        FileCase {
+            name: "a device: refused without being opened",
+            how: "`ln -s /dev/zero robot.toml`",
+            make: |path| std::os::unix::fs::symlink("/dev/zero", path).expect("symlink"),
+            expected: vec![format!(
+                "robot.toml: is a character device, not a regular file; {RIGHT}"
+            )],
+        },
+        FileCase {
+            name: "a directory",
+            how: "`mkdir robot.toml`",
+            make: |path| std::fs::create_dir(path).expect("mkdir"),
+            expected: vec![format!(
+                "robot.toml: is a directory, not a regular file; {RIGHT}"
+            )],
+        },
+        FileCase {
+            name: "larger than 1 MiB: refused unread",
+            how: "the base file followed by comment lines, 1,048,577 bytes in all",
+            make: |path| {
+                let mut text = BASE.to_owned();
+                while text.len() < (1 << 20) {
+                    text.push_str("# a comment line that makes the file longer\n");
+                }
+                text.truncate((1 << 20) - 1);
+                text.push_str("\n\n");
+                std::fs::write(path, text).expect("write");
+            },
+            expected: vec![format!(
+                "robot.toml: is 1048577 bytes, more than the 1 MiB (1048576 bytes) a robot file \
+                 may have; {RIGHT}"
+            )],
+        },
+        FileCase {
+            name: "not UTF-8",
+            how: "the base file with a comment `# café` in Latin-1 (é is the byte 0xE9) \
+                  after its first line",
+            make: |path| {
+                let mut bytes = b"[instance]\n# caf\xE9\n".to_vec();
+                bytes.extend_from_slice(&BASE.as_bytes()["[instance]\n".len()..]);
+                std::fs::write(path, bytes).expect("write");
+            },
+            expected: vec![
+                "robot.toml:2:6: not UTF-8 text (a TOML file is UTF-8): the byte here is not; \
+                 save the file as UTF-8"
+                    .to_owned(),
+            ],
+        },
+        FileCase {
+            name: "more actuators than one file may have: reading stops after the 64th",
+            how: "the base file and 63 copies of its knee actuator, named `knee2`… with node \
+                  ids 2…: 65 actuators",
+            make: |path| {
+                let mut text = BASE.to_owned();
+                for i in 2..65 {
+                    text.push_str(
+                        &knee()
+                            .replace("name = \"knee\"", &format!("name = \"knee{i}\""))
+                            .replace("node_id = 1", &format!("node_id = {i}")),
+                    );
+                }
+                std::fs::write(path, text).expect("write");
+            },
+            expected: vec![format!(
+                "robot.toml:{}:1: actuator[64]: 65 [[actuator]] tables, more than the 64 a \
+                 robot file may have (what one sead serves: give the others an instance and a \
+                 file of their own); this one was not read",
+                base_lines + 62 * knee_lines + 1
+            )],
+        },
+        FileCase {
+            name: "more than 100 errors: the first 100, and how many more",
+            how: "the base file with 150 unknown keys `x0 = 0` … `x149 = 0` after \
+                  `name = \"demo\"`",
+            make: |path| {
+                let keys: String = (0..150).map(|i| format!("x{i} = 0\n")).collect();
+                let text =
+                    BASE.replacen("name = \"demo\"\n", &format!("name = \"demo\"\n{keys}"), 1);
+                std::fs::write(path, text).expect("write");
+            },
+            expected: (0..100)
+                .map(|i| {
+                    format!(
+                        "robot.toml:{}:1: instance.x{i}: unknown key; valid keys here: name",
+                        3 + i
+                    )
+                })
+                .chain(std::iter::once(
+                    "robot.toml: 50 more errors not shown (150 in all, the first 100 above); \
+                     fix these and check again"
+                        .to_owned(),
+                ))
+                .collect(),
+        },
+    ]
+}
+
+/// The messages of reading `case`'s file (named as `robot.toml`).
+fn file_messages(case: &FileCase) -> Vec<String> {
+    let dir = std::env::temp_dir().join(format!("sea-config-bad-files-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create the scratch directory");
+    let path = dir.join("robot.toml");
+    (case.make)(&path);
+    let result = RobotConfig::from_file(&path);
+    let _ = std::fs::remove_dir_all(&dir);
+    let prefix = format!("{}/", dir.display());
+    match result {
+        Ok(_) => Vec::new(),
+        Err(errors) => errors
+            .to_string()
+            .lines()
+            .map(|l| l.replacen(&prefix, "", 1))
+            .collect(),
+    }
+}
+
 fn apply(case: &Case) -> String {
     let mut source = BASE.to_owned();
     for (from, to) in case.edits {
@@ -571,7 +728,10 @@ fn messages(source: &str) -> Vec<String> {
     }
 }
 
-fn render(results: &[(&Case, Vec<String>)]) -> String {
+/// Lines of a case's messages shown in full; longer lists show their first and last lines.
+const SHOWN_LINES: usize = 8;
+
+fn render(results: &[(&Case, Vec<String>)], files: &[(FileCase, Vec<String>)]) -> String {
     let mut md = String::new();
     md.push_str("# Bad robot files and their exact messages\n\n");
     md.push_str(
@@ -593,14 +753,51 @@ fn render(results: &[(&Case, Vec<String>)]) -> String {
                 md.push_str(&format!("+{line}\n"));
             }
         }
-        md.push_str("```\n\n```text\n");
+        md.push_str("```\n\n");
+        push_messages(&mut md, got);
+    }
+    md.push_str(
+        "\n## Files that are not read, or not to the end\n\n\
+         Checked by the same test, with `RobotConfig::from_file` on a path `robot.toml` (the \
+         messages name the path as given). Only a regular file of at most 1 MiB is read, \
+         without waiting on a FIFO and without opening a device; reading stops at 64 \
+         actuators (and 64 buses); at most 100 errors are listed, then one saying how many \
+         more there are.\n",
+    );
+    for (i, (case, got)) in files.iter().enumerate() {
+        md.push_str(&format!(
+            "\n## {}. {}\n\n{}\n\n",
+            results.len() + i + 1,
+            case.name,
+            case.how
+        ));
+        push_messages(&mut md, got);
+    }
+    md
+}
+
+fn push_messages(md: &mut String, got: &[String]) {
+    md.push_str("```text\n");
+    if got.len() <= SHOWN_LINES {
         for line in got {
             md.push_str(line);
             md.push('\n');
         }
-        md.push_str("```\n");
+    } else {
+        for line in &got[..SHOWN_LINES - 3] {
+            md.push_str(line);
+            md.push('\n');
+        }
+        md.push_str(&format!(
+            "… {} more lines of the same form …\n",
+            got.len() - SHOWN_LINES + 1
+        ));
+        for line in &got[got.len() - 2..] {
+            md.push_str(line);
+            md.push('\n');
+        }
     }
-    md
+    md.push_str("```\n");
 }
 
 #[test]
@@ -615,16 +812,29 @@ fn bad_configs_give_their_exact_messages() {
     assert!(CASES.len() >= 25, "the table must keep at least 25 cases");
     let results: Vec<(&Case, Vec<String>)> =
         CASES.iter().map(|c| (c, messages(&apply(c)))).collect();
+    let files: Vec<(FileCase, Vec<String>)> = file_cases()
+        .into_iter()
+        .map(|c| {
+            let got = file_messages(&c);
+            (c, got)
+        })
+        .collect();
     let mut mismatches = String::new();
-    for (case, got) in &results {
+    let mut compare = |name: &str, expected: &[String], got: &[String]| {
         if got.is_empty() {
-            mismatches.push_str(&format!("\n{}: the edited file validated\n", case.name));
-        } else if got != case.expected {
+            mismatches.push_str(&format!("\n{name}: the file validated\n"));
+        } else if got != expected {
             mismatches.push_str(&format!(
-                "\n{}:\n  expected {:#?}\n  got      {:#?}\n",
-                case.name, case.expected, got
+                "\n{name}:\n  expected {expected:#?}\n  got      {got:#?}\n"
             ));
         }
+    };
+    for (case, got) in &results {
+        let expected: Vec<String> = case.expected.iter().map(|e| e.to_string()).collect();
+        compare(case.name, &expected, got);
+    }
+    for (case, got) in &files {
+        compare(case.name, &case.expected, got);
     }
     assert!(
         mismatches.is_empty(),
@@ -632,7 +842,7 @@ fn bad_configs_give_their_exact_messages() {
     );
 
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/BAD_CONFIGS.md");
-    let rendered = render(&results);
+    let rendered = render(&results, &files);
     if std::env::var_os("UPDATE_BAD_CONFIGS").is_some() {
         std::fs::write(path, &rendered).expect("write BAD_CONFIGS.md");
     }
