@@ -27,6 +27,10 @@
 //! - Frames that cannot be represented as a [`Frame`] (remote frames, invalid lengths) are
 //!   skipped and counted in [`BusStatus::skipped_frames`], never returned.
 //! - Error conditions reported by the controller are folded into [`BusStatus`].
+//! - Every receive is bounded: [`CanBus::try_recv`] reads at most [`MAX_READS_PER_CALL`]
+//!   frames from the queue, [`CanBus::recv_until`] as many and never past its deadline by
+//!   more than one read; a flood of frames that are not data (error frames) cuts the call
+//!   off with [`BusError::WouldBlock`], counted in [`BusStatus::receive_cut_offs`].
 
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -44,6 +48,16 @@ pub use loopback::{DEFAULT_RX_CAPACITY, FaultInjector, LoopbackHub, LoopbackPort
 pub use sea_protocol::frame::Frame;
 pub use socketcan_bus::SocketCanBus;
 pub use status::{BusState, BusStatus};
+
+/// Frames one receive call reads at most before it returns (a data frame as soon as one is
+/// read; [`BusError::WouldBlock`] after this many error or skipped frames).
+///
+/// 64: more error frames than a 1 Mbit/s bus can carry in a millisecond (each failed
+/// transmission costs at least ~21 bit times: an error flag, its echo, the delimiter and
+/// the intermission, so ≤ ~48 per ms), so a real bus's burst within the default 1 kHz cycle
+/// is read whole; and few enough that one call costs at most ~0.1 ms of `recvmsg(2)` on a
+/// PC. Only a local flood (vcan, or a process forging error frames) reaches it.
+pub const MAX_READS_PER_CALL: usize = 64;
 
 /// Which frames an endpoint carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -72,7 +86,9 @@ pub trait CanBus {
     fn send(&mut self, frame: &Frame) -> Result<(), BusError>;
 
     /// Returns the next received frame if one is already waiting, else
-    /// [`BusError::WouldBlock`]. Never waits.
+    /// [`BusError::WouldBlock`]. Never waits, and reads at most [`MAX_READS_PER_CALL`]
+    /// frames that are not data before it gives up (counted in
+    /// [`BusStatus::receive_cut_offs`]).
     fn try_recv(&mut self) -> Result<Frame, BusError>;
 
     /// Waits (sleeping, not spinning) until a frame is received or `deadline` passes.
@@ -80,6 +96,11 @@ pub trait CanBus {
     /// Returns the first frame that arrives before the deadline, or
     /// [`BusError::WouldBlock`] once the deadline has passed with none. A deadline already
     /// in the past behaves like [`CanBus::try_recv`]. `Instant` is `CLOCK_MONOTONIC`.
+    /// Frames that are not data (error frames) do not hold it: after each it checks the
+    /// deadline (if that was still ahead when called), so it returns at most one read after
+    /// the deadline, and after [`MAX_READS_PER_CALL`] of them it returns
+    /// [`BusError::WouldBlock`] even before the deadline (a flood; either cut-off is
+    /// counted in [`BusStatus::receive_cut_offs`]).
     fn recv_until(&mut self, deadline: Instant) -> Result<Frame, BusError>;
 
     /// The bus state and error counters as of the last send or receive.

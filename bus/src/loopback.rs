@@ -215,6 +215,11 @@ impl CanBus for LoopbackPort {
 
     fn recv_until(&mut self, deadline: Instant) -> Result<Frame, BusError> {
         let mut ports = lock(&self.shared);
+        // Bounded by the deadline: a pass returns a queued frame or, with none, returns at
+        // the deadline or sleeps until then. The hub queues data frames only (no error
+        // frames, filtered frames are never queued), so no flood can make a pass read
+        // without returning; only wake-ups with nothing queued (an interface toggled,
+        // spurious ones) repeat a pass, each checking the deadline.
         loop {
             let me = ports.get_mut(self.index).ok_or(NO_SUCH_PORT)?;
             if !me.interface_up {

@@ -22,7 +22,7 @@ use socketcan::{
 
 use crate::filter::IdFilter;
 use crate::status::bump;
-use crate::{BusError, BusMode, BusStatus, CanBus, status::BusState};
+use crate::{BusError, BusMode, BusStatus, CanBus, MAX_READS_PER_CALL, status::BusState};
 
 /// A non-blocking SocketCAN raw socket bound to one interface.
 ///
@@ -64,6 +64,16 @@ enum Received {
     Data(Frame),
     /// An error frame (folded into the status) or a skipped frame: read again.
     Consumed,
+}
+
+/// How reading until a data frame ended.
+enum Drained {
+    Frame(Frame),
+    /// The queue is empty.
+    Empty,
+    /// Stopped at the read cap or the deadline with frames possibly still queued (counted
+    /// in [`BusStatus::receive_cut_offs`]).
+    CutOff,
 }
 
 impl SocketCanBus {
@@ -136,14 +146,29 @@ impl SocketCanBus {
         Ok(decode(&raw, bytes, &mut self.status))
     }
 
-    /// Reads until a data frame or an empty queue; bounded by what the kernel has queued.
-    fn drain_until_data(&mut self) -> Result<Frame, BusError> {
-        loop {
-            match self.read_once()? {
-                Received::Data(frame) => return Ok(frame),
+    /// Reads until a data frame, an empty queue, or a cut-off: `reads` (the frames this
+    /// call has read so far) reaching [`MAX_READS_PER_CALL`], or `deadline` having passed
+    /// when a frame that is not data was read. A cut-off is counted.
+    fn drain_until_data(
+        &mut self,
+        reads: &mut usize,
+        deadline: Option<Instant>,
+    ) -> Result<Drained, BusError> {
+        while *reads < MAX_READS_PER_CALL {
+            let received = match self.read_once() {
+                Ok(r) => r,
+                Err(BusError::WouldBlock) => return Ok(Drained::Empty),
+                Err(e) => return Err(e),
+            };
+            *reads += 1;
+            match received {
+                Received::Data(frame) => return Ok(Drained::Frame(frame)),
+                Received::Consumed if deadline.is_some_and(|d| Instant::now() >= d) => break,
                 Received::Consumed => {}
             }
         }
+        bump(&mut self.status.receive_cut_offs);
+        Ok(Drained::CutOff)
     }
 
     /// Sleeps in `ppoll(2)` until the socket is readable or `deadline` passes.
@@ -244,14 +269,25 @@ impl CanBus for SocketCanBus {
     }
 
     fn try_recv(&mut self) -> Result<Frame, BusError> {
-        self.drain_until_data()
+        match self.drain_until_data(&mut 0, None)? {
+            Drained::Frame(frame) => Ok(frame),
+            Drained::Empty | Drained::CutOff => Err(BusError::WouldBlock),
+        }
     }
 
     fn recv_until(&mut self, deadline: Instant) -> Result<Frame, BusError> {
+        // Bounded: the reads of all passes together stop at MAX_READS_PER_CALL, and a pass
+        // that found the queue empty returns once the deadline has passed or sleeps until
+        // the socket is readable or the deadline passes.
+        let mut reads = 0;
+        // A deadline already past when called: like try_recv (the cap alone), so a few
+        // error frames do not hide data frames queued behind them.
+        let cut_at = (Instant::now() < deadline).then_some(deadline);
         loop {
-            match self.drain_until_data() {
-                Err(BusError::WouldBlock) => {}
-                other => return other,
+            match self.drain_until_data(&mut reads, cut_at)? {
+                Drained::Frame(frame) => return Ok(frame),
+                Drained::CutOff => return Err(BusError::WouldBlock),
+                Drained::Empty => {}
             }
             if Instant::now() >= deadline {
                 return Err(BusError::WouldBlock);

@@ -53,6 +53,13 @@ pub struct BusStatus {
     /// Frames received that cannot be represented as a `Frame` (remote frames, invalid
     /// lengths): skipped and counted.
     pub skipped_frames: u64,
+    /// Receive calls cut off right after reading a frame that is not data (an error or a
+    /// skipped frame) because their deadline had passed or they had read
+    /// [`crate::MAX_READS_PER_CALL`] frames: they returned [`crate::BusError::WouldBlock`]
+    /// and left what was still queued to the next call (or, if the queue fills, to the
+    /// kernel, which drops and counts it in [`BusStatus::rx_overflows`]). Nonzero means a
+    /// flood of error frames: the bus is faulty or someone is forging them.
+    pub receive_cut_offs: u64,
 }
 
 /// Adds one to a counter, saturating.

@@ -6,6 +6,8 @@
 //! vcan interface (`SEA_VCAN_CLASSIC`, default `vcan0`; `SEA_VCAN_FD` with the CAN FD MTU,
 //! default `vcan3`).
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, mpsc};
 use std::time::{Duration, Instant};
 
 use sea_bus::{
@@ -327,7 +329,68 @@ mod cases {
             assert_eq!(status.error_frames, 0);
             assert_eq!(status.skipped_frames, 0);
             assert_eq!(status.rx_overflows, 0);
+            assert_eq!(status.receive_cut_offs, 0);
         }
+    }
+
+    /// Issue 13 finding 12, the part every implementation shares: a flood from another
+    /// endpoint, of frames this one's filters refuse, neither holds `recv_until` past its
+    /// deadline nor makes it spin while it waits (the kernel's filters, or the hub's, drop
+    /// them before they wake the receiver). A frame the filters pass still arrives after.
+    /// The loopback hub carries no error frames, so this is its worst flood; SocketCAN's
+    /// error-frame flood is `vcan_finding_12_*` in tests/socketcan.rs.
+    pub fn finding_12_a_refused_flood_does_not_hold_recv_until<B: CanBus + Send + 'static>(
+        (mut a, mut b): (B, B),
+    ) {
+        let passed = Frame::classic(std_id(0x181), &[1]).unwrap();
+        b.set_filters(&[IdFilter::exact(passed.id())]).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let (started_tx, started) = mpsc::channel();
+        let flooding = Arc::clone(&stop);
+        let flooder = std::thread::spawn(move || {
+            let refused = Frame::classic(std_id(0x700), &[0; 8]).unwrap();
+            let mut sent = 0u64;
+            while !flooding.load(Ordering::Relaxed) {
+                match a.send(&refused) {
+                    Ok(()) => sent += 1,
+                    Err(BusError::TxQueueFull) => std::thread::yield_now(),
+                    Err(e) => panic!("flood: {e:?}"),
+                }
+                if sent == 1 {
+                    let _ = started_tx.send(());
+                }
+            }
+            (a, sent)
+        });
+        started.recv_timeout(ARRIVAL).expect("the flood started");
+        let wait = Duration::from_millis(100);
+        let cpu_before = thread_cpu_time();
+        let start = Instant::now();
+        let got = b.recv_until(start + wait);
+        let elapsed = start.elapsed();
+        let cpu = thread_cpu_time() - cpu_before;
+        stop.store(true, Ordering::Relaxed);
+        let (mut a, sent) = flooder.join().unwrap();
+        assert_eq!(got, Err(BusError::WouldBlock));
+        assert!(elapsed >= wait, "returned early: {elapsed:?}");
+        // As in recv_until_honours_the_deadline: the bound catches a wait the flood holds
+        // up, not latency; the CPU bound (half the wait) catches one it makes spin.
+        assert!(
+            elapsed < wait + ARRIVAL,
+            "held past the deadline: {elapsed:?}"
+        );
+        assert!(
+            cpu < wait / 2,
+            "used {cpu:?} of CPU waiting {elapsed:?} under the flood"
+        );
+        assert_eq!(
+            b.status().receive_cut_offs,
+            0,
+            "nothing was read, nothing cut off"
+        );
+        a.send(&passed).unwrap();
+        assert_eq!(expect_frame(&mut b), passed);
+        println!("{sent} refused frames flooded while recv_until waited {elapsed:?}");
     }
 }
 
@@ -412,4 +475,7 @@ conformance! {
     fresh_endpoint_is_error_active:
         loopback_fresh_endpoint_is_error_active, vcan_fresh_endpoint_is_error_active,
         Classic, Classic;
+    finding_12_a_refused_flood_does_not_hold_recv_until:
+        loopback_finding_12_a_refused_flood_does_not_hold_recv_until,
+        vcan_finding_12_a_refused_flood_does_not_hold_recv_until, Classic, Classic;
 }

@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use sea_bus::{BusError, BusMode, BusState, CanBus, SocketCanBus};
+use sea_bus::{BusError, BusMode, BusState, CanBus, MAX_READS_PER_CALL, SocketCanBus};
 use sea_protocol::frame::{CanId, Frame};
 use socketcan::frame::{CanErrorFrame, CanRemoteFrame};
 use socketcan::{CanSocket, EmbeddedFrame, Socket, StandardId};
@@ -227,4 +227,115 @@ fn flood_then_drain(name: &str, mut b: SocketCanBus) -> (u64, u64) {
     println!("{SENT} sent to a reader that waited: {received} received, {lost} dropped");
     assert_eq!(received + lost, u64::from(SENT));
     (received, lost)
+}
+
+/// CPU time this thread has used, from /proc (present in the guest).
+fn thread_cpu_time() -> Duration {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
+    let ns: u64 = text.split_whitespace().next().unwrap().parse().unwrap();
+    Duration::from_nanos(ns)
+}
+
+/// Issue 13 finding 12: under a flood of error frames the cycle stretched (168 ms against
+/// 17 ms for a data flood of the same rate), because one receive read error frames for as
+/// long as the kernel had any queued. Now a receive reads at most MAX_READS_PER_CALL
+/// frames and `recv_until` stops at its deadline after an error frame; each cut-off is
+/// counted, and what is left stays queued (or is dropped by the kernel and counted).
+///
+/// The flood is queued before the receives (5000 error frames, then a data frame): the
+/// worst case, a queue that never runs dry. The bounds are on what was read, exactly, and
+/// on the CPU time spent (immune to the emulated guest being descheduled). Before the fix
+/// the first `try_recv` read all 5000 and returned the data frame behind them.
+#[test]
+#[ignore = "needs SocketCAN vcan: tests/run runs it in the VM"]
+fn vcan_finding_12_an_error_frame_flood_cannot_hold_recv_until_past_its_deadline() {
+    const FLOOD: u64 = 5000;
+    let cap = MAX_READS_PER_CALL as u64;
+    let name = classic_iface();
+    let mut bus = SocketCanBus::open(&name, BusMode::Classic).unwrap();
+    let granted = bus.set_rx_queue_bytes(32 << 20).unwrap();
+    // A witness that gets data frames only (no error mask): when it has the marker, the
+    // kernel has delivered everything before it to `bus` too.
+    let witness = raw_socket(&name);
+    witness
+        .set_read_timeout(Duration::from_secs(10))
+        .expect("read timeout");
+    let raw = raw_socket(&name);
+    // CAN_ERR_BUSERROR: counted, changes no state.
+    let error = CanErrorFrame::new_error(0x080, &[0; 8]).unwrap();
+    for n in 0..FLOOD {
+        raw.write_frame(&error)
+            .unwrap_or_else(|e| panic!("error frame {n}: {e}"));
+    }
+    raw.write_frame(&marker_raw(1)).unwrap();
+    let seen = witness
+        .read_frame()
+        .expect("the marker reaches the witness");
+    assert_eq!(seen.data(), &[1], "the witness got the marker");
+
+    // try_recv: exactly MAX_READS_PER_CALL error frames, then WouldBlock, counted.
+    assert_eq!(bus.try_recv(), Err(BusError::WouldBlock));
+    let s = bus.status();
+    assert_eq!((s.error_frames, s.receive_cut_offs), (cap, 1), "{s:?}");
+
+    // recv_until with a deadline already past: the same as try_recv.
+    assert_eq!(bus.recv_until(Instant::now()), Err(BusError::WouldBlock));
+    let s = bus.status();
+    assert_eq!((s.error_frames, s.receive_cut_offs), (2 * cap, 2), "{s:?}");
+
+    // recv_until with a deadline ahead: back by the deadline (after at most one read) or
+    // after MAX_READS_PER_CALL reads, whichever first; the flood does not hold it.
+    let wait = Duration::from_millis(2);
+    let cpu_before = thread_cpu_time();
+    let start = Instant::now();
+    let got = bus.recv_until(start + wait);
+    let elapsed = start.elapsed();
+    let cpu = thread_cpu_time() - cpu_before;
+    let s = bus.status();
+    assert_eq!(got, Err(BusError::WouldBlock));
+    let read = s.error_frames - 2 * cap;
+    assert!(
+        (1..=cap).contains(&read),
+        "{read} error frames read in one call"
+    );
+    assert_eq!(s.receive_cut_offs, 3);
+    // 64 reads cost ~2 ms of CPU in the TCG guest; /proc's figure is brought up to date at
+    // scheduler ticks (4 ms at Debian's HZ=250), so it may be a tick stale at each end.
+    assert!(
+        cpu < Duration::from_millis(50),
+        "{cpu:?} of CPU for {read} reads"
+    );
+    // Wall time only catches a call held for good: the guest may be descheduled.
+    assert!(elapsed < wait + Duration::from_secs(2), "{elapsed:?}");
+    println!(
+        "rx queue {granted} bytes; {FLOOD} error frames queued: recv_until({wait:?}) read \
+         {read} in {elapsed:?} ({cpu:?} CPU)"
+    );
+
+    // Nothing was lost: draining call by call reaches the marker behind the flood, each
+    // call reading at most the cap.
+    let mut calls = 3u64;
+    let frame = loop {
+        let before = bus.status().error_frames;
+        let got = bus.try_recv();
+        calls += 1;
+        assert!(bus.status().error_frames - before <= cap);
+        match got {
+            Ok(frame) => break frame,
+            Err(BusError::WouldBlock) => assert!(calls < FLOOD, "the marker never came"),
+            Err(e) => panic!("receive: {e:?}"),
+        }
+    };
+    assert_eq!(frame, marker(1));
+    let s = bus.status();
+    assert_eq!(
+        s.error_frames + s.rx_overflows,
+        FLOOD,
+        "every error frame read or counted dropped: {s:?}"
+    );
+    assert_eq!(s.state, BusState::ErrorActive);
+    println!(
+        "drained in {calls} calls, {} cut off, {} dropped by the kernel",
+        s.receive_cut_offs, s.rx_overflows
+    );
 }
