@@ -15,6 +15,9 @@ use sea_bus::{
 };
 use sea_protocol::frame::{CanId, EXTENDED_ID_MAX, FD_LENGTHS, Frame, STANDARD_ID_MAX};
 
+mod common;
+use common::timed_recv_until;
+
 /// How long a case waits for a frame that must arrive: generous, it only bounds a failure.
 const ARRIVAL: Duration = Duration::from_secs(5);
 
@@ -39,13 +42,6 @@ fn expect_frame<B: CanBus>(bus: &mut B) -> Frame {
 /// waiting.
 fn expect_empty<B: CanBus>(bus: &mut B) {
     assert_eq!(bus.try_recv(), Err(BusError::WouldBlock));
-}
-
-/// CPU time this thread has used, from /proc (Linux; present on the host and in the guest).
-fn thread_cpu_time() -> Duration {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
-    let ns: u64 = text.split_whitespace().next().unwrap().parse().unwrap();
-    Duration::from_nanos(ns)
 }
 
 /// The conformance cases, generic over the implementation.
@@ -169,11 +165,8 @@ mod cases {
     /// promptly after it, and sleeps rather than spins while it waits.
     pub fn recv_until_honours_the_deadline<B: CanBus>((_a, mut b): (B, B)) {
         let wait = Duration::from_millis(200);
-        let cpu_before = thread_cpu_time();
-        let start = Instant::now();
-        assert_eq!(b.recv_until(start + wait), Err(BusError::WouldBlock));
-        let elapsed = start.elapsed();
-        let cpu = thread_cpu_time() - cpu_before;
+        let (got, elapsed, cpu) = timed_recv_until(&mut b, wait);
+        assert_eq!(got, Err(BusError::WouldBlock));
         assert!(elapsed >= wait, "returned early: {elapsed:?}");
         // Generous: the bound only catches a wait that never ends; the machine is shared
         // and the guest is emulated, so no tight latency figure belongs here.
@@ -364,11 +357,7 @@ mod cases {
         });
         started.recv_timeout(ARRIVAL).expect("the flood started");
         let wait = Duration::from_millis(100);
-        let cpu_before = thread_cpu_time();
-        let start = Instant::now();
-        let got = b.recv_until(start + wait);
-        let elapsed = start.elapsed();
-        let cpu = thread_cpu_time() - cpu_before;
+        let (got, elapsed, cpu) = timed_recv_until(&mut b, wait);
         stop.store(true, Ordering::Relaxed);
         let (mut a, sent) = flooder.join().unwrap();
         assert_eq!(got, Err(BusError::WouldBlock));

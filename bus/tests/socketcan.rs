@@ -10,6 +10,8 @@ use sea_protocol::frame::{CanId, Frame};
 use socketcan::frame::{CanErrorFrame, CanRemoteFrame};
 use socketcan::{CanSocket, EmbeddedFrame, Socket, StandardId};
 
+mod common;
+
 fn iface(var: &str, default: &str) -> String {
     std::env::var(var).unwrap_or_else(|_| default.to_owned())
 }
@@ -229,13 +231,6 @@ fn flood_then_drain(name: &str, mut b: SocketCanBus) -> (u64, u64) {
     (received, lost)
 }
 
-/// CPU time this thread has used, from /proc (present in the guest).
-fn thread_cpu_time() -> Duration {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
-    let ns: u64 = text.split_whitespace().next().unwrap().parse().unwrap();
-    Duration::from_nanos(ns)
-}
-
 /// Issue 13 finding 12: under a flood of error frames the cycle stretched (168 ms against
 /// 17 ms for a data flood of the same rate), because one receive read error frames for as
 /// long as the kernel had any queued. Now a receive reads at most MAX_READS_PER_CALL
@@ -286,11 +281,7 @@ fn vcan_finding_12_an_error_frame_flood_cannot_hold_recv_until_past_its_deadline
     // recv_until with a deadline ahead: back by the deadline (after at most one read) or
     // after MAX_READS_PER_CALL reads, whichever first; the flood does not hold it.
     let wait = Duration::from_millis(2);
-    let cpu_before = thread_cpu_time();
-    let start = Instant::now();
-    let got = bus.recv_until(start + wait);
-    let elapsed = start.elapsed();
-    let cpu = thread_cpu_time() - cpu_before;
+    let (got, elapsed, cpu) = common::timed_recv_until(&mut bus, wait);
     let s = bus.status();
     assert_eq!(got, Err(BusError::WouldBlock));
     let read = s.error_frames - 2 * cap;
