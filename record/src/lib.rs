@@ -25,10 +25,12 @@
 pub mod cdr;
 pub mod info;
 mod read;
+mod spool;
 mod thread;
 mod writer;
 
 pub use read::{ReadError, ReadSummary, Recorded, read_back, read_file};
+pub use spool::FileLeft;
 pub use thread::RecorderThread;
 pub use writer::{
     INFO_TOPIC, RecordError, Recorder, RecorderConfig, RecordingSummary, Rotation, TELEMETRY_TOPIC,

@@ -2,8 +2,9 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
 
 use mcap::records::MessageHeader;
 use mcap::{Compression, McapError, WriteOptions, Writer};
@@ -12,6 +13,7 @@ use sea_protocol::shm::telemetry::TelemetryFrame;
 
 use crate::cdr::{MAX_MESSAGE_LEN, TELEMETRY_SCHEMA, TELEMETRY_SCHEMA_NAME, encode_telemetry};
 use crate::info::{INFO_SCHEMA, INFO_SCHEMA_NAME, info_json};
+use crate::spool::{FileLeft, Shared, Sink, Spool};
 
 /// The topic of the per-cycle channel.
 pub const TELEMETRY_TOPIC: &str = "/sea/telemetry";
@@ -75,7 +77,23 @@ pub enum RecordError {
         /// Why.
         source: std::io::Error,
     },
-    /// The MCAP writer failed (I/O included).
+    /// Writing a file failed (a full disk: ENOSPC; EIO; a file size limit: EFBIG), on the
+    /// first write that did: the recording stopped there and the file was cut back to its
+    /// last complete chunk ([`FileLeft`] says how it ends).
+    Stopped {
+        /// The file.
+        path: PathBuf,
+        /// The write's error.
+        source: std::io::Error,
+        /// Telemetry frames in complete chunks on disk (all files of the recording): what a
+        /// reader finds.
+        frames: u64,
+        /// Frames of the chunk that could not be written.
+        lost: u64,
+        /// What the file is now.
+        left: FileLeft,
+    },
+    /// The MCAP writer refused a call (after the recording stopped, for example).
     Mcap {
         /// The file being written.
         path: PathBuf,
@@ -92,6 +110,18 @@ impl core::fmt::Display for RecordError {
             Self::Create { path, source } => {
                 write!(f, "cannot create {}: {source}", path.display())
             }
+            Self::Stopped {
+                path,
+                source,
+                frames,
+                lost,
+                left,
+            } => write!(
+                f,
+                "writing {} failed: {source}; recording stopped with {frames} frames on disk \
+                 ({lost} of the unfinished chunk lost); {left}",
+                path.display()
+            ),
             Self::Mcap { path, source } => write!(f, "writing {}: {source}", path.display()),
             Self::ThreadPanicked => write!(f, "the recorder thread panicked"),
         }
@@ -101,7 +131,7 @@ impl core::fmt::Display for RecordError {
 impl std::error::Error for RecordError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            Self::Create { source, .. } => Some(source),
+            Self::Create { source, .. } | Self::Stopped { source, .. } => Some(source),
             Self::Mcap { source, .. } => Some(source),
             Self::ThreadPanicked => None,
         }
@@ -127,20 +157,25 @@ pub fn numbered_path(base: &Path, index: u32) -> PathBuf {
 pub struct RecordingSummary {
     /// The files, in order.
     pub files: Vec<PathBuf>,
-    /// Telemetry frames written.
+    /// Telemetry frames written: in chunks complete on disk (a frame is counted when its
+    /// chunk is).
     pub frames: u64,
-    /// Info messages written (one at the start of each file, plus one per change).
+    /// Info messages written (one at the start of each file, plus one per change), counted
+    /// as frames are.
     pub info_messages: u64,
     /// Chunks finished.
     pub chunks: u64,
 }
 
+/// Opens the sink of a new file (`File::create` but in tests).
+pub(crate) type Opener = Box<dyn FnMut(&Path) -> std::io::Result<Box<dyn Sink>> + Send>;
+
 /// One open MCAP file.
 struct OpenFile {
     path: PathBuf,
-    writer: Writer<BufWriter<File>>,
-    /// A handle on the same file, for its size.
-    stat: File,
+    writer: Writer<Spool>,
+    /// What its spool tells while the writer owns it.
+    shared: Arc<Shared>,
     telemetry_channel: u16,
     info_channel: u16,
     /// Publish time of its first frame.
@@ -151,10 +186,15 @@ struct OpenFile {
 /// `sea_msgs/msg/Telemetry`, CDR) one message per frame, and [`INFO_TOPIC`] (JSON) with the
 /// daemon's description at the start of every file and whenever it changes. Chunks are zstd
 /// compressed and finished per [`RecorderConfig::flush_interval_ns`] /
-/// [`RecorderConfig::flush_frames`]; each finished chunk is written to the OS at once, so a
-/// killed recorder loses at most the open chunk. log and publish time are the frame's
-/// `timestamp_ns` (CLOCK_MONOTONIC); the MCAP message sequence is the frame sequence's low 32
-/// bits.
+/// [`RecorderConfig::flush_frames`]; each finished chunk is written to the OS at once in one
+/// write, followed by a DataEnd record and a footer without summary section, so the file is a
+/// valid MCAP file after every chunk and a killed recorder loses at most the open chunk. log
+/// and publish time are the frame's `timestamp_ns` (CLOCK_MONOTONIC); the MCAP message
+/// sequence is the frame sequence's low 32 bits.
+///
+/// A write that fails (a full disk: ENOSPC; EIO; EFBIG) stops the recording at once: the
+/// call returns [`RecordError::Stopped`], the file is cut back to its last complete chunk
+/// and closed there (still a valid MCAP file, see [`FileLeft`]), and every later call fails.
 ///
 /// It does blocking file I/O and compression: call it from a non-RT thread (a telemetry
 /// subscriber), never from the loop. Per frame it allocates nothing (the encode buffer is
@@ -164,6 +204,7 @@ struct OpenFile {
 /// reports them.
 pub struct Recorder {
     config: RecorderConfig,
+    open: Opener,
     file: Option<OpenFile>,
     next_index: u32,
     buf: Vec<u8>,
@@ -174,10 +215,10 @@ pub struct Recorder {
     chunk_open: bool,
     /// Frames in the open chunk.
     chunk_frames: u32,
+    /// Info messages in the open chunk.
+    chunk_infos: u64,
     /// Publish time of the open chunk's first message.
     chunk_start_ns: u64,
-    /// Size of the current file at its last finished chunk, bytes.
-    file_bytes: u64,
 }
 
 impl Recorder {
@@ -188,8 +229,21 @@ impl Recorder {
         info: &DaemonInfo,
         now_ns: u64,
     ) -> Result<Self, RecordError> {
+        let open: Opener =
+            Box::new(|path: &Path| File::create(path).map(|f| Box::new(f) as Box<dyn Sink>));
+        Self::create_with(config, info, now_ns, open)
+    }
+
+    /// [`Recorder::create`] writing each file to the sink `open` gives.
+    pub(crate) fn create_with(
+        config: RecorderConfig,
+        info: &DaemonInfo,
+        now_ns: u64,
+        open: Opener,
+    ) -> Result<Self, RecordError> {
         let mut r = Self {
             config,
+            open,
             file: None,
             next_index: 0,
             buf: Vec::with_capacity(MAX_MESSAGE_LEN),
@@ -198,22 +252,48 @@ impl Recorder {
             summary: RecordingSummary::default(),
             chunk_open: false,
             chunk_frames: 0,
+            chunk_infos: 0,
             chunk_start_ns: 0,
-            file_bytes: 0,
         };
         info_json(info, &mut r.info_text);
         r.open_next(now_ns)?;
         Ok(r)
     }
 
-    fn mcap_err(&self, source: McapError) -> RecordError {
+    /// The error of a call after the recording stopped.
+    fn stopped(&self) -> RecordError {
         RecordError::Mcap {
             path: self
-                .file
-                .as_ref()
-                .map(|f| f.path.clone())
+                .summary
+                .files
+                .last()
+                .cloned()
                 .unwrap_or_else(|| self.config.path.clone()),
+            source: McapError::AttemptedWriteAfterFailure,
+        }
+    }
+
+    /// Stops the recording after the MCAP writer failed with `source`: cuts the file back to
+    /// its last complete chunk and closes it there.
+    fn fail(&mut self, source: McapError) -> RecordError {
+        let lost = u64::from(self.chunk_frames);
+        self.chunk_open = false;
+        self.chunk_frames = 0;
+        self.chunk_infos = 0;
+        let Some(f) = self.file.take() else {
+            return self.stopped();
+        };
+        let mut spool = f.writer.into_inner();
+        let source = match (spool.take_error(), source) {
+            (Some(e), _) | (None, McapError::Io(e)) => e,
+            (None, other) => std::io::Error::other(other.to_string()),
+        };
+        RecordError::Stopped {
+            path: f.path,
             source,
+            frames: self.summary.frames,
+            lost,
+            left: spool.salvage(),
         }
     }
 
@@ -223,16 +303,16 @@ impl Recorder {
         } else {
             self.config.path.clone()
         };
-        let create = |source| RecordError::Create {
+        let sink = (self.open)(&path).map_err(|source| RecordError::Create {
             path: path.clone(),
             source,
-        };
-        let file = File::create(&path).map_err(create)?;
-        let stat = file.try_clone().map_err(create)?;
+        })?;
+        let shared = Arc::new(Shared::default());
         let mcap = |source| RecordError::Mcap {
             path: path.clone(),
             source,
         };
+        // Everything below goes to memory; the file is written by the flush at the end.
         let mut writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_level(self.config.zstd_level)
@@ -241,7 +321,7 @@ impl Recorder {
             // Chunks end only where this recorder says (flush), never in between.
             .chunk_size(None)
             .library(concat!("sea-record/", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::with_capacity(256 * 1024, file))
+            .create(Spool::new(sink, Arc::clone(&shared)))
             .map_err(mcap)?;
         let telemetry_schema = writer
             .add_schema(
@@ -262,14 +342,13 @@ impl Recorder {
         self.file = Some(OpenFile {
             path: path.clone(),
             writer,
-            stat,
+            shared,
             telemetry_channel,
             info_channel,
             first_frame_ns: None,
         });
         self.summary.files.push(path);
         self.next_index += 1;
-        self.file_bytes = 0;
         self.write_info(now_ns)?;
         // The schemas and the info are on disk before the first frame.
         self.flush()
@@ -277,19 +356,21 @@ impl Recorder {
 
     fn write_info(&mut self, now_ns: u64) -> Result<(), RecordError> {
         let Some(f) = self.file.as_mut() else {
-            return Ok(());
+            return Err(self.stopped());
         };
         let header = MessageHeader {
             channel_id: f.info_channel,
-            sequence: self.summary.info_messages as u32,
+            sequence: (self.summary.info_messages + self.chunk_infos) as u32,
             log_time: now_ns,
             publish_time: now_ns,
         };
         let res = f
             .writer
             .write_to_known_channel(&header, self.info_text.as_bytes());
-        res.map_err(|e| self.mcap_err(e))?;
-        self.summary.info_messages += 1;
+        if let Err(e) = res {
+            return Err(self.fail(e));
+        }
+        self.chunk_infos += 1;
         if !self.chunk_open {
             self.chunk_open = true;
             self.chunk_start_ns = now_ns;
@@ -322,7 +403,7 @@ impl Recorder {
         }
         encode_telemetry(frame, &mut self.buf);
         let Some(f) = self.file.as_mut() else {
-            return Err(self.mcap_err(McapError::AttemptedWriteAfterFailure));
+            return Err(self.stopped());
         };
         f.first_frame_ns.get_or_insert(t);
         let header = MessageHeader {
@@ -332,8 +413,9 @@ impl Recorder {
             publish_time: t,
         };
         let res = f.writer.write_to_known_channel(&header, &self.buf);
-        res.map_err(|e| self.mcap_err(e))?;
-        self.summary.frames += 1;
+        if let Err(e) = res {
+            return Err(self.fail(e));
+        }
         if !self.chunk_open {
             self.chunk_open = true;
             self.chunk_start_ns = t;
@@ -359,25 +441,23 @@ impl Recorder {
         Ok(false)
     }
 
-    /// Finishes the open chunk (if any) and writes it to the OS.
+    /// Finishes the open chunk (if any) and writes it to the OS, with the closing records
+    /// after it.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         let Some(f) = self.file.as_mut() else {
             return Ok(());
         };
-        let res = f.writer.flush();
-        res.map_err(|e| self.mcap_err(e))?;
-        if let Some(f) = self.file.as_ref() {
-            self.file_bytes = f
-                .stat
-                .metadata()
-                .map(|m| m.len())
-                .unwrap_or(self.file_bytes);
+        if let Err(e) = f.writer.flush() {
+            return Err(self.fail(e));
         }
         if self.chunk_open {
             self.summary.chunks += 1;
         }
+        self.summary.frames += u64::from(self.chunk_frames);
+        self.summary.info_messages += self.chunk_infos;
         self.chunk_open = false;
         self.chunk_frames = 0;
+        self.chunk_infos = 0;
         Ok(())
     }
 
@@ -386,7 +466,9 @@ impl Recorder {
             return false;
         };
         let r = self.config.rotation;
-        let by_size = r.max_bytes.is_some_and(|m| self.file_bytes >= m);
+        let by_size = r
+            .max_bytes
+            .is_some_and(|m| f.shared.committed.load(Ordering::Relaxed) >= m);
         let by_time = match (r.max_duration_ns, f.first_frame_ns) {
             (Some(d), Some(first)) => t.saturating_sub(first) >= d,
             _ => false,
@@ -400,23 +482,17 @@ impl Recorder {
     }
 
     fn finish_file(&mut self) -> Result<(), RecordError> {
-        if self.chunk_open {
-            self.summary.chunks += 1;
-        }
-        self.chunk_open = false;
-        self.chunk_frames = 0;
-        let Some(mut f) = self.file.take() else {
+        // The open chunk first, on its own: should the summary section not fit on the disk,
+        // the chunk is in the file all the same.
+        self.flush()?;
+        let Some(f) = self.file.as_mut() else {
             return Ok(());
         };
-        f.writer.finish().map_err(|source| RecordError::Mcap {
-            path: f.path.clone(),
-            source,
-        })?;
-        let mut inner = f.writer.into_inner();
-        std::io::Write::flush(&mut inner).map_err(|e| RecordError::Mcap {
-            path: f.path.clone(),
-            source: McapError::Io(e),
-        })?;
+        f.shared.closing.store(true, Ordering::Relaxed);
+        if let Err(e) = f.writer.finish() {
+            return Err(self.fail(e));
+        }
+        self.file = None;
         Ok(())
     }
 
@@ -425,14 +501,29 @@ impl Recorder {
         &self.summary
     }
 
-    /// The file being written.
+    /// The file being written (none after the recording stopped).
     pub fn current_path(&self) -> Option<&Path> {
         self.file.as_ref().map(|f| f.path.as_path())
     }
 
-    /// Finishes the last file (summary section, footer) and tells what was written.
+    /// Finishes the last file (summary section, footer) and tells what was written. After
+    /// the recording stopped on an error, an error ([`RecordError::Mcap`]) and nothing
+    /// written.
     pub fn finish(mut self) -> Result<RecordingSummary, RecordError> {
+        if self.file.is_none() {
+            return Err(self.stopped());
+        }
         self.finish_file()?;
         Ok(core::mem::take(&mut self.summary))
     }
 }
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // Errors are finish()'s to report; a drop can only do its best.
+        let _ = self.finish_file();
+    }
+}
+
+#[cfg(test)]
+mod tests;

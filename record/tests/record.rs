@@ -201,15 +201,28 @@ fn an_idle_recorder_flushes_its_chunk_once_due() {
         !r.flush_if_due(last + 200 * PERIOD_NS).unwrap(),
         "nothing left to flush"
     );
-    let (summary, frames, _) = check(&std::fs::read(&path).unwrap(), 2, 0);
+    let bytes = std::fs::read(&path).unwrap();
+    let (summary, frames, _) = check(&bytes, 2, 0);
     assert_eq!(frames, 10, "the flushed chunk is on disk before finish");
-    assert!(summary.tail_error.is_some(), "the file is not finished yet");
+    // Between chunks the file is a complete MCAP file (DataEnd, footer), without summary.
+    assert_eq!(summary.tail_error, None, "the file reads to its footer");
+    assert!(
+        mcap::Summary::read(&bytes).unwrap().is_none(),
+        "no summary yet"
+    );
     drop(r);
-    let (summary, frames, _) = check(&std::fs::read(&path).unwrap(), 2, 0);
+    let bytes = std::fs::read(&path).unwrap();
+    let (summary, frames, _) = check(&bytes, 2, 0);
     assert_eq!(
         (frames, summary.tail_error),
         (10, None),
         "drop finishes the file"
+    );
+    let s = mcap::Summary::read(&bytes).unwrap();
+    assert_eq!(
+        s.and_then(|s| s.stats).map(|s| s.message_count),
+        Some(11),
+        "drop wrote the summary section"
     );
 }
 

@@ -1,14 +1,23 @@
 #!/usr/bin/env python3
-"""Decodes a sea-record file with an independent ros2msg/CDR implementation (the `mcap` and
+"""Decodes sea-record files with an independent ros2msg/CDR implementation (the `mcap` and
 `mcap-ros2-support` Python packages, the same schema parsing Foxglove does) and checks that
-the /sea/telemetry sequence numbers are contiguous and every message decodes.
+every /sea/telemetry message is intact and the sequence numbers are contiguous.
 
     pip install mcap-ros2-support   # not a dependency of the project; optional check
-    python3 record/tools/crosscheck.py out.mcap
+    python3 record/tools/crosscheck.py [--allow-gaps] [--first N] [--sequences] FILE.mcap...
 
-Exit status 0 when every message decoded and the sequence is contiguous; prints the first
-and last frame's actuator 0.
+Each file is opened with `mcap.reader.make_reader` as any user would (a file without summary
+section is scanned linearly), chunk CRCs validated. A message is intact when it decodes with
+the recorded schema, its actuator list has `actuator_count` entries, its MCAP sequence is the
+low 32 bits of the frame's `sequence` and its log time is the frame's `timestamp_ns`.
+Sequence numbers must be contiguous (`--allow-gaps`: increasing, for a subscriber's
+recording, which misses cycles), from N with `--first N`. With `--sequences` prints each
+file's sequence numbers on one line: `sequences: 1 2 3 ...`.
+
+Exit status 0 when every file passes; prints per file the count and the first and last
+frame's actuator 0.
 """
+import argparse
 import json
 import sys
 
@@ -16,31 +25,57 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 
-def main(path: str) -> int:
+def check(path: str, allow_gaps: bool, first_expected, sequences: bool) -> bool:
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        count, first, last, expected = 0, None, None, None
-        for _, _, _, ros in reader.iter_decoded_messages(topics=["/sea/telemetry"]):
-            if expected is not None and ros.sequence != expected:
-                print(f"gap: sequence {ros.sequence} after {expected - 1}")
-                return 1
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        count, first, last, previous, seen = 0, None, None, None, []
+        for _, _, message, ros in reader.iter_decoded_messages(topics=["/sea/telemetry"]):
+            where = f"{path}: frame {ros.sequence}"
+            if previous is None and first_expected is not None and ros.sequence != first_expected:
+                print(f"{where}: the first frame, {first_expected} expected")
+                return False
+            if previous is not None:
+                if ros.sequence <= previous or (not allow_gaps and ros.sequence != previous + 1):
+                    print(f"{where}: after {previous}")
+                    return False
             if len(ros.actuators) != min(ros.actuator_count, 64):
-                print(f"frame {ros.sequence}: {len(ros.actuators)} actuators, count {ros.actuator_count}")
-                return 1
-            expected = ros.sequence + 1
+                print(f"{where}: {len(ros.actuators)} actuators, count {ros.actuator_count}")
+                return False
+            if message.sequence != ros.sequence & 0xFFFFFFFF:
+                print(f"{where}: MCAP sequence {message.sequence}")
+                return False
+            if message.log_time != ros.timestamp_ns:
+                print(f"{where}: log time {message.log_time}, timestamp {ros.timestamp_ns}")
+                return False
+            previous = ros.sequence
             first = first or ros
             last = ros
             count += 1
+            seen.append(ros.sequence)
     with open(path, "rb") as f:
         infos = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/sea/info"])]
-    print(f"{count} telemetry messages decoded, contiguous; {len(infos)} info messages")
+    print(f"{path}: {count} telemetry messages decoded, intact, "
+          f"{'increasing' if allow_gaps else 'contiguous'}; {len(infos)} info messages")
     for name, ros in (("first", first), ("last", last)):
         if ros is not None and ros.actuators:
             a = ros.actuators[0]
             print(f"{name}: sequence {ros.sequence} t {ros.timestamp_ns} ns actuator 0 "
                   f"measured {a.measured_force} N desired {a.desired_force} N state {a.state}")
-    return 0
+    if sequences:
+        print("sequences:", " ".join(str(s) for s in seen))
+    return True
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--allow-gaps", action="store_true")
+    p.add_argument("--first", type=int)
+    p.add_argument("--sequences", action="store_true")
+    p.add_argument("files", nargs="+")
+    a = p.parse_args()
+    ok = all([check(f, a.allow_gaps, a.first, a.sequences) for f in a.files])
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1]))
+    sys.exit(main())
