@@ -2,6 +2,8 @@
 //! buffers, so the receiving side (a telemetry subscriber) never waits for compression or
 //! disk: finishing a chunk takes milliseconds (see the bench), and a push only copies.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -25,10 +27,17 @@ enum Job {
 /// can push; with every buffer in flight the frame is dropped and counted
 /// ([`dropped`](Self::dropped)). While no frame comes the thread still finishes the open
 /// chunk once due.
+///
+/// When the recorder fails (a full disk: see [`RecordError::Stopped`]) the thread stops
+/// writing at once, raises [`stopped`](Self::stopped) and calls the report of
+/// [`spawn_with_report`](Self::spawn_with_report) with the error; from then on `push` only
+/// reads that flag and returns false. The thread keeps returning the buffers still queued
+/// until [`finish`](Self::finish), which returns the error.
 pub struct RecorderThread {
     jobs: Option<SyncSender<Job>>,
     free: Receiver<Box<TelemetryFrame>>,
     dropped: u64,
+    stopped: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<RecordingSummary, RecordError>>>,
 }
 
@@ -36,6 +45,16 @@ impl RecorderThread {
     /// Starts the thread (named `sea-record`) with `capacity` frame buffers (at least 1;
     /// each 8 296 bytes). At 1 kHz, 256 buffers ride out a 256 ms stall.
     pub fn spawn(recorder: Recorder, capacity: usize) -> std::io::Result<Self> {
+        Self::spawn_with_report(recorder, capacity, |_| {})
+    }
+
+    /// [`spawn`](Self::spawn), with `report` called on the recorder thread, once, as soon as
+    /// the recording stopped on an error.
+    pub fn spawn_with_report(
+        recorder: Recorder,
+        capacity: usize,
+        report: impl FnOnce(&RecordError) + Send + 'static,
+    ) -> std::io::Result<Self> {
         let capacity = capacity.max(1);
         let (jobs_tx, jobs_rx) = sync_channel::<Job>(capacity);
         let (free_tx, free_rx) = sync_channel::<Box<TelemetryFrame>>(capacity);
@@ -43,20 +62,35 @@ impl RecorderThread {
             // The channel holds `capacity`: this never fails.
             let _ = free_tx.try_send(Box::new(TelemetryFrame::new(0)));
         }
+        let stopped = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stopped);
         let thread = std::thread::Builder::new()
             .name("sea-record".into())
-            .spawn(move || run(recorder, jobs_rx, free_tx))?;
+            .spawn(move || {
+                let result = run(recorder, &jobs_rx, &free_tx);
+                if let Err(e) = &result {
+                    flag.store(true, Ordering::Release);
+                    report(e);
+                    drain(&jobs_rx, &free_tx);
+                }
+                result
+            })?;
         Ok(Self {
             jobs: Some(jobs_tx),
             free: free_rx,
             dropped: 0,
+            stopped,
             thread: Some(thread),
         })
     }
 
-    /// Queues a copy of `frame`; false (and counted) if no buffer is free or the thread
-    /// stopped on an error ([`finish`](Self::finish) tells which).
+    /// Queues a copy of `frame`; false if the recording stopped on an error
+    /// ([`stopped`](Self::stopped); not counted) or no buffer is free (counted in
+    /// [`dropped`](Self::dropped)).
     pub fn push(&mut self, frame: &TelemetryFrame) -> bool {
+        if self.stopped() {
+            return false;
+        }
         let (Some(jobs), Ok(mut buf)) = (self.jobs.as_ref(), self.free.try_recv()) else {
             self.dropped += 1;
             return false;
@@ -79,9 +113,15 @@ impl RecorderThread {
             .is_some_and(|j| j.try_send(Job::Info(Box::new(*info), now_ns)).is_ok())
     }
 
-    /// Frames dropped by [`push`](Self::push) so far.
+    /// Frames dropped by [`push`](Self::push) so far for want of a free buffer.
     pub fn dropped(&self) -> u64 {
         self.dropped
+    }
+
+    /// Whether the recording stopped on an error ([`finish`](Self::finish) returns it). One
+    /// atomic load: the RT thread may call it.
+    pub fn stopped(&self) -> bool {
+        self.stopped.load(Ordering::Acquire)
     }
 
     /// Writes what is queued, finishes the file and joins the thread.
@@ -105,8 +145,8 @@ impl Drop for RecorderThread {
 
 fn run(
     mut recorder: Recorder,
-    jobs: Receiver<Job>,
-    free: SyncSender<Box<TelemetryFrame>>,
+    jobs: &Receiver<Job>,
+    free: &SyncSender<Box<TelemetryFrame>>,
 ) -> Result<RecordingSummary, RecordError> {
     // Publish time of the last frame and when it arrived: the clock for idle flushes.
     let mut last: Option<(u64, Instant)> = None;
@@ -130,6 +170,22 @@ fn run(
                 std::thread::sleep(POLL);
             }
             Err(TryRecvError::Disconnected) => return recorder.finish(),
+        }
+    }
+}
+
+/// After the recorder stopped: hands the queued buffers back, writing nothing, until the
+/// owner finishes. The thread stays alive so that a push racing the stop never sees a closed
+/// queue (and never frees a buffer on the pushing thread).
+fn drain(jobs: &Receiver<Job>, free: &SyncSender<Box<TelemetryFrame>>) {
+    loop {
+        match jobs.try_recv() {
+            Ok(Job::Frame(frame)) => {
+                let _ = free.try_send(frame);
+            }
+            Ok(Job::Info(..)) => {}
+            Err(TryRecvError::Empty) => std::thread::sleep(POLL),
+            Err(TryRecvError::Disconnected) => return,
         }
     }
 }

@@ -338,3 +338,56 @@ fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file(
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn finding_7_a_recorder_thread_reports_a_full_disk_once_and_stops_taking_frames() {
+    let disk = FullDisk::new(20_000, false);
+    let r = Recorder::create_with(config(), &info(ACTUATORS), T0_NS, disk.opener()).unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut t = crate::RecorderThread::spawn_with_report(r, 64, move |e| {
+        tx.send(e.to_string()).unwrap();
+    })
+    .unwrap();
+    let mut f = TelemetryFrame::new(ACTUATORS);
+    let mut seq = 0;
+    // Push until the thread says it stopped; a frame pushed is written before the next poll,
+    // so the disk fills after a few hundred (bounded: the disk holds far fewer than this).
+    while !t.stopped() {
+        assert!(seq < 1_000_000, "the recording never stopped");
+        fill(&mut f, ACTUATORS, seq);
+        if t.push(&f) {
+            seq += 1;
+        } else {
+            std::thread::yield_now();
+        }
+    }
+    let report = rx.recv().expect("the report came");
+    assert!(
+        report.contains("full-disk.mcap") && report.contains("No space left on device"),
+        "{report}"
+    );
+    let dropped = t.dropped();
+    let writes = disk.writes();
+    for _ in 0..100 {
+        assert!(!t.push(&f), "no frame taken after the stop");
+    }
+    assert_eq!(
+        t.dropped(),
+        dropped,
+        "refused after the stop, not counted as dropped"
+    );
+    let Err(RecordError::Stopped { frames, .. }) = t.finish() else {
+        panic!("finish returns the error");
+    };
+    assert_eq!(disk.writes(), writes, "nothing written after the stop");
+    assert!(rx.try_recv().is_err(), "reported once");
+    assert_eq!(
+        read(&disk.bytes()),
+        (frames, true),
+        "the frames reported are in the file"
+    );
+    assert!(
+        report.contains(&format!("with {frames} frames on disk")),
+        "{report}"
+    );
+}
