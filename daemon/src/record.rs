@@ -7,6 +7,12 @@
 //! lock, no syscall); compression and disk writes happen on the recorder's own thread. When
 //! every buffer is in flight (the disk stalled for longer than the pool covers) frames are
 //! dropped and counted, never waited for.
+//!
+//! A write that fails (a full disk, EIO, a file size limit) stops the recording at once: the
+//! recorder thread logs one line naming the file, the error and the frames on disk, and the
+//! file is left a valid MCAP file up to its last complete chunk (see `sea_record::FileLeft`);
+//! from then on the RT side's push is one atomic load. The loop never waits for the recorder
+//! and goes on as before.
 
 use std::path::Path;
 
@@ -28,11 +34,16 @@ pub struct RecordingSink {
 impl RecordingSink {
     /// Creates `path` (zstd chunks finished every 100 ms, so a crash loses at most that)
     /// with `info` as its first `/sea/info` message, and starts the recorder thread.
+    /// A failed write is logged at once, from the recorder thread.
     pub fn start(path: &Path, info: &DaemonInfo, now_ns: u64) -> Result<Self, String> {
+        ignore_file_size_signal()
+            .map_err(|e| format!("cannot ignore SIGXFSZ for the recording: {e}"))?;
         let recorder = Recorder::create(RecorderConfig::new(path), info, now_ns)
             .map_err(|e| format!("cannot record to {}: {e}", path.display()))?;
-        let thread = RecorderThread::spawn(recorder, RECORD_BUFFERS)
-            .map_err(|e| format!("cannot start the recorder thread: {e}"))?;
+        let thread = RecorderThread::spawn_with_report(recorder, RECORD_BUFFERS, |e| {
+            eprintln!("sead: recording: {e}; the control loop goes on");
+        })
+        .map_err(|e| format!("cannot start the recorder thread: {e}"))?;
         Ok(Self {
             thread: Some(thread),
         })
@@ -61,6 +72,15 @@ impl RecordingSink {
             Err(e) => format!("recording failed: {e} ({dropped} frames dropped)"),
         })
     }
+}
+
+/// Makes a write past the file size limit (RLIMIT_FSIZE, `ulimit -f`) fail with EFBIG, which
+/// stops the recording, instead of killing the daemon with SIGXFSZ (its default action).
+fn ignore_file_size_signal() -> nix::Result<()> {
+    use nix::sys::signal::{SigHandler, Signal, signal};
+    // SAFETY: SIG_IGN installs no handler code; the disposition is process-wide and sead sets
+    // no other for SIGXFSZ.
+    unsafe { signal(Signal::SIGXFSZ, SigHandler::SigIgn) }.map(|_| ())
 }
 
 impl TelemetrySink for RecordingSink {

@@ -88,7 +88,8 @@ pub enum RecordError {
         /// Telemetry frames in complete chunks on disk (all files of the recording): what a
         /// reader finds.
         frames: u64,
-        /// Frames of the chunk that could not be written.
+        /// Frames handed to the recorder that are not in the file: those of the chunk that
+        /// could not be written (and the frame whose write found it so).
         lost: u64,
         /// What the file is now.
         left: FileLeft,
@@ -118,8 +119,8 @@ impl core::fmt::Display for RecordError {
                 left,
             } => write!(
                 f,
-                "writing {} failed: {source}; recording stopped with {frames} frames on disk \
-                 ({lost} of the unfinished chunk lost); {left}",
+                "writing {} failed: {source}; the recording stopped with {frames} frames on \
+                 disk ({lost} lost with the unfinished chunk); {left}",
                 path.display()
             ),
             Self::Mcap { path, source } => write!(f, "writing {}: {source}", path.display()),
@@ -393,13 +394,22 @@ impl Recorder {
     /// and start the next one.
     pub fn write(&mut self, frame: &TelemetryFrame) -> Result<(), RecordError> {
         let t = frame.timestamp_ns;
-        if self.rotation_due(t) {
-            self.rotate(t)?;
+        let ready = if self.rotation_due(t) {
+            self.rotate(t)
         } else if self.chunk_open
             && t.saturating_sub(self.chunk_start_ns) >= self.config.flush_interval_ns
         {
             // The open chunk's first message is due: it goes to disk before this frame.
-            self.flush()?;
+            self.flush()
+        } else {
+            Ok(())
+        };
+        if let Err(mut e) = ready {
+            if let RecordError::Stopped { lost, .. } = &mut e {
+                // This frame is not written either.
+                *lost += 1;
+            }
+            return Err(e);
         }
         encode_telemetry(frame, &mut self.buf);
         let Some(f) = self.file.as_mut() else {

@@ -98,9 +98,15 @@ impl Sink for FullDisk {
     }
 }
 
-fn config() -> RecorderConfig {
+/// Chunks of [`CHUNK_FRAMES`] frames, or (`by_time`) of 37 ms of frames: the chunk then
+/// ends at the write of the frame after it, which is lost with it.
+fn config(by_time: bool) -> RecorderConfig {
     let mut c = RecorderConfig::new("full-disk.mcap");
-    c.flush_frames = CHUNK_FRAMES;
+    if by_time {
+        c.flush_interval_ns = 37 * PERIOD_NS;
+    } else {
+        c.flush_frames = CHUNK_FRAMES;
+    }
     c
 }
 
@@ -131,9 +137,9 @@ struct Outcome {
 
 /// Records [`FRAMES`] frames onto `disk`, then finishes; checks that the error comes from
 /// the very call whose write failed, and that nothing is written after it.
-fn record_onto(disk: &FullDisk) -> Option<Outcome> {
+fn record_onto(disk: &FullDisk, config: RecorderConfig) -> Option<Outcome> {
     let mut r =
-        match Recorder::create_with(config(), &info(ACTUATORS), T0_NS - PERIOD_NS, disk.opener()) {
+        match Recorder::create_with(config, &info(ACTUATORS), T0_NS - PERIOD_NS, disk.opener()) {
             Ok(r) => r,
             Err(error) => {
                 assert_eq!(disk.writes().1, 1, "create: failed on its one write");
@@ -186,9 +192,19 @@ fn record_onto(disk: &FullDisk) -> Option<Outcome> {
 
 #[test]
 fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file() {
+    full_disk_sweep(false, u64::from(CHUNK_FRAMES));
+    full_disk_sweep(true, 37);
+}
+
+/// The recording of [`config`]`(by_time)` (`per_chunk` frames a chunk) on disks of every
+/// size up to more than it needs.
+fn full_disk_sweep(by_time: bool, per_chunk: u64) {
     // The file on a disk with room enough, and where its chunks end.
     let roomy = FullDisk::new(usize::MAX, false);
-    assert!(record_onto(&roomy).is_none(), "no error with room enough");
+    assert!(
+        record_onto(&roomy, config(by_time)).is_none(),
+        "no error with room enough"
+    );
     let whole = roomy.bytes();
     let (frames, footer) = read(&whole);
     assert_eq!((frames, footer), (FRAMES, true));
@@ -200,14 +216,11 @@ fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file(
         .iter()
         .map(|c| (c.chunk_start_offset + c.chunk_length + c.message_index_length) as usize)
         .collect();
-    assert_eq!(
-        chunk_ends.len(),
-        1 + (FRAMES / u64::from(CHUNK_FRAMES)) as usize
-    );
+    assert_eq!(chunk_ends.len(), 1 + FRAMES.div_ceil(per_chunk) as usize);
 
-    // Every 1999th capacity, and around each chunk end (it and its trailer fitting exactly,
+    // Every 2999th capacity, and around each chunk end (it and its trailer fitting exactly,
     // or by one byte too few or too many).
-    let mut capacities: Vec<usize> = (0..whole.len() + 100).step_by(1999).collect();
+    let mut capacities: Vec<usize> = (0..whole.len() + 100).step_by(2999).collect();
     for &end in &chunk_ends {
         for c in [
             end - 1,
@@ -220,7 +233,10 @@ fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file(
         }
     }
     capacities.push(whole.len() - 1);
-    let dir = std::env::temp_dir().join(format!("sea-record-finding7-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!(
+        "sea-record-finding7-{}-{by_time}",
+        std::process::id()
+    ));
     std::fs::create_dir_all(&dir).unwrap();
     let mut for_python = Vec::new();
     let (mut closed, mut truncated, mut empty) = (0, 0, 0);
@@ -228,10 +244,11 @@ fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file(
         for &capacity in &capacities {
             let disk = FullDisk::new(capacity, cow);
             let what = format!(
-                "capacity {capacity}{}",
+                "{} a chunk, capacity {capacity}{}",
+                if by_time { "37 ms" } else { "50 frames" },
                 if cow { " (copy-on-write)" } else { "" }
             );
-            let Some(out) = record_onto(&disk) else {
+            let Some(out) = record_onto(&disk, config(by_time)) else {
                 assert!(
                     capacity >= whole.len(),
                     "{what}: no error, yet less room than the file"
@@ -263,7 +280,7 @@ fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file(
                 "{what}: every frame accounted for"
             );
             assert!(
-                *lost <= u64::from(CHUNK_FRAMES),
+                *lost <= per_chunk + u64::from(by_time),
                 "{what}: at most one chunk lost"
             );
             assert!(out.bytes.len() <= capacity, "{what}");
@@ -311,7 +328,8 @@ fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file(
         }
     }
     eprintln!(
-        "{} capacities × 2: {closed} closed, {truncated} truncated, {empty} empty",
+        "{per_chunk} frames a chunk: {} capacities × 2: {closed} closed, {truncated} \
+         truncated, {empty} empty",
         capacities.len()
     );
     assert!(
@@ -342,7 +360,7 @@ fn finding_7_a_full_disk_stops_the_recording_at_once_and_leaves_a_readable_file(
 #[test]
 fn finding_7_a_recorder_thread_reports_a_full_disk_once_and_stops_taking_frames() {
     let disk = FullDisk::new(20_000, false);
-    let r = Recorder::create_with(config(), &info(ACTUATORS), T0_NS, disk.opener()).unwrap();
+    let r = Recorder::create_with(config(false), &info(ACTUATORS), T0_NS, disk.opener()).unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     let mut t = crate::RecorderThread::spawn_with_report(r, 64, move |e| {
         tx.send(e.to_string()).unwrap();
