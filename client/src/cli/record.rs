@@ -8,12 +8,17 @@
 //! ([`RecorderThread`]), so it keeps up at 1 kHz on an idle machine; the cycles it missed
 //! (gaps in the frames' cycle numbers) and the frames its writer had no buffer for are
 //! counted and reported, never hidden.
+//!
+//! A write that fails (a full disk: ENOSPC; EIO; a file size limit: EFBIG, with SIGXFSZ
+//! ignored) ends the command at once with exit status 1 and a message naming the file, the
+//! error and the frames on disk; the file is left a valid MCAP file up to its last complete
+//! chunk (see `sea_record::FileLeft`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use sea_record::{Recorder, RecorderConfig, RecorderThread, Rotation};
+use sea_record::{RecordError, Recorder, RecorderConfig, RecorderThread, Rotation};
 use serde_json::json;
 
 use super::common::{CliError, InstanceArgs, StopSignal, finish, monotonic_ns, print_json};
@@ -45,8 +50,19 @@ pub struct Args {
 /// Frame buffers of the writer thread: at 1 kHz, 1 s of stall (8.3 MB).
 const WRITER_BUFFERS: usize = 1000;
 
+/// Makes a write past the file size limit (RLIMIT_FSIZE, `ulimit -f`) fail with EFBIG, which
+/// stops the recording with a message, instead of killing `sea` with SIGXFSZ.
+fn ignore_file_size_signal() -> Result<(), CliError> {
+    use nix::sys::signal::{SigHandler, Signal, signal};
+    // SAFETY: SIG_IGN installs no handler code; `sea` sets no other disposition for SIGXFSZ.
+    unsafe { signal(Signal::SIGXFSZ, SigHandler::SigIgn) }
+        .map(|_| ())
+        .map_err(|e| CliError::Failed(format!("cannot ignore SIGXFSZ: {e}")))
+}
+
 fn record(args: &Args) -> Result<(), CliError> {
     let stop = StopSignal::install()?;
+    ignore_file_size_signal()?;
     let duration = duration_arg("--duration", args.duration)?;
     let rotate = duration_arg("--rotate-s", args.rotate_s)?;
     let mut client = args.instance.connect()?;
@@ -74,7 +90,8 @@ fn record(args: &Args) -> Result<(), CliError> {
     let mut last: Option<u64> = None;
     let mut restarts = 0u64;
     let outcome = loop {
-        if stop.raised() || duration.is_some_and(|d| start.elapsed() >= d) {
+        // A write failed: finish() below returns why.
+        if writer.stopped() || stop.raised() || duration.is_some_and(|d| start.elapsed() >= d) {
             break Ok(());
         }
         if let Err(e) = client.wait_cycle(Duration::from_millis(100)) {
@@ -101,9 +118,13 @@ fn record(args: &Args) -> Result<(), CliError> {
         }
     };
     let dropped = writer.dropped();
-    let summary = writer
-        .finish()
-        .map_err(|e| CliError::Failed(format!("recording {}: {e}", args.out.display())))?;
+    let summary = writer.finish().map_err(|e| {
+        CliError::Failed(match e {
+            // Names the file already.
+            RecordError::Stopped { .. } => e.to_string(),
+            _ => format!("recording to {}: {e}", args.out.display()),
+        })
+    })?;
     outcome?;
     let files: Vec<String> = summary
         .files
