@@ -31,7 +31,7 @@ pub struct Args {
     pub pacing: Option<Pacing>,
     /// Inject a fault, e.g. node=1,at=2s,kind=drop-tpdo,for=100ms (kinds: drop-tpdo,
     /// delay-tpdo, freeze-sensor, sensor-out-of-range, drive-fault, heartbeat-stop, garbage,
-    /// flood); repeatable.
+    /// flood, reboot — `for` its boot time —, stall); repeatable.
     #[arg(long = "fault", value_name = "SPEC", value_parser = parse_fault)]
     pub faults: Vec<FaultSpec>,
     /// These actuators push one shared load (the first one's); comma-separated, repeatable.
