@@ -465,7 +465,7 @@ mod tests {
         // CAN_ERR_BUSOFF, as a controller driver sends it.
         let bus_off = kernel_frame(CAN_ERR_FLAG | 0x040, 8, 0, &[0; 8]);
         assert_eq!(decoded(&bus_off, CAN_MTU, &mut status), None);
-        assert_eq!(status.state, BusState::BusOff);
+        assert_eq!(status.state, crate::BusState::BusOff);
         assert_eq!((status.error_frames, status.skipped_frames), (1, 0));
     }
 
