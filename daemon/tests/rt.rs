@@ -12,7 +12,7 @@ use sea_protocol::reference_node as rn;
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::control::{ControlResult, Gains};
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
-use sea_protocol::shm::telemetry::{ActuatorState, BringUpPhase, FaultFlags};
+use sea_protocol::shm::telemetry::{ActuatorState, BringUpPhase, BusHealth, FaultFlags};
 use sea_sim::{FaultKind, FaultSpec};
 use sead::ports::{ReleaseReason, RtCommand, RtReply};
 use sead::rt::drive::{BringUpError, Phase};
@@ -688,4 +688,78 @@ fn finding_4_a_refused_clear_names_what_it_waits_for() {
     });
     assert_eq!(r, RtReply::Done { request_id: 2 });
     h.run_until(100, |h| h.core.supervisor_state(0) == Some(State::Ready));
+}
+
+/// Issue 13 finding 12: telemetry's timing fields are this cycle's, not the previous one's.
+#[test]
+fn finding_12_telemetry_reports_this_cycles_timing() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    for _ in 0..5 {
+        h.cycle();
+        let frame = h.core.telemetry_frame().timing;
+        let timing = h.core.timing();
+        assert!(timing.compute_ns > 0);
+        assert_eq!(frame.compute_ns, timing.compute_ns);
+        assert_eq!(frame.compute_max_ns, timing.compute_max_ns);
+        assert_eq!(frame.cycle, timing.cycles);
+    }
+}
+
+/// Issue 13 findings 12 and 4 over the loopback bus: commands the bus refuses are counted
+/// (`dropped_commands`); a bus that takes nothing for 3 cycles is bus-off (BUS_ERROR, the
+/// drive disabled — and its own watchdog faults it); once frames flow again its drive is
+/// configured again from the NMT reset by itself, and a clear then succeeds.
+#[test]
+fn finding_4_a_bus_that_comes_back_is_brought_up_again() {
+    let mut h = Harness::example("sim-robot.toml");
+    h.bring_up();
+    h.enable(0);
+    for _ in 0..20 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(100.0))]);
+        h.cycle();
+    }
+    let injector = h.core.bus(0).unwrap().inner().fault_injector();
+    let before = h.tele(0);
+    // Two cycles of a full transmit queue: counted, not yet a bus fault.
+    injector.set_tx_queue_full(true);
+    h.run(2);
+    let t = h.tele(0);
+    assert_eq!(t.dropped_commands, before.dropped_commands + 2, "one RPDO a cycle");
+    assert_eq!(t.faults & FaultFlags::BUS_ERROR, 0);
+    // Nothing gets out for longer: bus-off.
+    h.run(3);
+    let t = h.tele(0);
+    assert!(h.faults(0).contains(FaultFlags::BUS_ERROR), "{:#x}", t.faults);
+    assert_eq!(t.bus_health, BusHealth::BusOff.raw());
+    assert_eq!(t.state(), Some(ActuatorState::Fault));
+    // Meanwhile the drive, hearing nothing, faults by itself.
+    h.run(150);
+    let drive = h.emulators[0].node(1).unwrap().snapshot();
+    assert_eq!(drive.drive_state, DriveState::Fault, "the drive's own watchdog");
+    assert!(h.tele(0).active_faults & FaultFlags::BUS_ERROR != 0);
+    // The queue drains: frames flow, the drive is configured again (one more bring-up,
+    // from the NMT reset), then a clear succeeds.
+    let bring_ups = h.tele(0).bring_ups;
+    let from = h.cycles;
+    injector.set_tx_queue_full(false);
+    h.run_until(500, |h| h.tele(0).bring_up_phase == BringUpPhase::Up.raw());
+    let t = h.tele(0);
+    assert_eq!(t.bring_ups, bring_ups + 1);
+    assert_eq!(t.bus_health, BusHealth::Ok.raw());
+    assert!(
+        h.frames_since(0, from)
+            .iter()
+            .any(|f| f.id().raw() == 0x000 && f.data() == [0x81, 0x01]),
+        "NMT reset node 1"
+    );
+    assert_eq!(h.core.bus_counters(0).unwrap().recoveries, 1);
+    h.run(3);
+    let r = h.command(RtCommand::ClearFaults {
+        request_id: 9,
+        actuators: em(),
+    });
+    assert_eq!(r, RtReply::Done { request_id: 9 });
+    h.run_until(200, |h| h.core.supervisor_state(0) == Some(State::Ready));
+    assert_eq!(h.tele(0).faults, 0);
 }

@@ -499,13 +499,13 @@ mod tests {
             assert_eq!(ControlRequestKind::from_raw(k.raw()), Some(k));
         }
         assert_eq!(ControlRequestKind::from_raw(0), None);
-        for raw in 0..=11 {
+        for raw in 0..=12 {
             assert_eq!(
                 ControlResult::from_raw(raw).map(ControlResult::raw),
                 Some(raw)
             );
         }
-        assert_eq!(ControlResult::from_raw(12), None);
+        assert_eq!(ControlResult::from_raw(13), None);
         let req = ControlRequest::new(ControlRequestKind::Claim, 7, 99, ActuatorMask::first(1));
         let resp = ControlResponse::new(&req, ControlResult::VersionMismatch, DaemonInfo::EMPTY);
         assert_eq!(resp.request_id, 99);
