@@ -725,25 +725,39 @@ fn finding_4_a_bus_that_comes_back_is_brought_up_again() {
     injector.set_tx_queue_full(true);
     h.run(2);
     let t = h.tele(0);
-    assert_eq!(t.dropped_commands, before.dropped_commands + 2, "one RPDO a cycle");
+    assert_eq!(
+        t.dropped_commands,
+        before.dropped_commands + 2,
+        "one RPDO a cycle"
+    );
     assert_eq!(t.faults & FaultFlags::BUS_ERROR, 0);
     // Nothing gets out for longer: bus-off.
     h.run(3);
     let t = h.tele(0);
-    assert!(h.faults(0).contains(FaultFlags::BUS_ERROR), "{:#x}", t.faults);
+    assert!(
+        h.faults(0).contains(FaultFlags::BUS_ERROR),
+        "{:#x}",
+        t.faults
+    );
     assert_eq!(t.bus_health, BusHealth::BusOff.raw());
     assert_eq!(t.state(), Some(ActuatorState::Fault));
     // Meanwhile the drive, hearing nothing, faults by itself.
     h.run(150);
     let drive = h.emulators[0].node(1).unwrap().snapshot();
-    assert_eq!(drive.drive_state, DriveState::Fault, "the drive's own watchdog");
+    assert_eq!(
+        drive.drive_state,
+        DriveState::Fault,
+        "the drive's own watchdog"
+    );
     assert!(h.tele(0).active_faults & FaultFlags::BUS_ERROR != 0);
     // The queue drains: frames flow, the drive is configured again (one more bring-up,
     // from the NMT reset), then a clear succeeds.
     let bring_ups = h.tele(0).bring_ups;
     let from = h.cycles;
     injector.set_tx_queue_full(false);
-    h.run_until(500, |h| h.tele(0).bring_up_phase == BringUpPhase::Up.raw());
+    h.run_until(500, |h| {
+        h.tele(0).bring_ups > bring_ups && h.tele(0).bring_up_phase == BringUpPhase::Up.raw()
+    });
     let t = h.tele(0);
     assert_eq!(t.bring_ups, bring_ups + 1);
     assert_eq!(t.bus_health, BusHealth::Ok.raw());

@@ -191,18 +191,22 @@ impl<B: CanBus> BusRt<B> {
     }
 
     /// The bus's health after this cycle's sends and receives. Evidence first: a bus that
-    /// delivered a frame this cycle is on the bus, whatever an error frame claimed (an
-    /// error frame can be forged by any local process with a raw socket, and a real
-    /// bus-off controller receives nothing). Bus-off: the controller said so, or the SYNC
-    /// could not be queued, and nothing arrived. Down: the kernel said so and nothing got
-    /// through since. Error-warning or -passive (or a bus-off report contradicted by
-    /// arriving frames) is degraded: frames flow, the timeouts watch for losses.
+    /// takes our frames and delivers others' is on the bus, whatever an error frame claimed
+    /// (an error frame can be forged by any local process with a raw socket, and a real
+    /// bus-off controller receives nothing). Bus-off: for [`BUS_OFF_CYCLES`] cycles in a
+    /// row the SYNC could not be queued, or the controller said bus-off and nothing
+    /// arrived. Down: the kernel said so and nothing got through since. Error-warning or
+    /// -passive (or a bus-off report contradicted by arriving frames) is degraded: frames
+    /// flow, the timeouts watch for losses.
     fn judge(&mut self) -> BusHealth {
         if self.received > 0 {
             self.down = false;
         }
         let state = self.bus.status().state;
-        self.off_cycles = if self.received == 0 && (self.blocked || state == BusState::BusOff) {
+        // Nothing gets out (the SYNC was refused), or the controller says bus-off and
+        // nothing comes in: either, for BUS_OFF_CYCLES in a row.
+        let silent_off = state == BusState::BusOff && self.received == 0;
+        self.off_cycles = if self.blocked || silent_off {
             self.off_cycles.saturating_add(1)
         } else {
             0
@@ -1042,7 +1046,10 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             setpoint_age,
             drive_fault,
             bus_ok,
-            emcy: a.emcy,
+            // A drive that booted has no error pending (CiA 301: its error register starts
+            // at 0), though it sends no EMCY 0x0000 to say so: the EMCY it sent before (its
+            // lost-master watchdog's, say) is no cause any more.
+            emcy: if a.observed.booted { Some(0) } else { a.emcy },
         });
         if out_sv.reset_law {
             a.law.reset();
