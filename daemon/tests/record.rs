@@ -34,16 +34,7 @@ const POLL: Duration = Duration::from_millis(20);
 /// The machine-wide `sead --sim` slot the CLI's tests use too (client/tests/common): one
 /// such daemon at a time, as their SCHED_FIFO threads starve each other on two cores.
 fn serial_slot() -> File {
-    let path = std::env::temp_dir().join("sea-client-tests-sead-sim.lock");
-    let f = File::options()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .unwrap_or_else(|e| panic!("open {}: {e}", path.display()));
-    f.lock()
-        .unwrap_or_else(|e| panic!("lock {}: {e}", path.display()));
-    f
+    oracle::lock::hold(&std::env::temp_dir().join("sea-client-tests-sead-sim.lock"))
 }
 
 /// `sead --sim --record`, its stderr read line by line.

@@ -8,6 +8,9 @@
 
 #![allow(dead_code)] // Each test binary uses a different part.
 
+#[path = "lock.rs"]
+pub mod lock;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -41,15 +44,7 @@ fn run(command: &mut Command, what: &str) {
 /// time wait for each other on a lock file).
 pub fn python() -> PathBuf {
     let venv = target_dir().join("py-mcap");
-    let lock_path = target_dir().join("py-mcap.lock");
-    let lock = std::fs::File::options()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lock_path)
-        .unwrap_or_else(|e| panic!("open {}: {e}", lock_path.display()));
-    lock.lock()
-        .unwrap_or_else(|e| panic!("lock {}: {e}", lock_path.display()));
+    let _lock = lock::hold(&target_dir().join("py-mcap.lock"));
     let python = venv.join("bin/python");
     let marker = venv.join("sea-installed");
     let wanted = PACKAGES.join(" ");
