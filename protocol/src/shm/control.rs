@@ -1,9 +1,16 @@
 //! `sea/<instance>/control` (request-response, client → daemon → client): claim and
 //! release actuators (one owner each), enable, disable, clear faults, set gains, get info.
+//!
+//! A client's first claim agrees on its claim key (X25519 public keys in the request and
+//! the response, [`super::auth`]); every later request of the claim holder carries a MAC
+//! under that key and a `request_id` above its previous one, and the daemon's answers to
+//! them carry one too. A request naming an owner's client id without its key is refused
+//! with [`ControlResult::BadCredential`].
 
 #[cfg(feature = "iceoryx2")]
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
+use super::auth::{ClaimKey, REQUEST_LABEL, RESPONSE_LABEL, SipHasher24};
 use super::{ActuatorMask, CONTRACT_VERSION, FixedName, FixedPath, MAX_ACTUATORS};
 
 /// What a request asks (stored as `u32` in [`ControlRequest::kind`]).
@@ -168,7 +175,10 @@ impl Gains {
     }
 }
 
-/// A control request (72 bytes).
+/// Bytes of an X25519 public key.
+pub const PUBLIC_KEY_LEN: usize = 32;
+
+/// A control request (112 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -177,9 +187,12 @@ pub struct ControlRequest {
     pub version: u32,
     /// [`ControlRequestKind`] as `u32`.
     pub kind: u32,
-    /// The client's id (non-zero; the same it writes into its setpoint frames).
+    /// The client's id (non-zero; the same it writes into its setpoint frames). Not a
+    /// credential: telemetry shows it to everyone.
     pub client_id: u64,
-    /// Chosen by the client, echoed in the response.
+    /// Chosen by the client, echoed in the response; strictly increasing over the signed
+    /// requests of one claim (a signed request whose id is not above the last one accepted
+    /// is a replay, refused).
     pub request_id: u64,
     /// The actuators concerned.
     pub actuators: ActuatorMask,
@@ -189,6 +202,12 @@ pub struct ControlRequest {
     pub reserved: u32,
     /// The gains for [`ControlRequestKind::SetGains`] (zero otherwise).
     pub gains: Gains,
+    /// For a [`Claim`](ControlRequestKind::Claim) by a client that holds no claim yet: its
+    /// X25519 public key (the daemon answers with its own, [`super::auth`]); zero otherwise.
+    pub public_key: [u8; PUBLIC_KEY_LEN],
+    /// For a client that holds a claim: SipHash-2-4 of this request under its claim key
+    /// ([`sign`](Self::sign)); zero otherwise.
+    pub mac: u64,
 }
 
 /// The result of a request (stored as `u32` in [`ControlResponse::result`]).
@@ -218,6 +237,39 @@ pub enum ControlResult {
     ReservedNotZero = 10,
     /// 11: `client_id` is zero.
     NoClientId = 11,
+    /// 12: the request needs the claim key of `client_id` and does not prove it: no or a
+    /// wrong MAC, a replayed `request_id`, or a first claim without a usable public key
+    /// (`detail` = [`CredentialRejection`]).
+    BadCredential = 12,
+}
+
+/// Why a request's credential was refused ([`ControlResponse::detail`] of
+/// [`ControlResult::BadCredential`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CredentialRejection {
+    /// 1: the client holds a claim and the MAC does not verify under its key (or is missing).
+    WrongMac = 1,
+    /// 2: the MAC verifies but `request_id` is not above the last one accepted: a copy.
+    Replayed = 2,
+    /// 3: a first claim whose public key is missing or unusable (a low-order point).
+    NoPublicKey = 3,
+}
+
+impl CredentialRejection {
+    /// The rejection for a stored value, or `None`.
+    pub const fn from_raw(raw: u32) -> Option<Self> {
+        match raw {
+            1 => Some(Self::WrongMac),
+            2 => Some(Self::Replayed),
+            3 => Some(Self::NoPublicKey),
+            _ => None,
+        }
+    }
+
+    /// The stored value.
+    pub const fn raw(self) -> u32 {
+        self as u32
+    }
 }
 
 impl ControlResult {
@@ -236,6 +288,7 @@ impl ControlResult {
             9 => Some(Self::EmptyMask),
             10 => Some(Self::ReservedNotZero),
             11 => Some(Self::NoClientId),
+            12 => Some(Self::BadCredential),
             _ => None,
         }
     }
@@ -278,7 +331,7 @@ pub struct DaemonInfo {
     pub robot_file: FixedPath,
 }
 
-/// A control response (3 240 bytes).
+/// A control response (3 280 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -301,6 +354,14 @@ pub struct ControlResponse {
     pub reserved: u32,
     /// The daemon.
     pub info: DaemonInfo,
+    /// Answering a first claim that succeeded: the daemon's X25519 public key for this
+    /// claim ([`super::auth`]); zero otherwise.
+    pub public_key: [u8; PUBLIC_KEY_LEN],
+    /// Answering a request whose credential the daemon accepted (a signed request, or a
+    /// first claim that succeeded): SipHash-2-4 of this response under the claim key
+    /// ([`sign`](Self::sign)), so the client knows the answer is the daemon's and, for a
+    /// first claim, that both sides hold the same key; zero otherwise.
+    pub mac: u64,
 }
 
 /// [`ControlResponse::actuator`] when the result concerns no single actuator.
@@ -328,7 +389,39 @@ impl ControlRequest {
                 kd: 0.0,
                 feedforward: 0.0,
             },
+            public_key: [0; PUBLIC_KEY_LEN],
+            mac: 0,
         }
+    }
+
+    /// The MAC of this request under `key`: SipHash-2-4 of a label and every field but
+    /// `mac` as words (`version` | `kind` << 32, `client_id`, `request_id`, `actuators`,
+    /// `client_pid` | `reserved` << 32, the four gains as IEEE 754 bits, the public key as
+    /// four little-endian words).
+    pub fn mac_with(&self, key: &ClaimKey) -> u64 {
+        let mut h = SipHasher24::new(key);
+        h.write_u64(REQUEST_LABEL);
+        h.write_u64(u64::from(self.version) | (u64::from(self.kind) << 32));
+        h.write_u64(self.client_id);
+        h.write_u64(self.request_id);
+        h.write_u64(self.actuators.bits);
+        h.write_u64(u64::from(self.client_pid) | (u64::from(self.reserved) << 32));
+        h.write_u64(self.gains.kp.to_bits());
+        h.write_u64(self.gains.ki.to_bits());
+        h.write_u64(self.gains.kd.to_bits());
+        h.write_u64(self.gains.feedforward.to_bits());
+        h.write(&self.public_key);
+        h.finish()
+    }
+
+    /// Sets [`mac`](Self::mac) for `key` (after every other field is final).
+    pub fn sign(&mut self, key: &ClaimKey) {
+        self.mac = self.mac_with(key);
+    }
+
+    /// Whether [`mac`](Self::mac) is this request's MAC under `key`.
+    pub fn verify(&self, key: &ClaimKey) -> bool {
+        self.mac_with(key) == self.mac
     }
 
     /// Checks what does not depend on the daemon's state, for a daemon serving
@@ -394,7 +487,35 @@ impl ControlResponse {
             },
             reserved: 0,
             info,
+            public_key: [0; PUBLIC_KEY_LEN],
+            mac: 0,
         }
+    }
+
+    /// The MAC of this response under `key`: SipHash-2-4 of a label and the header words
+    /// (`version` | `result` << 32, `request_id`, `owner_client_id`, `owner_pid` | `actuator`
+    /// << 32, `detail` | `reserved` << 32) and the public key. `info` is not covered: it is
+    /// public, and the same for every client.
+    pub fn mac_with(&self, key: &ClaimKey) -> u64 {
+        let mut h = SipHasher24::new(key);
+        h.write_u64(RESPONSE_LABEL);
+        h.write_u64(u64::from(self.version) | (u64::from(self.result) << 32));
+        h.write_u64(self.request_id);
+        h.write_u64(self.owner_client_id);
+        h.write_u64(u64::from(self.owner_pid) | (u64::from(self.actuator) << 32));
+        h.write_u64(u64::from(self.detail) | (u64::from(self.reserved) << 32));
+        h.write(&self.public_key);
+        h.finish()
+    }
+
+    /// Sets [`mac`](Self::mac) for `key` (after every other field is final).
+    pub fn sign(&mut self, key: &ClaimKey) {
+        self.mac = self.mac_with(key);
+    }
+
+    /// Whether [`mac`](Self::mac) is this response's MAC under `key`.
+    pub fn verify(&self, key: &ClaimKey) -> bool {
+        self.mac_with(key) == self.mac
     }
 
     /// The result, if the stored value is valid.
@@ -492,17 +613,70 @@ mod tests {
             assert_eq!(ControlRequestKind::from_raw(k.raw()), Some(k));
         }
         assert_eq!(ControlRequestKind::from_raw(0), None);
-        for raw in 0..=11 {
+        for raw in 0..=12 {
             assert_eq!(
                 ControlResult::from_raw(raw).map(ControlResult::raw),
                 Some(raw)
             );
         }
-        assert_eq!(ControlResult::from_raw(12), None);
+        assert_eq!(ControlResult::from_raw(13), None);
+        for raw in 1..=3 {
+            assert_eq!(
+                CredentialRejection::from_raw(raw).map(CredentialRejection::raw),
+                Some(raw)
+            );
+        }
+        assert_eq!(CredentialRejection::from_raw(0), None);
+        assert_eq!(CredentialRejection::from_raw(4), None);
         let req = ControlRequest::new(ControlRequestKind::Claim, 7, 99, ActuatorMask::first(1));
         let resp = ControlResponse::new(&req, ControlResult::VersionMismatch, DaemonInfo::EMPTY);
         assert_eq!(resp.request_id, 99);
         assert_eq!(resp.detail, CONTRACT_VERSION);
         assert_eq!(resp.result(), Some(ControlResult::VersionMismatch));
+    }
+
+    #[test]
+    fn requests_and_responses_are_signed_over_every_field_that_matters() {
+        let key = ClaimKey::from_words(3, 4);
+        let other = ClaimKey::from_words(3, 5);
+        let mut r = ControlRequest::new(ControlRequestKind::SetGains, 7, 9, ActuatorMask::first(2));
+        r.client_pid = 1234;
+        r.gains.kp = 1.5;
+        r.public_key[31] = 1;
+        r.sign(&key);
+        assert!(r.verify(&key) && !r.verify(&other));
+        let mut changed = [r; 10];
+        changed[0].version += 1;
+        changed[1].kind = ControlRequestKind::Release.raw();
+        changed[2].client_id += 1;
+        changed[3].request_id += 1;
+        changed[4].actuators = ActuatorMask::first(3);
+        changed[5].client_pid += 1;
+        changed[6].reserved = 1;
+        changed[7].gains.feedforward = 1.0;
+        changed[8].public_key[0] = 1;
+        changed[9].mac ^= 1;
+        for (i, c) in changed.iter().enumerate() {
+            assert!(!c.verify(&key), "request change {i} still verifies");
+        }
+
+        let mut resp = ControlResponse::new(&r, ControlResult::Ok, DaemonInfo::EMPTY);
+        resp.public_key[0] = 9;
+        resp.sign(&key);
+        assert!(resp.verify(&key) && !resp.verify(&other));
+        let mut changed = [resp; 8];
+        changed[0].result = ControlResult::Faulted.raw();
+        changed[1].request_id += 1;
+        changed[2].owner_client_id = 1;
+        changed[3].owner_pid = 1;
+        changed[4].actuator = 0;
+        changed[5].detail = 1;
+        changed[6].public_key[31] = 1;
+        changed[7].mac ^= 1;
+        for (i, c) in changed.iter().enumerate() {
+            assert!(!c.verify(&key), "response change {i} still verifies");
+        }
+        // A request's tag is no response's tag (labelled apart).
+        assert_ne!(r.mac_with(&key), resp.mac_with(&key));
     }
 }

@@ -25,7 +25,7 @@ fn sizes_and_alignments() {
     );
     assert_eq!(
         (size_of::<SetpointFrame>(), align_of::<SetpointFrame>()),
-        (3112, 8)
+        (3120, 8)
     );
     assert_eq!((size_of::<LoopTiming>(), align_of::<LoopTiming>()), (72, 8));
     assert_eq!(
@@ -42,7 +42,7 @@ fn sizes_and_alignments() {
     assert_eq!((size_of::<Gains>(), align_of::<Gains>()), (32, 8));
     assert_eq!(
         (size_of::<ControlRequest>(), align_of::<ControlRequest>()),
-        (72, 8)
+        (112, 8)
     );
     assert_eq!(
         (size_of::<DaemonInfo>(), align_of::<DaemonInfo>()),
@@ -50,7 +50,7 @@ fn sizes_and_alignments() {
     );
     assert_eq!(
         (size_of::<ControlResponse>(), align_of::<ControlResponse>()),
-        (3240, 8)
+        (3280, 8)
     );
 }
 
@@ -69,8 +69,9 @@ fn setpoint_offsets_have_no_padding() {
     assert_eq!(offset_of!(SetpointFrame, sequence), 16);
     assert_eq!(offset_of!(SetpointFrame, timestamp_ns), 24);
     assert_eq!(offset_of!(SetpointFrame, mask), 32);
-    assert_eq!(offset_of!(SetpointFrame, actuators), 40);
-    assert_eq!(40 + MAX_ACTUATORS * 48, size_of::<SetpointFrame>());
+    assert_eq!(offset_of!(SetpointFrame, mac), 40);
+    assert_eq!(offset_of!(SetpointFrame, actuators), 48);
+    assert_eq!(48 + MAX_ACTUATORS * 48, size_of::<SetpointFrame>());
 }
 
 #[test]
@@ -116,6 +117,9 @@ fn control_offsets_have_no_padding() {
     assert_eq!(offset_of!(ControlRequest, client_pid), 32);
     assert_eq!(offset_of!(ControlRequest, reserved), 36);
     assert_eq!(offset_of!(ControlRequest, gains), 40);
+    assert_eq!(offset_of!(ControlRequest, public_key), 72);
+    assert_eq!(offset_of!(ControlRequest, mac), 104);
+    assert_eq!(104 + 8, size_of::<ControlRequest>());
     assert_eq!(offset_of!(DaemonInfo, period_ns), 8);
     assert_eq!(offset_of!(DaemonInfo, daemon_epoch), 16);
     assert_eq!(offset_of!(DaemonInfo, daemon_pid), 24);
@@ -134,6 +138,9 @@ fn control_offsets_have_no_padding() {
     assert_eq!(offset_of!(ControlResponse, detail), 32);
     assert_eq!(offset_of!(ControlResponse, reserved), 36);
     assert_eq!(offset_of!(ControlResponse, info), 40);
+    assert_eq!(offset_of!(ControlResponse, public_key), 40 + 3200);
+    assert_eq!(offset_of!(ControlResponse, mac), 3240 + 32);
+    assert_eq!(3272 + 8, size_of::<ControlResponse>());
 }
 
 /// Any bit pattern is a valid value of every contract type (no bool, no enum, no
@@ -154,6 +161,9 @@ fn any_bytes_are_safe_to_read() {
         let sp: SetpointFrame = from_bytes(fill);
         // No fill pattern is the current version: the daemon refuses the frame.
         assert!(sp.check_header(64).is_err());
+        // The MAC check reads every byte of a frame and a request as plain data too.
+        let key = super::auth::ClaimKey::from_words(1, 2);
+        assert!(!sp.verify(&key), "no fill pattern carries this key's MAC");
         for a in &sp.actuators {
             let _ = a.validate(&super::setpoint::SetpointBounds {
                 force_max: 1.0,
@@ -170,7 +180,9 @@ fn any_bytes_are_safe_to_read() {
         }
         let req: ControlRequest = from_bytes(fill);
         assert!(req.check(64).is_err());
+        assert!(!req.verify(&key));
         let resp: ControlResponse = from_bytes(fill);
+        assert!(!resp.verify(&key));
         let _ = resp.result();
         for n in &resp.info.actuator_names {
             assert!(fill == b'x' || n.as_str().is_err());

@@ -9,6 +9,7 @@
 //!
 //! With the `iceoryx2` feature every type derives iceoryx2's `ZeroCopySend`.
 
+pub mod auth;
 pub mod control;
 pub mod names;
 pub mod setpoint;

@@ -9,6 +9,7 @@
 #[cfg(feature = "iceoryx2")]
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
+use super::auth::{ClaimKey, SETPOINT_LABEL, SipHasher24};
 use super::{ActuatorMask, CONTRACT_VERSION, MAX_ACTUATORS};
 
 /// What an actuator's setpoint asks for (stored as `u32` in [`ActuatorSetpoint::mode`]).
@@ -60,7 +61,7 @@ pub struct ActuatorSetpoint {
     pub reserved: u32,
 }
 
-/// The setpoint frame (3 112 bytes).
+/// The setpoint frame (3 120 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -71,12 +72,17 @@ pub struct SetpointFrame {
     pub reserved: u32,
     /// The writing client's id (the one it claimed its actuators with; non-zero).
     pub client_id: u64,
-    /// Incremented by the client for every frame it publishes.
+    /// Incremented by the client for every frame it publishes (from 1): the daemon applies a
+    /// frame only if its sequence is above every one it accepted under the same claim key.
     pub sequence: u64,
     /// When the client wrote the frame, CLOCK_MONOTONIC ns.
     pub timestamp_ns: u64,
     /// Which entries of `actuators` this frame sets; the others are not touched.
     pub mask: ActuatorMask,
+    /// SipHash-2-4 under the writer's claim key of the header and the entries the mask
+    /// names ([`sign`](Self::sign)); the daemon applies nothing for an owned actuator unless
+    /// it verifies with the owner's key (issue 13 finding 2, [`super::auth`]).
+    pub mac: u64,
     /// Per actuator index (the daemon's configuration order).
     pub actuators: [ActuatorSetpoint; MAX_ACTUATORS],
 }
@@ -289,8 +295,52 @@ impl SetpointFrame {
             sequence: 0,
             timestamp_ns: 0,
             mask: ActuatorMask::EMPTY,
+            mac: 0,
             actuators: [ActuatorSetpoint::OFF; MAX_ACTUATORS],
         }
+    }
+
+    /// The MAC of this frame under `key`: SipHash-2-4 of a label, the header words
+    /// (`version` | `reserved` << 32, `client_id`, `sequence`, `timestamp_ns`, `mask`) and,
+    /// in index order, the six words of each entry the mask names (`force_ff`, `kp`, `kd`,
+    /// `position`, `velocity` as IEEE 754 bits, `mode` | `reserved` << 32). Entries outside
+    /// the mask are not covered (the daemon does not read them). RT-safe: no allocation, at
+    /// most 6 + 6·64 words.
+    pub fn mac_with(&self, key: &ClaimKey) -> u64 {
+        let mut h = SipHasher24::new(key);
+        h.write_u64(SETPOINT_LABEL);
+        h.write_u64(u64::from(self.version) | (u64::from(self.reserved) << 32));
+        h.write_u64(self.client_id);
+        h.write_u64(self.sequence);
+        h.write_u64(self.timestamp_ns);
+        h.write_u64(self.mask.bits);
+        let mut bits = self.mask.bits;
+        for _ in 0..MAX_ACTUATORS {
+            if bits == 0 {
+                break;
+            }
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if let Some(a) = self.actuators.get(i) {
+                h.write_u64(a.force_ff.to_bits());
+                h.write_u64(a.kp.to_bits());
+                h.write_u64(a.kd.to_bits());
+                h.write_u64(a.position.to_bits());
+                h.write_u64(a.velocity.to_bits());
+                h.write_u64(u64::from(a.mode) | (u64::from(a.reserved) << 32));
+            }
+        }
+        h.finish()
+    }
+
+    /// Sets [`mac`](Self::mac) for `key` (after every other field is final).
+    pub fn sign(&mut self, key: &ClaimKey) {
+        self.mac = self.mac_with(key);
+    }
+
+    /// Whether [`mac`](Self::mac) is this frame's MAC under `key`.
+    pub fn verify(&self, key: &ClaimKey) -> bool {
+        self.mac_with(key) == self.mac
     }
 
     /// Sets actuator `index`'s entry and adds it to the mask; false for an index ≥ 64.
@@ -445,5 +495,78 @@ mod tests {
             SetpointFrame { client_id: 0, ..f }.check_header(4),
             Err(SetpointFrameError::NoClientId)
         );
+    }
+
+    #[test]
+    fn the_mac_covers_the_header_and_the_entries_set() {
+        let key = ClaimKey::from_words(1, 2);
+        let mut f = SetpointFrame::new(42);
+        f.sequence = 5;
+        f.timestamp_ns = 1_000;
+        assert!(f.set(0, ActuatorSetpoint::force(100.0)));
+        assert!(f.set(63, ActuatorSetpoint::impedance(1.0, 2.0, 3.0, 0.01, -0.02)));
+        f.sign(&key);
+        assert!(f.verify(&key));
+        assert!(!f.verify(&ClaimKey::from_words(1, 3)), "another key");
+        // Every covered field, changed alone, breaks the MAC.
+        let changed: [(&str, SetpointFrame); 12] = [
+            ("version", SetpointFrame { version: 9, ..f }),
+            ("reserved", SetpointFrame { reserved: 1, ..f }),
+            ("client_id", SetpointFrame { client_id: 43, ..f }),
+            ("sequence", SetpointFrame { sequence: 6, ..f }),
+            (
+                "timestamp",
+                SetpointFrame {
+                    timestamp_ns: 1_001,
+                    ..f
+                },
+            ),
+            (
+                "mask",
+                SetpointFrame {
+                    mask: ActuatorMask::single(0).unwrap(),
+                    ..f
+                },
+            ),
+            (
+                "mac",
+                SetpointFrame {
+                    mac: f.mac ^ 1,
+                    ..f
+                },
+            ),
+            ("force", {
+                let mut g = f;
+                g.actuators[0].force_ff = 600.0;
+                g
+            }),
+            ("kp", {
+                let mut g = f;
+                g.actuators[63].kp = 2.5;
+                g
+            }),
+            ("velocity", {
+                let mut g = f;
+                g.actuators[63].velocity = 0.0;
+                g
+            }),
+            ("mode", {
+                let mut g = f;
+                g.actuators[0].mode = SetpointMode::Off.raw();
+                g
+            }),
+            ("entry reserved", {
+                let mut g = f;
+                g.actuators[63].reserved = 1;
+                g
+            }),
+        ];
+        for (what, g) in changed {
+            assert!(!g.verify(&key), "{what} changed, the MAC still verifies");
+        }
+        // An entry outside the mask is not read by the daemon and not covered.
+        let mut g = f;
+        g.actuators[5] = ActuatorSetpoint::force(1.0);
+        assert!(g.verify(&key));
     }
 }
