@@ -1,6 +1,7 @@
 //! `sea status [--instance NAME] [--json]`: the daemon (pid, version, epoch, period,
 //! degraded flags), its loop timing and each actuator's state, faults, owner, forces and
-//! counters, from one telemetry frame and the daemon's info.
+//! counters (among them the setpoint frames for it that did not come from its owner), from
+//! one telemetry frame and the daemon's info.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -103,6 +104,7 @@ pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
                 "drive_state": drive_state_name(a.drive_state),
                 "statusword": a.statusword,
                 "rejected_setpoints": a.rejected_setpoints,
+                "foreign_setpoints": a.foreign_setpoints,
                 "rejected_frames": a.rejected_frames,
                 "missed_frames": a.missed_frames,
             })
@@ -198,6 +200,13 @@ pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
                 a.rejected_setpoints, a.rejected_frames, a.missed_frames
             ));
         }
+        if a.foreign_setpoints > 0 {
+            s.push_str(&format!(
+                "    foreign setpoints {}: frames for it not from its owner (another process \
+                 using the owner's id, or copies of its frames), never applied\n",
+                a.foreign_setpoints
+            ));
+        }
     }
     s
 }
@@ -252,5 +261,27 @@ mod tests {
         assert_eq!(json["actuators"][0]["owner"]["pid"], 4321);
         info.robot_file = FixedPath::EMPTY;
         assert!(status_text(&info, &frame).contains("robot file: built in\n"));
+    }
+
+    #[test]
+    fn finding_2_status_shows_the_foreign_setpoints() {
+        let mut info = DaemonInfo::EMPTY;
+        info.actuator_count = 1;
+        let mut frame = TelemetryFrame::new(1);
+        assert!(
+            !status_text(&info, &frame).contains("foreign"),
+            "none: not shown"
+        );
+        assert_eq!(
+            status_json(&info, &frame)["actuators"][0]["foreign_setpoints"],
+            0
+        );
+        frame.actuators[0].foreign_setpoints = 1234;
+        let text = status_text(&info, &frame);
+        assert!(text.contains("    foreign setpoints 1234: "), "{text}");
+        assert_eq!(
+            status_json(&info, &frame)["actuators"][0]["foreign_setpoints"],
+            1234
+        );
     }
 }
