@@ -4,6 +4,8 @@
 //! binary, running one of the `zz_child_*` entries) play a client that gets killed and a
 //! daemon that gets killed with SIGKILL.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -13,10 +15,15 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use common::adversary::Adversary;
 use sea_client::{Client, ClientError, ConnectError, ConnectOptions};
 use sea_protocol::reference_node::DriveKind;
-use sea_protocol::shm::control::{ControlResult, GainBounds, GainField, Gains, GainsRejection};
-use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds};
+use sea_protocol::shm::auth::{KeyPair, Signed};
+use sea_protocol::shm::control::{
+    ControlRequest, ControlRequestKind, ControlResult, CredentialRejection, GainBounds, GainField,
+    Gains, GainsRejection,
+};
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::{FaultFlags, TelemetryFrame};
 use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, FixedName, FixedPath};
 use sead::ipc::{IpcDaemon, IpcError, IpcOptions};
@@ -151,7 +158,9 @@ fn description(instance: &str) -> DaemonDescription {
 
 /// The IPC layer plus a thread playing the RT loop: applies commands (refusing Enable with
 /// `Faulted` while CLIENT_LOST is latched), takes the newest setpoint of each actuator's
-/// owner as its desired force, publishes telemetry and notifies the cycle event every 1 ms.
+/// owner as its desired force (checked as the RT loop does, with `SetpointAuth`: the owner's
+/// MAC and a new sequence, else counted in `foreign_setpoints`), publishes telemetry and
+/// notifies the cycle event every 1 ms.
 struct Daemon {
     ipc: Option<IpcDaemon>,
     rt: Option<JoinHandle<()>>,
@@ -179,10 +188,19 @@ impl Daemon {
                 let mut cycle = 0u64;
                 while !stop.load(Ordering::Acquire) {
                     let own = &rt_ports.ownership;
+                    let auth = &mut rt_ports.setpoint_auth;
                     source.drain(&mut |sp| {
+                        let authentic =
+                            sp.check_header(ACTUATORS).is_ok() && auth.authenticate(own, sp);
                         for i in sp.mask.iter().take_while(|&i| i < ACTUATORS) {
-                            if own.owner(i) == sp.client_id {
-                                frame.actuators[i].desired_force = sp.actuators[i].force_ff;
+                            let a = &mut frame.actuators[i];
+                            match own.owner(i) {
+                                0 => {}
+                                owner if authentic && owner == sp.client_id => {
+                                    a.desired_force = sp.actuators[i].force_ff;
+                                    a.setpoint_sequence = sp.sequence;
+                                }
+                                _ => a.foreign_setpoints += 1,
                             }
                         }
                     });
@@ -590,6 +608,155 @@ fn a_daemon_killed_with_sigkill_is_replaced_and_the_client_reconnects() {
     client.claim(mask(&[1])).unwrap();
     assert_eq!(new.ownership.owner(1), client.client_id());
     new.stop();
+}
+
+/// Publishes `force` N for actuator 0 and waits until the RT side applied it.
+fn hold(client: &mut Client, force: f64) -> TelemetryFrame {
+    client
+        .publish(|f| {
+            f.set(0, ActuatorSetpoint::force(force));
+        })
+        .unwrap();
+    wait_telemetry(client, |t| t.actuators[0].desired_force == force)
+}
+
+/// A raw request of `kind` under `client_id` for `actuators`, with this process's pid.
+fn raw(
+    kind: ControlRequestKind,
+    client_id: u64,
+    request_id: u64,
+    actuators: &[usize],
+) -> ControlRequest {
+    let mut r = ControlRequest::new(kind, client_id, request_id, mask(actuators));
+    r.client_pid = std::process::id();
+    r
+}
+
+/// Issue 13 finding 2 through the client library: a claim agrees on a key the daemon keeps;
+/// an adversary that knows the owner's client id (telemetry shows it) gets every control
+/// request refused and every setpoint frame counted foreign, while the owner's go through.
+#[test]
+fn finding_2_the_owner_s_client_id_is_not_a_credential() {
+    let env = Env::new("cred");
+    let daemon = Daemon::start(&env, 21);
+    let mut a = env.connect();
+    a.claim(mask(&[0, 1])).unwrap();
+    let owner = a.client_id();
+    let key = daemon
+        .ownership
+        .key(owner)
+        .expect("the claim agreed on a key, kept by the daemon");
+    a.enable(mask(&[0])).unwrap();
+    let t = hold(&mut a, 100.0);
+    assert_eq!(t.actuators[0].owner_client_id, owner, "the id is public");
+    assert_eq!(
+        t.actuators[0].foreign_setpoints, 0,
+        "the owner's frames are its own"
+    );
+
+    let adversary = Adversary::open(&env.ipc_options(), &env.instance);
+    // Every request under the owner's id, unsigned, is refused; a claim bringing a public
+    // key of its own does not get a new key for the id either.
+    let mut requests: Vec<ControlRequest> = [
+        ControlRequestKind::Release,
+        ControlRequestKind::Claim,
+        ControlRequestKind::Enable,
+        ControlRequestKind::Disable,
+        ControlRequestKind::ClearFaults,
+        ControlRequestKind::SetGains,
+    ]
+    .into_iter()
+    .zip(1000..)
+    .map(|(kind, id)| raw(kind, owner, id, &[0, 1]))
+    .collect();
+    let mut rekey = raw(ControlRequestKind::Claim, owner, 2000, &[2]);
+    rekey.public_key = KeyPair::generate().unwrap().public_key();
+    requests.push(rekey);
+    for r in &requests {
+        let answer = adversary.request(*r);
+        assert_eq!(
+            (
+                answer.result(),
+                CredentialRejection::from_raw(answer.detail)
+            ),
+            (
+                Some(ControlResult::BadCredential),
+                Some(CredentialRejection::WrongMac)
+            ),
+            "{r:?}"
+        );
+        assert_eq!(answer.mac, 0, "nothing signed for it");
+    }
+    // A correctly signed copy of an old request of the owner (signed here with the daemon's
+    // copy of the key: as if observed in shared memory) is a replay.
+    let mut replay = raw(ControlRequestKind::Release, owner, 2, &[0, 1]);
+    replay.sign(&key);
+    let answer = adversary.request(replay);
+    assert_eq!(
+        (
+            answer.result(),
+            CredentialRejection::from_raw(answer.detail)
+        ),
+        (
+            Some(ControlResult::BadCredential),
+            Some(CredentialRejection::Replayed)
+        )
+    );
+    assert_eq!(
+        sead::ipc::IpcCounters::get(&daemon.ipc.as_ref().unwrap().counters().credentials_refused),
+        requests.len() as u64 + 1
+    );
+    assert_eq!(
+        [0, 1, 2].map(|i| daemon.ownership.owner(i)),
+        [owner, owner, 0],
+        "nothing released, nothing claimed"
+    );
+    assert_eq!(
+        daemon.ownership.key(owner),
+        Some(key),
+        "the key did not change"
+    );
+    let commands: Vec<RtCommand> = daemon.commands.try_iter().collect();
+    assert!(
+        commands
+            .iter()
+            .all(|c| matches!(c, RtCommand::Enable { .. })),
+        "only the owner's enable reached the RT side: {commands:?}"
+    );
+
+    // Its setpoint frames under the owner's id: 600 N unsigned, and the owner's own frame
+    // (observed on the setpoints service) replayed byte for byte.
+    let mut forged = SetpointFrame::new(owner);
+    forged.sequence = u64::MAX;
+    forged.set(0, ActuatorSetpoint::force(600.0));
+    adversary.publish(forged);
+    let t = wait_telemetry(&mut a, |t| t.actuators[0].foreign_setpoints == 1);
+    assert_eq!(t.actuators[0].desired_force, 100.0);
+    let t = hold(&mut a, 120.0);
+    let seen = adversary.observe();
+    let owners_newest = *seen.last().expect("the adversary sees the owner's frames");
+    assert_eq!(owners_newest.sequence, t.actuators[0].setpoint_sequence);
+    adversary.publish(owners_newest);
+    let t = wait_telemetry(&mut a, |t| t.actuators[0].foreign_setpoints == 2);
+    assert_eq!(t.actuators[0].desired_force, 120.0);
+    // The owner goes on undisturbed.
+    let t = hold(&mut a, 130.0);
+    assert_eq!(
+        t.actuators[0].foreign_setpoints, 2,
+        "exactly the adversary's two"
+    );
+    a.disable(mask(&[0])).unwrap();
+
+    // Releasing everything drops the key; the next claim agrees on a new one.
+    a.release(mask(&[0, 1])).unwrap();
+    assert_eq!(daemon.ownership.key(owner), None);
+    a.claim(mask(&[0])).unwrap();
+    let key2 = daemon.ownership.key(owner).unwrap();
+    assert_ne!(key2, key, "a new claim, a new key");
+    hold(&mut a, 140.0);
+    drop(adversary);
+    drop(a);
+    daemon.stop();
 }
 
 fn is_child() -> bool {

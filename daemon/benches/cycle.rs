@@ -15,6 +15,7 @@ use std::time::Instant;
 use sea_bus::{BusMode, LoopbackHub, LoopbackPort};
 use sea_config::{Pacing, RobotConfig};
 use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::auth::{ClaimKey, Signed};
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
 use sea_sim::Emulator;
 use sead::ports::{self, LatestTelemetry, RtCommand};
@@ -99,16 +100,22 @@ fn compute(n: usize, cycles: usize) {
         },
     )
     .unwrap_or_else(|e| panic!("{e}"));
+    // The client's claim key: every frame is signed and checked (issue 13 finding 2).
+    let key = ClaimKey::from_words(1, 2);
+    assert!(ipc.ownership.register_key(CLIENT, key));
     for i in 0..n {
         ipc.ownership.try_claim(i, CLIENT).unwrap();
     }
     let mut samples = Vec::with_capacity(cycles);
+    let mut sequence = 0;
     let mut step = |core: &mut RtCore<_, _, _>, k: usize, timed: bool| {
         let mut f = SetpointFrame::new(CLIENT);
-        f.sequence = k as u64;
+        sequence += 1;
+        f.sequence = sequence;
         for i in 0..n {
             f.set(i, ActuatorSetpoint::force(50.0 + (k % 10) as f64));
         }
+        f.sign(&key);
         writer.send(f).unwrap();
         let t0 = Instant::now();
         core.begin_cycle(clock::now_ns());

@@ -4,8 +4,9 @@
 //!
 //! - [`SetpointSource`]: what the RT loop reads each cycle (newest setpoint frame per client);
 //! - [`TelemetrySink`]: where the RT loop puts each cycle's telemetry and the cycle event;
-//! - [`Ownership`]: one owner client id per actuator, written by the IPC thread, read by the
-//!   RT thread, lock-free;
+//! - [`Ownership`]: one owner client id per actuator and one claim key per owner, written by
+//!   the IPC thread, read by the RT thread, lock-free; [`SetpointAuth`]: the RT thread's check
+//!   that a setpoint frame comes from the claim holder (MAC under its key, a new sequence);
 //! - [`RtCommand`] / [`RtReply`]: requests the IPC thread has validated (ownership, bounds),
 //!   applied by the RT thread at the end of a cycle (DESIGN.md §2 step 8), and its answers,
 //!   through two bounded lock-free single-producer single-consumer queues ([`spsc`]);
@@ -23,12 +24,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 
 use sea_protocol::reference_node::DriveKind;
+use sea_protocol::shm::auth::{ClaimKey, Signed};
 use sea_protocol::shm::control::{ControlResult, DaemonInfo, GainBounds, Gains};
 use sea_protocol::shm::setpoint::{SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
 use sea_protocol::shm::{ActuatorMask, FixedName, FixedPath, MAX_ACTUATORS};
 
-/// Setpoint frames the RT loop takes per cycle at most (one, the newest, per client).
+/// Setpoint frames the RT loop takes per cycle at most (one, the newest, per publisher).
 pub const MAX_CLIENTS: usize = 16;
 
 /// Capacity of each of the command and reply queues the daemon creates.
@@ -37,8 +39,9 @@ pub const COMMAND_QUEUE_CAPACITY: usize = 64;
 /// What the RT loop reads each cycle: the newest setpoint frame per publisher.
 pub trait SetpointSource {
     /// Calls `f` for every setpoint frame received since the last call (bounded: at most
-    /// [`MAX_CLIENTS`] frames, the newest per client). RT-safe: no allocation, no locks, no
-    /// blocking. The RT loop checks each frame (header, ownership, bounds) itself.
+    /// [`MAX_CLIENTS`] frames, the newest per publisher). RT-safe: no allocation, no locks,
+    /// no blocking. The RT loop checks each frame (header, ownership, the owner's MAC
+    /// through [`SetpointAuth`], bounds) itself.
     fn drain(&mut self, f: &mut dyn FnMut(&SetpointFrame));
 }
 
@@ -51,12 +54,106 @@ pub trait TelemetrySink {
     fn notify_cycle(&mut self);
 }
 
-/// One owner client id per actuator (0 = unowned), shared lock-free between the IPC thread
-/// (which claims and releases) and the RT thread (which accepts setpoints only from the
-/// owner).
-#[derive(Debug)]
+/// One owner client id per actuator (0 = unowned) and one claim key per owner, shared
+/// lock-free between the IPC thread (which claims, releases, registers and forgets keys) and
+/// the RT thread (which accepts setpoints only from the owner, [`SetpointAuth`]).
+///
+/// A key sits in one of [`MAX_ACTUATORS`] credential slots (an owner holds at least one
+/// actuator, so there are never more owners than slots) with its client id, under a sequence
+/// lock: the writer makes the slot's version odd, writes client id and key words, makes it
+/// even again; a reader takes the three words only if it saw the same even version before and
+/// after (bounded retries, else "no key"), so it never pairs a client id with another
+/// client's key or half of one key with half of another. `Debug` shows no key.
 pub struct Ownership {
     owners: [AtomicU64; MAX_ACTUATORS],
+    credentials: [CredentialSlot; MAX_ACTUATORS],
+}
+
+/// A claim holder's client id and key under a sequence lock (see [`Ownership`]).
+#[derive(Default)]
+struct CredentialSlot {
+    /// Even: stable; odd: being written. Every write adds 2.
+    version: AtomicU64,
+    /// 0: free.
+    client: AtomicU64,
+    k0: AtomicU64,
+    k1: AtomicU64,
+}
+
+/// Attempts of a sequence-locked read before it gives up (a writer holds a slot for a few
+/// stores; more than this many collisions in a row mean it was preempted mid-write, and the
+/// frame is refused rather than waited for).
+const SEQLOCK_READ_ATTEMPTS: usize = 4;
+
+/// A claim key as the RT thread read it: its slot and the slot's version (which changes
+/// whenever the slot is given to another claim), with the key.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Credential {
+    /// The credential slot.
+    pub slot: usize,
+    /// The slot's version when it was read.
+    pub version: u64,
+    /// The key.
+    pub key: ClaimKey,
+}
+
+impl CredentialSlot {
+    /// Takes the slot for writing if no one else writes it: its version before (even).
+    fn lock(&self) -> Option<u64> {
+        let v = self.version.load(Ordering::Relaxed);
+        if v & 1 == 1 {
+            return None;
+        }
+        self.version
+            .compare_exchange(v, v + 1, Ordering::Acquire, Ordering::Relaxed)
+            .ok()?;
+        // The data stores below must not become visible before the odd version.
+        std::sync::atomic::fence(Ordering::Release);
+        Some(v)
+    }
+
+    /// Gives the slot back after [`lock`](Self::lock) (a new even version).
+    fn unlock(&self, before: u64) {
+        self.version.store(before + 2, Ordering::Release);
+    }
+
+    /// Writes the slot, then unlocks it.
+    fn write(&self, before: u64, client: u64, key: ClaimKey) {
+        let (k0, k1) = key.words();
+        self.client.store(client, Ordering::Relaxed);
+        self.k0.store(k0, Ordering::Relaxed);
+        self.k1.store(k1, Ordering::Relaxed);
+        self.unlock(before);
+    }
+
+    /// Client id, key and version, consistent, or `None` after [`SEQLOCK_READ_ATTEMPTS`].
+    fn read(&self) -> Option<(u64, ClaimKey, u64)> {
+        for _ in 0..SEQLOCK_READ_ATTEMPTS {
+            let before = self.version.load(Ordering::Acquire);
+            if before & 1 == 1 {
+                std::hint::spin_loop();
+                continue;
+            }
+            let client = self.client.load(Ordering::Relaxed);
+            let k0 = self.k0.load(Ordering::Relaxed);
+            let k1 = self.k1.load(Ordering::Relaxed);
+            // The loads above must not move after the version check below.
+            std::sync::atomic::fence(Ordering::Acquire);
+            if self.version.load(Ordering::Relaxed) == before {
+                return Some((client, ClaimKey::from_words(k0, k1), before));
+            }
+        }
+        None
+    }
+}
+
+impl std::fmt::Debug for Ownership {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let owners: Vec<u64> = (0..MAX_ACTUATORS).map(|i| self.owner(i)).collect();
+        f.debug_struct("Ownership")
+            .field("owners", &owners)
+            .finish_non_exhaustive()
+    }
 }
 
 impl Default for Ownership {
@@ -66,10 +163,11 @@ impl Default for Ownership {
 }
 
 impl Ownership {
-    /// Every actuator unowned.
+    /// Every actuator unowned, no key.
     pub fn new() -> Self {
         Self {
             owners: std::array::from_fn(|_| AtomicU64::new(0)),
+            credentials: std::array::from_fn(|_| CredentialSlot::default()),
         }
     }
 
@@ -81,7 +179,9 @@ impl Ownership {
     }
 
     /// Makes `client` (non-zero) the owner of `index` if it is unowned or already
-    /// `client`'s. Fails with the current owner (0 for an invalid index or client id).
+    /// `client`'s. Fails with the current owner (0 for an invalid index or client id). The
+    /// RT thread applies `client`'s setpoints only once its key is
+    /// [registered](Self::register_key).
     pub fn try_claim(&self, index: usize, client: u64) -> Result<(), u64> {
         let Some(slot) = self.owners.get(index) else {
             return Err(0);
@@ -117,6 +217,113 @@ impl Ownership {
             }
         }
         mask
+    }
+
+    /// Gives `client` (non-zero, without a key yet) the claim key `key` in a free slot;
+    /// false if it has one already, every slot is taken, or another writer holds the slot.
+    /// One writer at a time (the control thread); a concurrent one makes this fail, never
+    /// tear.
+    pub fn register_key(&self, client: u64, key: ClaimKey) -> bool {
+        if client == 0 || self.key(client).is_some() {
+            return false;
+        }
+        for slot in &self.credentials {
+            if slot.client.load(Ordering::Relaxed) != 0 {
+                continue;
+            }
+            let Some(before) = slot.lock() else {
+                continue;
+            };
+            if slot.client.load(Ordering::Relaxed) == 0 {
+                slot.write(before, client, key);
+                return true;
+            }
+            // Taken meanwhile by another writer: leave it as it is.
+            slot.unlock(before);
+        }
+        false
+    }
+
+    /// Drops `client`'s key (when it owns nothing any more); returns whether it had one.
+    pub fn forget_key(&self, client: u64) -> bool {
+        let Some(slot) = self.slot_of(client) else {
+            return false;
+        };
+        match slot.lock() {
+            Some(before) => {
+                slot.write(before, 0, ClaimKey::from_words(0, 0));
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// `client`'s claim key, if it has one (for the control thread's checks).
+    pub fn key(&self, client: u64) -> Option<ClaimKey> {
+        self.credential(client).map(|c| c.key)
+    }
+
+    /// `client`'s credential as the RT thread uses it (bounded, lock-free, no allocation):
+    /// `None` if it has no key, or its slot is being rewritten.
+    pub fn credential(&self, client: u64) -> Option<Credential> {
+        let (slot, s) = self
+            .credentials
+            .iter()
+            .enumerate()
+            .find(|(_, s)| client != 0 && s.client.load(Ordering::Relaxed) == client)?;
+        match s.read()? {
+            (c, key, version) if c == client => Some(Credential { slot, version, key }),
+            _ => None,
+        }
+    }
+
+    fn slot_of(&self, client: u64) -> Option<&CredentialSlot> {
+        self.credentials
+            .iter()
+            .find(|s| client != 0 && s.client.load(Ordering::Relaxed) == client)
+    }
+}
+
+/// The RT thread's check that a setpoint frame comes from the holder of the claim it names
+/// (issue 13 finding 2): its MAC verifies under that client's key, and its sequence is above
+/// every one accepted under the same key (a byte-for-byte copy of an earlier frame is
+/// refused). Kept by the RT thread (in [`RtPorts`]); no allocation, no lock, one MAC per
+/// frame, nothing shown of the key.
+#[derive(Debug)]
+pub struct SetpointAuth {
+    /// Per credential slot: the slot version the high-water mark belongs to, and the highest
+    /// sequence accepted under it (a slot given to a new claim starts again from 0).
+    accepted: [(u64, u64); MAX_ACTUATORS],
+}
+
+impl Default for SetpointAuth {
+    fn default() -> Self {
+        Self {
+            accepted: [(0, 0); MAX_ACTUATORS],
+        }
+    }
+}
+
+impl SetpointAuth {
+    /// Whether `frame` is authentic: `frame.client_id` has a key, `frame.sequence` is new for
+    /// it and the MAC verifies; an authentic frame raises the key's high-water mark. The
+    /// header is the caller's to check first.
+    pub fn authenticate(&mut self, ownership: &Ownership, frame: &SetpointFrame) -> bool {
+        let Some(c) = ownership.credential(frame.client_id) else {
+            return false;
+        };
+        let Some(accepted) = self.accepted.get_mut(c.slot) else {
+            return false;
+        };
+        if accepted.0 != c.version {
+            *accepted = (c.version, 0);
+        }
+        // Cheap first: a replay is refused without computing its MAC.
+        if frame.sequence <= accepted.1 || !frame.verify(&c.key) {
+            return false;
+        }
+        accepted.1 = frame.sequence;
+        true
     }
 }
 
@@ -335,6 +542,8 @@ pub struct IpcPorts {
 pub struct RtPorts {
     /// Actuator ownership.
     pub ownership: Arc<Ownership>,
+    /// Its check of setpoint frames against the owners' keys.
+    pub setpoint_auth: SetpointAuth,
     /// The loop's status, to update.
     pub status: Arc<LoopStatus>,
     /// Commands from the IPC thread.
@@ -359,6 +568,7 @@ pub fn ports(description: DaemonDescription) -> (IpcPorts, RtPorts) {
         },
         RtPorts {
             ownership,
+            setpoint_auth: SetpointAuth::default(),
             status,
             commands: command_rx,
             replies: reply_tx,
@@ -543,7 +753,7 @@ impl<T: TelemetrySink + ?Sized> TelemetrySink for Box<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sea_protocol::shm::setpoint::ActuatorSetpoint;
+    use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds};
 
     #[test]
     fn spsc_is_fifo_bounded_and_wraps() {
@@ -602,6 +812,207 @@ mod tests {
         assert!(o.release(3, 7));
         assert_eq!(o.owner(3), 0);
         assert_eq!(o.owner(99), 0);
+    }
+
+    #[test]
+    fn keys_are_registered_found_and_forgotten_and_never_shown() {
+        let o = Ownership::new();
+        let k = ClaimKey::from_words(0x1111_2222_3333_4444, 0x5555_6666_7777_8888);
+        assert_eq!(o.key(7), None);
+        assert!(o.register_key(7, k));
+        assert!(
+            !o.register_key(7, ClaimKey::from_words(1, 2)),
+            "one key per client: a second is refused, the first stays"
+        );
+        assert!(!o.register_key(0, k), "client id 0 is nobody");
+        assert_eq!(o.key(7), Some(k));
+        let c = o.credential(7).unwrap();
+        assert_eq!((c.key, c.version % 2), (k, 0));
+        assert!(o.forget_key(7));
+        assert_eq!(o.key(7), None);
+        assert!(!o.forget_key(7));
+        assert!(o.register_key(8, k));
+        let c8 = o.credential(8).unwrap();
+        assert_eq!(c8.slot, c.slot, "the freed slot is taken again");
+        assert!(c8.version > c.version, "under a new version");
+        // There is a slot for every possible owner (one per actuator).
+        for client in 100..100 + MAX_ACTUATORS as u64 - 1 {
+            assert!(o.register_key(client, ClaimKey::from_words(client, client)));
+        }
+        assert!(!o.register_key(1, k), "all {MAX_ACTUATORS} slots taken");
+        assert_eq!(o.key(150), Some(ClaimKey::from_words(150, 150)));
+        let shown = format!("{o:?}");
+        assert!(
+            !shown.contains("1111") && !shown.contains("4369"),
+            "{shown}"
+        );
+    }
+
+    /// A reader on another thread never gets a client id with another client's key, nor
+    /// half of one key with half of another, while the slot is rewritten as fast as one
+    /// thread can (the sequence lock of [`Ownership`]).
+    #[test]
+    fn finding_2_a_key_is_never_read_torn() {
+        let key_of = |c: u64| ClaimKey::from_words(c.wrapping_mul(0x9e37_79b9_7f4a_7c15), !c);
+        let o = Arc::new(Ownership::new());
+        let stop = Arc::new(AtomicBool::new(false));
+        let writer = {
+            let (o, stop) = (Arc::clone(&o), Arc::clone(&stop));
+            std::thread::spawn(move || {
+                let mut writes = 0u64;
+                let mut client = 1u64;
+                while !stop.load(Ordering::Relaxed) {
+                    // Always slot 0: forget the last client, register the next.
+                    assert!(o.register_key(client, key_of(client)));
+                    assert!(o.forget_key(client));
+                    client += 1;
+                    writes += 2;
+                }
+                writes
+            })
+        };
+        let slot = &o.credentials[0];
+        let (mut consistent, mut owned, mut retried) = (0u64, 0u64, 0u64);
+        while owned < 20_000 {
+            match slot.read() {
+                Some((0, key, _)) => {
+                    assert_eq!(key, ClaimKey::from_words(0, 0), "a free slot has no key");
+                    consistent += 1;
+                }
+                Some((client, key, version)) => {
+                    assert_eq!(key, key_of(client), "client {client} read with another key");
+                    assert_eq!(version % 2, 0);
+                    consistent += 1;
+                    owned += 1;
+                }
+                None => retried += 1,
+            }
+        }
+        stop.store(true, Ordering::Relaxed);
+        let writes = writer.join().unwrap();
+        eprintln!(
+            "{writes} slot writes; {consistent} consistent reads ({owned} of an owned slot), \
+             {retried} gave up after {SEQLOCK_READ_ATTEMPTS} collisions"
+        );
+        assert!(writes > 1000, "the writer really ran concurrently");
+    }
+
+    const KEY: ClaimKey = ClaimKey::from_words(11, 12);
+
+    fn signed(client: u64, sequence: u64, force: f64, key: &ClaimKey) -> SetpointFrame {
+        let mut f = SetpointFrame::new(client);
+        f.sequence = sequence;
+        f.set(0, ActuatorSetpoint::force(force));
+        f.sign(key);
+        f
+    }
+
+    #[test]
+    fn finding_2_only_the_key_holder_s_new_frames_are_authentic() {
+        let o = Ownership::new();
+        assert!(o.register_key(7, KEY));
+        let mut auth = SetpointAuth::default();
+        let first = signed(7, 1, 100.0, &KEY);
+        assert!(auth.authenticate(&o, &first));
+        assert!(
+            !auth.authenticate(&o, &first),
+            "the same frame again: a replay"
+        );
+        // The owner's id with a changed force and the old MAC, or another key's MAC.
+        let mut forged = first;
+        forged.sequence = 2;
+        forged.actuators[0].force_ff = 600.0;
+        assert!(!auth.authenticate(&o, &forged));
+        assert!(!auth.authenticate(&o, &signed(7, 3, 600.0, &ClaimKey::from_words(11, 13))));
+        // A client without a key, whatever it signs with.
+        assert!(!auth.authenticate(&o, &signed(8, 4, 600.0, &KEY)));
+        // None of those raised the mark: the owner's next frame is accepted, older ones not.
+        assert!(auth.authenticate(&o, &signed(7, 2, 100.0, &KEY)));
+        assert!(!auth.authenticate(&o, &signed(7, 1, 100.0, &KEY)));
+        assert!(
+            auth.authenticate(&o, &signed(7, 10, 100.0, &KEY)),
+            "gaps are fine"
+        );
+        // A new claim (new key, same slot): its numbering starts again, the old key's
+        // frames verify no more.
+        assert!(o.forget_key(7));
+        let key2 = ClaimKey::from_words(21, 22);
+        assert!(o.register_key(7, key2));
+        assert!(!auth.authenticate(&o, &signed(7, 11, 100.0, &KEY)));
+        assert!(auth.authenticate(&o, &signed(7, 1, 100.0, &key2)));
+    }
+
+    /// What the MAC check costs the RT thread per frame, against the work the loop did per
+    /// frame before it (header check and bounds of every entry), in the same run, best of 5
+    /// rounds. Printed (`--nocapture`); asserted only against a bound far above it: a full
+    /// frame under 50 µs, so the 16 frames one cycle takes at most fit in a 1 kHz cycle even
+    /// in the test profile (opt-level 1) on a loaded machine (4.7 µs measured idle, 24 µs
+    /// while other builds ran; a release build is ~10× faster).
+    #[test]
+    fn finding_2_the_mac_check_costs_little_per_frame() {
+        use std::time::Instant;
+        const N: usize = 2000;
+        let bounds = SetpointBounds {
+            force_max: 1000.0,
+            kp_max: 1e5,
+            kd_max: 1e3,
+            position_min: -1.0,
+            position_max: 1.0,
+            velocity_max: 1.0,
+        };
+        let mut lines = Vec::new();
+        for entries in [1usize, 12, MAX_ACTUATORS] {
+            let frames: Vec<SetpointFrame> = (1..=N as u64)
+                .map(|seq| {
+                    let mut f = SetpointFrame::new(7);
+                    f.sequence = seq;
+                    for i in 0..entries {
+                        f.set(i, ActuatorSetpoint::impedance(1.0, 2.0, 3.0, 0.0, 0.0));
+                    }
+                    f.sign(&KEY);
+                    f
+                })
+                .collect();
+            // Best of 5 rounds of N frames (the machine is shared).
+            let (mut baseline, mut mac) = (f64::INFINITY, f64::INFINITY);
+            for _ in 0..5 {
+                let o = Ownership::new();
+                assert!(o.register_key(7, KEY));
+                let mut auth = SetpointAuth::default();
+                let t = Instant::now();
+                let mut ok = 0usize;
+                for f in &frames {
+                    let f = std::hint::black_box(f);
+                    ok += usize::from(f.check_header(MAX_ACTUATORS).is_ok());
+                    for i in f.mask.iter() {
+                        ok += usize::from(f.actuators[i].validate(&bounds).is_ok());
+                    }
+                }
+                baseline = baseline.min(t.elapsed().as_nanos() as f64 / N as f64);
+                assert_eq!(ok, N * (1 + entries));
+                let t = Instant::now();
+                let authentic = frames
+                    .iter()
+                    .filter(|f| auth.authenticate(&o, std::hint::black_box(f)))
+                    .count();
+                mac = mac.min(t.elapsed().as_nanos() as f64 / N as f64);
+                assert_eq!(authentic, N);
+            }
+            lines.push(format!(
+                "{entries:2} entries: header + bounds {baseline:7.0} ns/frame, MAC check {mac:7.0} ns/frame"
+            ));
+            if entries == MAX_ACTUATORS {
+                assert!(
+                    mac < 50_000.0,
+                    "a full frame's MAC check takes {:.1} µs",
+                    mac * 1e-3
+                );
+            }
+        }
+        eprintln!(
+            "RT cost of the setpoint MAC check:\n  {}",
+            lines.join("\n  ")
+        );
     }
 
     #[test]

@@ -346,11 +346,13 @@ fn bad_and_unowned_setpoints_are_rejected_and_counted() {
             "case {n}: still the last good frame's"
         );
     }
-    // Another client's setpoint for an owned actuator, and one for an unowned actuator.
+    // Another client's setpoint for an owned actuator (foreign), and one for an unowned
+    // actuator.
     h.send_setpoints(9, &[(0, ActuatorSetpoint::force(-50.0))]);
     h.send_setpoints(CLIENT, &[(1, ActuatorSetpoint::force(5.0))]);
     h.cycle();
-    assert_eq!(h.tele(0).rejected_setpoints, 5);
+    assert_eq!(h.tele(0).rejected_setpoints, 4);
+    assert_eq!(h.tele(0).foreign_setpoints, 1, "not the owner's");
     assert_eq!(h.tele(0).desired_force, 50.0);
     assert_eq!(h.tele(1).rejected_setpoints, 1, "actuator 1 is unowned");
     // A frame of another contract version is rejected for every actuator it names.
@@ -359,7 +361,7 @@ fn bad_and_unowned_setpoints_are_rejected_and_counted() {
     f.version = 99;
     h.send_frame(f);
     h.cycle();
-    assert_eq!(h.tele(0).rejected_setpoints, 6);
+    assert_eq!(h.tele(0).rejected_setpoints, 5);
 }
 
 #[test]

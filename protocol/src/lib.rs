@@ -6,7 +6,9 @@
 //! clients (`#[repr(C)]`, `Copy`, versioned messages).
 //!
 //! **Allowed dependencies:** none (`#![no_std]`, no `alloc`: an allocation here does not
-//! compile). The iceoryx2 `ZeroCopySend` derive is available behind the `iceoryx2` feature.
+//! compile). The iceoryx2 `ZeroCopySend` derive is available behind the `iceoryx2` feature,
+//! the X25519 key agreement of a claim (`x25519-dalek`, `getrandom`) behind `key-agreement`
+//! (used by the daemon's control thread and the client library, never on the RT path).
 //!
 //! Every decoder is strict and total: any input yields either a value or a typed `Copy`
 //! error, never a panic. `protocol/README.md` documents every frame byte by byte.

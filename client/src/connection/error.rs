@@ -125,6 +125,10 @@ impl fmt::Display for ClientError {
                     ControlResult::Faulted => write!(f, ": clear the fault first"),
                     ControlResult::NotOwner => write!(f, ": claim the actuator first"),
                     ControlResult::NotReady => write!(f, ": the drives are still bringing up"),
+                    ControlResult::BadCredential => write!(
+                        f,
+                        ": the daemon holds this client id's claim under a key this request does not prove (another process using this client's id?)"
+                    ),
                     _ => Ok(()),
                 }
             }

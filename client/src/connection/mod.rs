@@ -42,6 +42,7 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use sea_protocol::shm::auth::{ClaimKey, KeyPair, Role, Signed};
 use sea_protocol::shm::control::{
     ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, Gains,
     GainsRejection, NO_ACTUATOR,
@@ -140,6 +141,12 @@ struct Ports {
 /// A connection to one sead instance: claims, control requests, setpoints, telemetry and the
 /// cycle event. Not `Send` (iceoryx2 ports belong to the thread that made them): create it
 /// on the thread that uses it. Dropping it releases what it claimed.
+///
+/// Its first claim agrees on a claim key with the daemon (X25519, `sea_protocol::shm::auth`);
+/// from then on it signs every setpoint frame and request with it and checks the daemon's
+/// signature on every successful answer, until it holds nothing any more. The key never
+/// leaves the process: another process that knows this client's id (telemetry shows it)
+/// cannot command its actuators (issue 13 finding 2).
 pub struct Client {
     instance: String,
     options: ConnectOptions,
@@ -149,17 +156,24 @@ pub struct Client {
     sequence: u64,
     request_id: u64,
     claimed: ActuatorMask,
+    /// The claim key, while the daemon holds one for this client.
+    claim_key: Option<ClaimKey>,
 }
 
+/// A client id: the process id in the upper 32 bits (so `sea status` can name the process of
+/// an owner it has no info for), random lower bits (so another process cannot take the id
+/// first: a claim under an id that holds a key needs that key).
 fn new_client_id() -> u64 {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let id =
-        (u64::from(std::process::id()) << 32) | ((n & 0xFFFF) << 16) | u64::from(nanos & 0xFFFF);
-    id.max(1)
+    let low = getrandom::u32().unwrap_or_else(|_| {
+        // No random bytes: distinct per connection at least.
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        ((n as u32 & 0xFFFF) << 16) | (nanos & 0xFFFF)
+    });
+    ((u64::from(std::process::id()) << 32) | u64::from(low)).max(1)
 }
 
 /// CLOCK_MONOTONIC now, ns (the daemon's clock for setpoint ages).
@@ -307,6 +321,7 @@ impl Client {
             sequence: 0,
             request_id: 0,
             claimed: ActuatorMask::EMPTY,
+            claim_key: None,
         };
         client.handshake()?;
         Ok(client)
@@ -341,11 +356,19 @@ impl Client {
     }
 
     /// Drops every port, opens them again and repeats the handshake (after a daemon restart).
-    /// Claims are not renewed: the restarted daemon owns nothing for this client.
+    /// Claims are not renewed: a restarted daemon owns nothing for this client (and knows no
+    /// key of it). The same daemon run still holds them, and they stay.
     pub fn reconnect(&mut self) -> Result<(), ConnectError> {
-        self.ports = open_ports(&self.instance, &self.options)?;
-        self.claimed = ActuatorMask::EMPTY;
-        self.handshake()
+        let old_epoch = self.info.daemon_epoch;
+        let result = open_ports(&self.instance, &self.options).and_then(|ports| {
+            self.ports = ports;
+            self.handshake()
+        });
+        if result.is_err() || self.info.daemon_epoch != old_epoch {
+            self.claimed = ActuatorMask::EMPTY;
+            self.claim_key = None;
+        }
+        result
     }
 
     /// The daemon, as of the last answer.
@@ -379,18 +402,31 @@ impl Client {
         request.version = self.options.contract_version;
         request.client_pid = std::process::id();
         request.gains = gains;
+        // A holder signs what it asks; a first claim brings a public key.
+        let mut pair = None;
+        match self.claim_key {
+            Some(key) if kind != ControlRequestKind::GetInfo => request.sign(&key),
+            None if kind == ControlRequestKind::Claim => {
+                let p = KeyPair::generate().map_err(|e| {
+                    ClientError::Ipc(format!("no random bytes for the claim's key ({e:?})"))
+                })?;
+                request.public_key = p.public_key();
+                pair = Some(p);
+            }
+            _ => {}
+        }
         let pending = self
             .ports
             .control
             .send_copy(request)
             .map_err(|e| ClientError::Ipc(format!("send request: {e:?}")))?;
         let deadline = Instant::now() + self.options.timeout;
-        loop {
+        let response = loop {
             match pending.receive() {
                 Ok(Some(response)) => {
                     let r = *response.payload();
                     if r.request_id == request.request_id {
-                        return Ok(r);
+                        break r;
                     }
                 }
                 Ok(None) => {}
@@ -401,7 +437,46 @@ impl Client {
             }
             // iceoryx2 0.10 has no blocking receive for responses: poll.
             std::thread::sleep(Duration::from_micros(100));
+        };
+        self.check_signature(&request, &response, pair)?;
+        Ok(response)
+    }
+
+    /// A successful answer to a signed request must be signed with the claim key; one to a
+    /// first claim carries the daemon's public key and is signed with the key agreed from it
+    /// (which the client keeps). Refusals are not checked: believing one is safe.
+    fn check_signature(
+        &mut self,
+        request: &ControlRequest,
+        response: &ControlResponse,
+        pair: Option<KeyPair>,
+    ) -> Result<(), ClientError> {
+        if response.result() != Some(ControlResult::Ok) {
+            return Ok(());
         }
+        let unsigned = || {
+            ClientError::BadResponse(
+                "the daemon's answer is not signed with this client's claim key: another \
+                 process may be rewriting the control service's shared memory"
+                    .into(),
+            )
+        };
+        match (pair, self.claim_key) {
+            (Some(pair), _) => {
+                let key = pair
+                    .claim_key(&response.public_key, Role::Client)
+                    .map_err(|e| ClientError::BadResponse(format!("daemon public key: {e:?}")))?;
+                if !response.verify(&key) {
+                    return Err(unsigned());
+                }
+                self.claim_key = Some(key);
+            }
+            (None, Some(key)) if request.mac != 0 && !response.verify(&key) => {
+                return Err(unsigned());
+            }
+            _ => {}
+        }
+        Ok(())
     }
 
     /// Sends a request and checks the answer: same daemon run (else reports
@@ -425,7 +500,17 @@ impl Client {
         };
         let old_epoch = self.info.daemon_epoch;
         if response.info.daemon_epoch != old_epoch {
-            self.claimed = ActuatorMask::EMPTY;
+            // The new run knows nothing of this client, unless this very request was a claim
+            // it granted (then it holds those actuators under the key just agreed).
+            let granted = kind == ControlRequestKind::Claim && outcome(&response).is_ok();
+            self.claimed = if granted {
+                actuators
+            } else {
+                ActuatorMask::EMPTY
+            };
+            if !granted {
+                self.claim_key = None;
+            }
             self.info = response.info;
             return Err(ClientError::DaemonRestarted {
                 old_epoch,
@@ -447,9 +532,13 @@ impl Client {
     }
 
     /// Gives `actuators` up; the daemon puts them in their safe state (zero force, loop off).
+    /// Once nothing is held, the claim key is gone on both sides.
     pub fn release(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
         self.request(ControlRequestKind::Release, actuators, Gains::default())?;
         self.claimed.bits &= !actuators.bits;
+        if self.claimed.is_empty() {
+            self.claim_key = None;
+        }
         Ok(())
     }
 
@@ -506,7 +595,8 @@ impl Client {
     /// Writes one setpoint frame in place in shared memory and publishes it: `fill` gets a
     /// frame with an empty mask and sets the actuators it commands
     /// ([`SetpointFrame::set`]); the header (version, client id, sequence, timestamp) is
-    /// filled here.
+    /// filled and the frame signed with the claim key here (without a claim it is unsigned:
+    /// the daemon applies nothing of it).
     pub fn publish(&mut self, fill: impl FnOnce(&mut SetpointFrame)) -> Result<(), ClientError> {
         let sample = self
             .ports
@@ -521,6 +611,9 @@ impl Client {
         frame.client_id = self.client_id;
         frame.sequence = self.sequence;
         frame.timestamp_ns = monotonic_ns();
+        if let Some(key) = &self.claim_key {
+            frame.sign(key);
+        }
         sample
             .send()
             .map(drop)

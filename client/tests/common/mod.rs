@@ -21,6 +21,8 @@
 
 #![allow(dead_code)] // Each test binary uses a different part of the fixture.
 
+pub mod adversary;
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -93,6 +95,14 @@ impl IpcEnv {
             root,
             prefix: format!("se{pid}x{n}_"),
             instance: INSTANCE.to_string(),
+        }
+    }
+
+    /// The same root and prefix for the daemon's IPC layer (and raw iceoryx2 ports).
+    pub fn ipc_options(&self) -> sead::ipc::IpcOptions {
+        sead::ipc::IpcOptions {
+            root: Some(self.root.clone()),
+            prefix: Some(self.prefix.clone()),
         }
     }
 

@@ -1,5 +1,14 @@
 //! The control thread: answers `sea/<instance>/control` requests, turns the validated ones
 //! into [`RtCommand`]s, and releases the actuators of clients that died.
+//!
+//! Claims carry credentials (issue 13 finding 2, `sea_protocol::shm::auth`): a client's first
+//! claim agrees on its claim key by X25519 (the key goes into [`Ownership`], where the RT
+//! thread checks every setpoint frame against it); every later request of that client must
+//! carry a MAC under the key and a request id above its last one, or it is refused with
+//! `BadCredential`, whatever client id it names. The key is dropped when the client holds
+//! nothing any more. No key is logged, shown or sent.
+//!
+//! [`Ownership`]: crate::ports::Ownership
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -11,8 +20,10 @@ use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::auth::{ClaimKey, KeyAgreementError, KeyPair, Role, Signed};
 use sea_protocol::shm::control::{
-    ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, NO_ACTUATOR,
+    ControlRequest, ControlRequestKind, ControlResponse, ControlResult, CredentialRejection,
+    DaemonInfo, NO_ACTUATOR, PUBLIC_KEY_LEN,
 };
 use sea_protocol::shm::names::Service as ServiceKind;
 
@@ -71,14 +82,25 @@ fn start_time(pid: u32) -> Option<u64> {
 struct Pending {
     request: Request,
     copy: ControlRequest,
+    /// The requester's claim key, to sign the answer.
+    key: ClaimKey,
     deadline: Instant,
+}
+
+/// A claim holder: its process (for liveness) and the request id of its last accepted signed
+/// request (a signed request must be newer).
+#[derive(Clone, Copy, Debug)]
+struct Holder {
+    process: Process,
+    last_request: u64,
 }
 
 struct Control {
     ports: IpcPorts,
     epoch: u64,
     counters: Arc<IpcCounters>,
-    clients: HashMap<u64, Process>,
+    /// Every client that holds a claim (and so a key in the ownership table).
+    clients: HashMap<u64, Holder>,
     pending: HashMap<u64, Pending>,
     deferred: std::collections::VecDeque<RtCommand>,
     next_id: u64,
@@ -175,7 +197,7 @@ pub(super) fn run(
     let ids: Vec<u64> = c.pending.keys().copied().collect();
     for id in ids {
         if let Some(p) = c.pending.remove(&id) {
-            c.respond(&p.request, &p.copy, ControlResult::NotReady, NO_ACTUATOR, 0);
+            c.respond_signed(&p, ControlResult::NotReady, NO_ACTUATOR);
         }
     }
 }
@@ -188,11 +210,27 @@ impl Control {
             &self.ports.ownership,
         );
         for (pid, owner) in info.owner_pids.iter_mut().zip(info.owners) {
-            *pid = self.clients.get(&owner).map_or(0, |p| p.pid);
+            *pid = self.clients.get(&owner).map_or(0, |h| h.process.pid);
         }
         info
     }
 
+    fn response(
+        &self,
+        copy: &ControlRequest,
+        result: ControlResult,
+        actuator: u32,
+        detail: u32,
+    ) -> ControlResponse {
+        let mut response = ControlResponse::new(copy, result, self.info());
+        response.actuator = actuator;
+        if result != ControlResult::VersionMismatch {
+            response.detail = detail;
+        }
+        response
+    }
+
+    /// Answers `request`; signed with `key` when the request's credential was accepted.
     fn respond(
         &self,
         request: &Request,
@@ -200,13 +238,56 @@ impl Control {
         result: ControlResult,
         actuator: u32,
         detail: u32,
+        key: Option<&ClaimKey>,
     ) {
-        let mut response = ControlResponse::new(copy, result, self.info());
-        response.actuator = actuator;
-        if result != ControlResult::VersionMismatch {
-            response.detail = detail;
+        let mut response = self.response(copy, result, actuator, detail);
+        if let Some(key) = key {
+            response.sign(key);
         }
         self.send(request, response);
+    }
+
+    /// Answers a request the RT thread answered (its credential was accepted: signed).
+    fn respond_signed(&self, p: &Pending, result: ControlResult, actuator: u32) {
+        self.respond(&p.request, &p.copy, result, actuator, 0, Some(&p.key));
+    }
+
+    fn refuse_credential(
+        &self,
+        request: &Request,
+        copy: &ControlRequest,
+        why: CredentialRejection,
+    ) {
+        self.counters
+            .credentials_refused
+            .fetch_add(1, Ordering::Relaxed);
+        self.respond(
+            request,
+            copy,
+            ControlResult::BadCredential,
+            NO_ACTUATOR,
+            why.raw(),
+            None,
+        );
+    }
+
+    /// The claim key of `copy.client_id` if `copy` proves it holds it (MAC under the key, a
+    /// request id above its last accepted one); otherwise answers `BadCredential`.
+    fn authenticate(&mut self, request: &Request, copy: &ControlRequest) -> Option<ClaimKey> {
+        let key = self.ports.ownership.key(copy.client_id);
+        let holder = self.clients.get_mut(&copy.client_id);
+        let why = match (key, holder) {
+            (Some(key), Some(holder)) if copy.verify(&key) => {
+                if copy.request_id > holder.last_request {
+                    holder.last_request = copy.request_id;
+                    return Some(key);
+                }
+                CredentialRejection::Replayed
+            }
+            _ => CredentialRejection::WrongMac,
+        };
+        self.refuse_credential(request, copy, why);
+        None
     }
 
     fn send(&self, request: &Request, response: ControlResponse) {
@@ -223,32 +304,45 @@ impl Control {
         let kind = match copy.check(count) {
             Ok(kind) => kind,
             Err((result, actuator)) => {
-                self.respond(&request, &copy, result, actuator, 0);
+                self.respond(&request, &copy, result, actuator, 0, None);
                 return;
             }
         };
         let mask = copy.actuators;
         match kind {
             ControlRequestKind::GetInfo => {
-                self.respond(&request, &copy, ControlResult::Ok, NO_ACTUATOR, 0)
+                self.respond(&request, &copy, ControlResult::Ok, NO_ACTUATOR, 0, None)
             }
             ControlRequestKind::Claim => self.claim(&request, &copy),
             ControlRequestKind::Release => {
                 if let Some(i) = self.first_not_owned(&copy) {
-                    self.respond(&request, &copy, ControlResult::NotOwner, i, 0);
+                    self.respond(&request, &copy, ControlResult::NotOwner, i, 0, None);
                     return;
                 }
+                let Some(key) = self.authenticate(&request, &copy) else {
+                    return;
+                };
                 self.release(copy.client_id, mask, ReleaseReason::Released);
-                self.respond(&request, &copy, ControlResult::Ok, NO_ACTUATOR, 0);
+                self.respond(
+                    &request,
+                    &copy,
+                    ControlResult::Ok,
+                    NO_ACTUATOR,
+                    0,
+                    Some(&key),
+                );
             }
             ControlRequestKind::Enable
             | ControlRequestKind::Disable
             | ControlRequestKind::ClearFaults
             | ControlRequestKind::SetGains => {
                 if let Some(i) = self.first_not_owned(&copy) {
-                    self.respond(&request, &copy, ControlResult::NotOwner, i, 0);
+                    self.respond(&request, &copy, ControlResult::NotOwner, i, 0, None);
                     return;
                 }
+                let Some(key) = self.authenticate(&request, &copy) else {
+                    return;
+                };
                 if kind == ControlRequestKind::SetGains {
                     for i in mask.iter() {
                         let Some(a) = self.ports.description.actuators.get(i) else {
@@ -261,6 +355,7 @@ impl Control {
                                 ControlResult::InvalidGains,
                                 i as u32,
                                 why.detail(),
+                                Some(&key),
                             );
                             return;
                         }
@@ -289,7 +384,14 @@ impl Control {
                 };
                 if self.ports.commands.send(command).is_err() {
                     // The RT thread is not draining its queue (not running yet or stuck).
-                    self.respond(&request, &copy, ControlResult::NotReady, NO_ACTUATOR, 0);
+                    self.respond(
+                        &request,
+                        &copy,
+                        ControlResult::NotReady,
+                        NO_ACTUATOR,
+                        0,
+                        Some(&key),
+                    );
                     return;
                 }
                 self.pending.insert(
@@ -297,6 +399,7 @@ impl Control {
                     Pending {
                         request,
                         copy,
+                        key,
                         deadline: Instant::now() + RT_REPLY_TIMEOUT,
                     },
                 );
@@ -314,9 +417,37 @@ impl Control {
     fn claim(&mut self, request: &Request, copy: &ControlRequest) {
         if copy.client_pid == 0 {
             // Without a pid the daemon could not notice the client's death.
-            self.respond(request, copy, ControlResult::NoClientId, NO_ACTUATOR, 0);
+            self.respond(
+                request,
+                copy,
+                ControlResult::NoClientId,
+                NO_ACTUATOR,
+                0,
+                None,
+            );
             return;
         }
+        // A holder proves its key; a newcomer agrees on one (its answer carries the daemon's
+        // public key, and is signed with the new key: the client's check that both hold it).
+        let first = self.ports.ownership.key(copy.client_id).is_none();
+        let (key, public_key) = if first {
+            match Self::agree(copy) {
+                Ok(agreed) => agreed,
+                Err(KeyAgreementError::NotContributory) => {
+                    self.refuse_credential(request, copy, CredentialRejection::NoPublicKey);
+                    return;
+                }
+                Err(KeyAgreementError::NoRandomness) => {
+                    self.respond(request, copy, ControlResult::NotReady, NO_ACTUATOR, 0, None);
+                    return;
+                }
+            }
+        } else {
+            match self.authenticate(request, copy) {
+                Some(key) => (key, [0; PUBLIC_KEY_LEN]),
+                None => return,
+            }
+        };
         let mut taken = ActuatorMask::EMPTY;
         for i in copy.actuators.iter() {
             let before = self.ports.ownership.owner(i);
@@ -335,16 +466,47 @@ impl Control {
                         ControlResponse::new(copy, ControlResult::OwnedByOtherClient, self.info());
                     response.actuator = i as u32;
                     response.owner_client_id = owner;
-                    response.owner_pid = self.clients.get(&owner).map_or(0, |p| p.pid);
+                    response.owner_pid = self.clients.get(&owner).map_or(0, |h| h.process.pid);
+                    if !first {
+                        response.sign(&key);
+                    }
                     self.send(request, response);
                     return;
                 }
             }
         }
-        self.clients
-            .entry(copy.client_id)
-            .or_insert_with(|| Process::of(copy.client_pid));
-        self.respond(request, copy, ControlResult::Ok, NO_ACTUATOR, 0);
+        if first {
+            if !self.ports.ownership.register_key(copy.client_id, key) {
+                // Cannot happen (a slot per actuator, an owner owns one at least): refuse
+                // rather than leave actuators owned without a key.
+                for j in taken.iter() {
+                    self.ports.ownership.release(j, copy.client_id);
+                }
+                self.respond(request, copy, ControlResult::NotReady, NO_ACTUATOR, 0, None);
+                return;
+            }
+            self.clients.insert(
+                copy.client_id,
+                Holder {
+                    process: Process::of(copy.client_pid),
+                    last_request: copy.request_id,
+                },
+            );
+        }
+        let mut response = ControlResponse::new(copy, ControlResult::Ok, self.info());
+        response.public_key = public_key;
+        response.sign(&key);
+        self.send(request, response);
+    }
+
+    /// A first claim's key agreement: the claim key and the daemon's public key.
+    fn agree(copy: &ControlRequest) -> Result<(ClaimKey, [u8; PUBLIC_KEY_LEN]), KeyAgreementError> {
+        if copy.public_key == [0; PUBLIC_KEY_LEN] {
+            return Err(KeyAgreementError::NotContributory);
+        }
+        let pair = KeyPair::generate()?;
+        let public = pair.public_key();
+        Ok((pair.claim_key(&copy.public_key, Role::Daemon)?, public))
     }
 
     /// Safe state first, then ownership: the RT thread never sees an owned actuator whose
@@ -361,8 +523,14 @@ impl Control {
             self.ports.ownership.release(i, client);
         }
         if self.ports.ownership.owned_by(client).is_empty() {
-            self.clients.remove(&client);
+            self.forget(client);
         }
+    }
+
+    /// `client` holds nothing any more: its key goes (its next claim agrees on a new one).
+    fn forget(&mut self, client: u64) {
+        self.clients.remove(&client);
+        self.ports.ownership.forget_key(client);
     }
 
     /// Safety commands are never dropped: if the queue is full they wait here.
@@ -386,7 +554,7 @@ impl Control {
                 } => (request_id, result, actuator),
             };
             if let Some(p) = self.pending.remove(&id) {
-                self.respond(&p.request, &p.copy, result, actuator, 0);
+                self.respond_signed(&p, result, actuator);
             }
         }
     }
@@ -400,7 +568,7 @@ impl Control {
             .collect();
         for id in late {
             if let Some(p) = self.pending.remove(&id) {
-                self.respond(&p.request, &p.copy, ControlResult::NotReady, NO_ACTUATOR, 0);
+                self.respond_signed(&p, ControlResult::NotReady, NO_ACTUATOR);
             }
         }
     }
@@ -409,14 +577,14 @@ impl Control {
         let dead: Vec<u64> = self
             .clients
             .iter()
-            .filter(|(_, p)| !p.is_alive())
+            .filter(|(_, h)| !h.process.is_alive())
             .map(|(&id, _)| id)
             .collect();
         for client in dead {
             let owned = self.ports.ownership.owned_by(client);
             self.counters.clients_lost.fetch_add(1, Ordering::Relaxed);
             if owned.is_empty() {
-                self.clients.remove(&client);
+                self.forget(client);
             } else {
                 self.release(client, owned, ReleaseReason::ClientLost);
             }

@@ -181,6 +181,9 @@ pub struct IpcCounters {
     pub notify_errors: AtomicU64,
     /// Control requests answered.
     pub requests: AtomicU64,
+    /// Control requests refused for their credential (`BadCredential`: an owner's client id
+    /// without its claim key, a replayed request, a first claim without a usable public key).
+    pub credentials_refused: AtomicU64,
     /// Clients found dead whose actuators were released.
     pub clients_lost: AtomicU64,
     /// Dead iceoryx2 nodes whose resources were removed (at start and while running).

@@ -68,6 +68,7 @@ impl RtIpc {
             IpcSetpointSource {
                 subscriber,
                 newest: Box::new([SetpointFrame::new(0); MAX_CLIENTS]),
+                origins: [0; MAX_CLIENTS],
                 _node: Arc::clone(&node),
                 counters: Arc::clone(&self.counters),
             },
@@ -84,13 +85,19 @@ impl RtIpc {
 
 /// The setpoint subscriber as a [`SetpointSource`]: each [`drain`](SetpointSource::drain)
 /// receives every frame waiting (at most [`SETPOINT_BUFFER`](super::SETPOINT_BUFFER) per
-/// publisher), keeps the newest per client id in preallocated slots, and hands those on (at
-/// most [`MAX_CLIENTS`]; frames of further clients are dropped and counted in
-/// [`IpcCounters::setpoints_dropped`]). `receive` does not allocate (measured by
-/// `ipc::alloc_tests`: 0 allocations per drain).
+/// publisher), keeps the newest per publisher port in preallocated slots, and hands those on
+/// (at most [`MAX_CLIENTS`], the service's publisher limit; frames of further publishers are
+/// dropped and counted in [`IpcCounters::setpoints_dropped`]). Per publisher, not per client
+/// id: the id in a frame is the writer's claim, and another process's frame carrying the
+/// owner's id must not replace the owner's (issue 13 finding 2; the RT loop checks which of
+/// the two is authentic). `receive` does not allocate (measured by `ipc::alloc_tests`: 0
+/// allocations per drain).
 pub struct IpcSetpointSource {
     subscriber: Subscriber<ipc::Service, SetpointFrame, ()>,
     newest: Box<[SetpointFrame; MAX_CLIENTS]>,
+    /// The publisher port of each slot of `newest` (iceoryx2's id of the connection the
+    /// sample came through, not anything the sender wrote).
+    origins: [u128; MAX_CLIENTS],
     _node: Arc<Node<ipc::Service>>,
     counters: Arc<IpcCounters>,
 }
@@ -108,11 +115,15 @@ impl SetpointSource for IpcSetpointSource {
                         .setpoints_received
                         .fetch_add(1, Ordering::Relaxed);
                     let frame: &SetpointFrame = sample.payload();
-                    let slots = &mut self.newest[..used];
-                    if let Some(slot) = slots.iter_mut().find(|s| s.client_id == frame.client_id) {
+                    let origin = sample.origin().value();
+                    let seen = self.origins.iter().take(used).position(|&o| o == origin);
+                    if let Some(slot) = seen.and_then(|k| self.newest.get_mut(k)) {
                         *slot = *frame;
-                    } else if let Some(slot) = self.newest.get_mut(used) {
+                    } else if let (Some(slot), Some(o)) =
+                        (self.newest.get_mut(used), self.origins.get_mut(used))
+                    {
                         *slot = *frame;
+                        *o = origin;
                         used += 1;
                     } else {
                         self.counters

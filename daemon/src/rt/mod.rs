@@ -202,6 +202,8 @@ struct ActuatorRt {
     rejected_setpoints: u64,
     rejected_frames: u64,
     missed_frames: u64,
+    /// Setpoint entries for this actuator, owned, that did not come from the owner.
+    foreign_setpoints: u64,
 }
 
 /// Loop timing counters (fixed; DESIGN.md §2 step 7).
@@ -320,6 +322,7 @@ impl ActuatorRt {
             rejected_setpoints: 0,
             rejected_frames: 0,
             missed_frames: 0,
+            foreign_setpoints: 0,
         }
     }
 
@@ -632,16 +635,26 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
     fn take_setpoints(&mut self) {
         let actuators = &mut self.actuators;
         let ownership = &self.ports.ownership;
+        let auth = &mut self.ports.setpoint_auth;
         let now = self.now_s;
         let count = actuators.len();
         self.setpoints.drain(&mut |frame: &SetpointFrame| {
             let header = frame.check_header(count);
+            // One MAC per frame: all of an owner's actuators share its claim key.
+            let authentic = header.is_ok() && auth.authenticate(ownership, frame);
             for i in frame.mask.iter().take(MAX_ACTUATORS) {
                 let Some(a) = actuators.get_mut(i) else {
                     continue;
                 };
+                let owner = ownership.owner(i);
+                if header.is_ok() && owner != 0 && !(authentic && owner == frame.client_id) {
+                    // Owned, but not from the claim holder (another id, no or a wrong MAC, a
+                    // copy of an earlier frame): counted, never applied.
+                    a.foreign_setpoints = a.foreign_setpoints.saturating_add(1);
+                    continue;
+                }
                 let accepted = header.is_ok()
-                    && ownership.owner(i) == frame.client_id
+                    && owner != 0
                     && frame.actuators.get(i).is_some_and(|s: &ActuatorSetpoint| {
                         match s.validate(&a.bounds) {
                             Ok(sp) => {
@@ -985,7 +998,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 rejected_setpoints: a.rejected_setpoints,
                 rejected_frames: a.rejected_frames,
                 missed_frames: a.missed_frames,
-                foreign_setpoints: 0,
+                foreign_setpoints: a.foreign_setpoints,
                 dropped_commands: 0,
                 active_faults: 0,
                 bring_ups: 0,

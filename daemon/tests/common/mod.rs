@@ -23,6 +23,7 @@ use sea_bus::{BusMode, CanBus, LoopbackPort, SocketCanBus};
 use sea_config::{Pacing, RobotConfig};
 use sea_protocol::frame::Frame;
 use sea_protocol::shm::ActuatorMask;
+use sea_protocol::shm::auth::{ClaimKey, Signed};
 use sea_protocol::shm::control::ControlResult;
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
 use sea_protocol::shm::telemetry::{ActuatorTelemetry, FaultFlags};
@@ -36,6 +37,8 @@ use wire::{Ledger, Loopback, Medium, Tracked, Vcan};
 
 /// The client id the harness claims with.
 pub const CLIENT: u64 = 7;
+/// [`CLIENT`]'s claim key (what the IPC layer agrees on with a real client).
+pub const CLIENT_KEY: ClaimKey = ClaimKey::from_words(0x5ea7_0000_0000_0007, 0x0000_0000_c1a1_0007);
 
 /// One frame seen on the wire: cycle, bus index, frame.
 #[derive(Clone, Copy, Debug)]
@@ -264,12 +267,15 @@ impl<B: CanBus> Harness<B> {
         FaultFlags(self.tele(i).faults)
     }
 
-    /// Claims actuator `i` for [`CLIENT`].
+    /// Claims actuator `i` for [`CLIENT`] (with [`CLIENT_KEY`]).
     pub fn claim(&mut self, i: usize) {
-        self.ipc.ownership.try_claim(i, CLIENT).unwrap();
+        let o = &self.ipc.ownership;
+        assert!(o.key(CLIENT) == Some(CLIENT_KEY) || o.register_key(CLIENT, CLIENT_KEY));
+        o.try_claim(i, CLIENT).unwrap();
     }
 
-    /// Queues a setpoint frame of `client` for the next cycle; returns its sequence number.
+    /// Queues a setpoint frame of `client`, signed with [`CLIENT_KEY`], for the next cycle;
+    /// returns its sequence number.
     pub fn send_setpoints(&mut self, client: u64, entries: &[(usize, ActuatorSetpoint)]) -> u64 {
         let mut f = SetpointFrame::new(client);
         self.sequence += 1;
@@ -277,6 +283,7 @@ impl<B: CanBus> Harness<B> {
         for &(i, s) in entries {
             assert!(f.set(i, s));
         }
+        f.sign(&CLIENT_KEY);
         self.writer.send(f).unwrap();
         self.sequence
     }

@@ -17,9 +17,9 @@
 //! [`ClaimKey`] with [`ClaimKey::derive`]. Readers of the segments see two public keys.
 //!
 //! With that key the claim holder signs every setpoint frame
-//! ([`SetpointFrame::sign`](super::setpoint::SetpointFrame::sign)) and every later request
-//! ([`ControlRequest::sign`](super::control::ControlRequest::sign)); the daemon signs its
-//! answers to them ([`ControlResponse::sign`](super::control::ControlResponse::sign)). The
+//! ([`SetpointFrame`](super::setpoint::SetpointFrame)) and every later request
+//! ([`ControlRequest`](super::control::ControlRequest)); the daemon signs its answers to them
+//! ([`ControlResponse`](super::control::ControlResponse)); all three are [`Signed`]. The
 //! MAC is SipHash-2-4 (Aumasson and Bernstein, "SipHash: a fast short-input PRF", 2012):
 //! a 64-bit tag under a 128-bit key, allocation-free and a few hundred nanoseconds for a
 //! full frame, so the RT loop can check every frame. Frames and requests also carry a
@@ -91,6 +91,30 @@ impl ClaimKey {
             h.finish()
         };
         Self::from_words(half(KDF_LABEL_0), half(KDF_LABEL_1))
+    }
+}
+
+/// A contract type that carries a MAC under a claim key (setpoint frames, control requests
+/// and responses): [`sign`](Self::sign) it when every other field is final,
+/// [`verify`](Self::verify) it on receipt.
+pub trait Signed {
+    /// This value's MAC under `key`: SipHash-2-4 of the fields it covers (never of the
+    /// stored MAC itself).
+    fn mac_with(&self, key: &ClaimKey) -> u64;
+    /// The stored MAC.
+    fn mac(&self) -> u64;
+    /// The stored MAC, to set.
+    fn mac_mut(&mut self) -> &mut u64;
+
+    /// Stores the MAC under `key`.
+    fn sign(&mut self, key: &ClaimKey) {
+        let mac = self.mac_with(key);
+        *self.mac_mut() = mac;
+    }
+
+    /// Whether the stored MAC is this value's MAC under `key`.
+    fn verify(&self, key: &ClaimKey) -> bool {
+        self.mac_with(key) == self.mac()
     }
 }
 
@@ -186,6 +210,105 @@ impl SipHasher24 {
         }
         self.v0 ^ self.v1 ^ self.v2 ^ self.v3
     }
+}
+
+/// Which side of a claim's key agreement a [`KeyPair`] is (the key derivation orders the
+/// two public keys client first).
+#[cfg(any(test, feature = "key-agreement"))]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The claiming client.
+    Client,
+    /// The daemon.
+    Daemon,
+}
+
+/// Why a key agreement failed.
+#[cfg(any(test, feature = "key-agreement"))]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KeyAgreementError {
+    /// The operating system gave no random bytes (getrandom(2) failed).
+    NoRandomness,
+    /// The other side's public key is a low-order point (the shared secret would not depend
+    /// on our secret): refused.
+    NotContributory,
+}
+
+/// One side's X25519 key pair for one claim: [`generate`](Self::generate) it, send
+/// [`public_key`](Self::public_key), then [`claim_key`](Self::claim_key) with the other
+/// side's public key (which consumes the secret: it is used once). `Debug` shows no secret.
+#[cfg(any(test, feature = "key-agreement"))]
+pub struct KeyPair {
+    secret: x25519_dalek::StaticSecret,
+    public: [u8; 32],
+}
+
+#[cfg(any(test, feature = "key-agreement"))]
+impl core::fmt::Debug for KeyPair {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("KeyPair")
+            .field("public", &self.public)
+            .finish_non_exhaustive()
+    }
+}
+
+#[cfg(any(test, feature = "key-agreement"))]
+impl KeyPair {
+    /// A fresh key pair from the operating system's random bytes.
+    pub fn generate() -> Result<Self, KeyAgreementError> {
+        let mut secret = [0u8; 32];
+        getrandom::fill(&mut secret).map_err(|_| KeyAgreementError::NoRandomness)?;
+        Ok(Self::from_secret(secret))
+    }
+
+    fn from_secret(secret: [u8; 32]) -> Self {
+        let secret = x25519_dalek::StaticSecret::from(secret);
+        let public = x25519_dalek::PublicKey::from(&secret).to_bytes();
+        Self { secret, public }
+    }
+
+    /// The public key to send.
+    pub const fn public_key(&self) -> [u8; 32] {
+        self.public
+    }
+
+    /// The claim key agreed with the side whose public key is `theirs`, this side being
+    /// `role`.
+    pub fn claim_key(self, theirs: &[u8; 32], role: Role) -> Result<ClaimKey, KeyAgreementError> {
+        let shared = self
+            .secret
+            .diffie_hellman(&x25519_dalek::PublicKey::from(*theirs));
+        if !shared.was_contributory() {
+            return Err(KeyAgreementError::NotContributory);
+        }
+        Ok(match role {
+            Role::Client => ClaimKey::derive(shared.as_bytes(), &self.public, theirs),
+            Role::Daemon => ClaimKey::derive(shared.as_bytes(), theirs, &self.public),
+        })
+    }
+
+    /// The raw X25519 shared secret with `theirs` (for the RFC 7748 test vector).
+    #[cfg(test)]
+    fn shared_secret(&self, theirs: &[u8; 32]) -> [u8; 32] {
+        self.secret
+            .diffie_hellman(&x25519_dalek::PublicKey::from(*theirs))
+            .to_bytes()
+    }
+}
+
+/// Two `u32` fields as one MAC input word: `low` | `high` << 32.
+pub(crate) const fn pair(low: u32, high: u32) -> u64 {
+    low as u64 | ((high as u64) << 32)
+}
+
+/// SipHash-2-4 under `key` of `words` (little endian), then `bytes`.
+pub(crate) fn mac_of(key: &ClaimKey, words: &[u64], bytes: &[u8]) -> u64 {
+    let mut h = SipHasher24::new(key);
+    for &w in words {
+        h.write_u64(w);
+    }
+    h.write(bytes);
+    h.finish()
 }
 
 /// SipHash-2-4 of `bytes` under `key`.
@@ -332,6 +455,52 @@ mod tests {
         assert_ne!(k0, k1);
         assert_eq!(std::format!("{k:?}"), "ClaimKey(..)");
         assert!(!std::format!("{k:?}").contains(&std::format!("{k0:x}")));
+    }
+
+    fn hex32(s: &str) -> [u8; 32] {
+        let mut b = [0u8; 32];
+        for (i, byte) in b.iter_mut().enumerate() {
+            *byte = u8::from_str_radix(&s[2 * i..2 * i + 2], 16).unwrap();
+        }
+        b
+    }
+
+    /// RFC 7748 section 6.1: Alice's and Bob's key pairs and their shared secret; then both
+    /// roles of a fresh exchange agree on one claim key, and a low-order point is refused.
+    #[test]
+    fn x25519_agreement_matches_rfc_7748_and_both_sides_get_one_key() {
+        let alice = KeyPair::from_secret(hex32(
+            "77076d0a7318a57d3c16c17251b26645df4c2f87ebc0992ab177fba51db92c2a",
+        ));
+        let bob = KeyPair::from_secret(hex32(
+            "5dab087e624a8a4b79e17f8b83800ee66f3bb1292618b6fd1c2f8b27ff88e0eb",
+        ));
+        assert_eq!(
+            alice.public_key(),
+            hex32("8520f0098930a754748b7ddcb43ef75a0dbf3a0d26381af4eba4a98eaa9b4e6a")
+        );
+        assert_eq!(
+            bob.public_key(),
+            hex32("de9edb7d7b7dc1b4d35b61c2ece435373f8343c85b78674dadfc7e146f882b4f")
+        );
+        let shared = hex32("4a5d9d5ba4ce2de1728e3bf480350f25e07e21c947d19e3376f09b3c1e161742");
+        assert_eq!(alice.shared_secret(&bob.public_key()), shared);
+        assert_eq!(bob.shared_secret(&alice.public_key()), shared);
+
+        let client = KeyPair::generate().unwrap();
+        let daemon = KeyPair::generate().unwrap();
+        let (c, d) = (client.public_key(), daemon.public_key());
+        assert_ne!(c, d, "fresh random secrets");
+        let kc = client.claim_key(&d, Role::Client).unwrap();
+        let kd = daemon.claim_key(&c, Role::Daemon).unwrap();
+        assert_eq!(kc, kd);
+        // The identity (all zero) is a low-order point: the result would be known to all.
+        let victim = KeyPair::generate().unwrap();
+        assert_eq!(
+            victim.claim_key(&[0; 32], Role::Daemon),
+            Err(KeyAgreementError::NotContributory)
+        );
+        assert!(!std::format!("{:?}", KeyPair::generate().unwrap()).contains("secret"));
     }
 
     /// Against an independent implementation (the `siphasher` crate) on pseudo-random keys

@@ -10,7 +10,7 @@
 #[cfg(feature = "iceoryx2")]
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-use super::auth::{ClaimKey, REQUEST_LABEL, RESPONSE_LABEL, SipHasher24};
+use super::auth::{ClaimKey, REQUEST_LABEL, RESPONSE_LABEL, Signed, mac_of, pair};
 use super::{ActuatorMask, CONTRACT_VERSION, FixedName, FixedPath, MAX_ACTUATORS};
 
 /// What a request asks (stored as `u32` in [`ControlRequest::kind`]).
@@ -206,7 +206,7 @@ pub struct ControlRequest {
     /// X25519 public key (the daemon answers with its own, [`super::auth`]); zero otherwise.
     pub public_key: [u8; PUBLIC_KEY_LEN],
     /// For a client that holds a claim: SipHash-2-4 of this request under its claim key
-    /// ([`sign`](Self::sign)); zero otherwise.
+    /// ([`Signed::sign`]); zero otherwise.
     pub mac: u64,
 }
 
@@ -359,7 +359,7 @@ pub struct ControlResponse {
     pub public_key: [u8; PUBLIC_KEY_LEN],
     /// Answering a request whose credential the daemon accepted (a signed request, or a
     /// first claim that succeeded): SipHash-2-4 of this response under the claim key
-    /// ([`sign`](Self::sign)), so the client knows the answer is the daemon's and, for a
+    /// ([`Signed::sign`]), so the client knows the answer is the daemon's and, for a
     /// first claim, that both sides hold the same key; zero otherwise.
     pub mac: u64,
 }
@@ -392,36 +392,6 @@ impl ControlRequest {
             public_key: [0; PUBLIC_KEY_LEN],
             mac: 0,
         }
-    }
-
-    /// The MAC of this request under `key`: SipHash-2-4 of a label and every field but
-    /// `mac` as words (`version` | `kind` << 32, `client_id`, `request_id`, `actuators`,
-    /// `client_pid` | `reserved` << 32, the four gains as IEEE 754 bits, the public key as
-    /// four little-endian words).
-    pub fn mac_with(&self, key: &ClaimKey) -> u64 {
-        let mut h = SipHasher24::new(key);
-        h.write_u64(REQUEST_LABEL);
-        h.write_u64(u64::from(self.version) | (u64::from(self.kind) << 32));
-        h.write_u64(self.client_id);
-        h.write_u64(self.request_id);
-        h.write_u64(self.actuators.bits);
-        h.write_u64(u64::from(self.client_pid) | (u64::from(self.reserved) << 32));
-        h.write_u64(self.gains.kp.to_bits());
-        h.write_u64(self.gains.ki.to_bits());
-        h.write_u64(self.gains.kd.to_bits());
-        h.write_u64(self.gains.feedforward.to_bits());
-        h.write(&self.public_key);
-        h.finish()
-    }
-
-    /// Sets [`mac`](Self::mac) for `key` (after every other field is final).
-    pub fn sign(&mut self, key: &ClaimKey) {
-        self.mac = self.mac_with(key);
-    }
-
-    /// Whether [`mac`](Self::mac) is this request's MAC under `key`.
-    pub fn verify(&self, key: &ClaimKey) -> bool {
-        self.mac_with(key) == self.mac
     }
 
     /// Checks what does not depend on the daemon's state, for a daemon serving
@@ -492,35 +462,66 @@ impl ControlResponse {
         }
     }
 
+    /// The result, if the stored value is valid.
+    pub const fn result(&self) -> Option<ControlResult> {
+        ControlResult::from_raw(self.result)
+    }
+}
+
+impl Signed for ControlRequest {
+    /// The MAC of this request under `key`: SipHash-2-4 of a label and every field but
+    /// `mac` as words (`version` | `kind` << 32, `client_id`, `request_id`, `actuators`,
+    /// `client_pid` | `reserved` << 32, the four gains as IEEE 754 bits, the public key as
+    /// four little-endian words).
+    fn mac_with(&self, key: &ClaimKey) -> u64 {
+        let g = &self.gains;
+        let words = [
+            REQUEST_LABEL,
+            pair(self.version, self.kind),
+            self.client_id,
+            self.request_id,
+            self.actuators.bits,
+            pair(self.client_pid, self.reserved),
+            g.kp.to_bits(),
+            g.ki.to_bits(),
+            g.kd.to_bits(),
+            g.feedforward.to_bits(),
+        ];
+        mac_of(key, &words, &self.public_key)
+    }
+
+    fn mac(&self) -> u64 {
+        self.mac
+    }
+
+    fn mac_mut(&mut self) -> &mut u64 {
+        &mut self.mac
+    }
+}
+
+impl Signed for ControlResponse {
     /// The MAC of this response under `key`: SipHash-2-4 of a label and the header words
     /// (`version` | `result` << 32, `request_id`, `owner_client_id`, `owner_pid` | `actuator`
     /// << 32, `detail` | `reserved` << 32) and the public key. `info` is not covered: it is
     /// public, and the same for every client.
-    pub fn mac_with(&self, key: &ClaimKey) -> u64 {
-        let mut h = SipHasher24::new(key);
-        h.write_u64(RESPONSE_LABEL);
-        h.write_u64(u64::from(self.version) | (u64::from(self.result) << 32));
-        h.write_u64(self.request_id);
-        h.write_u64(self.owner_client_id);
-        h.write_u64(u64::from(self.owner_pid) | (u64::from(self.actuator) << 32));
-        h.write_u64(u64::from(self.detail) | (u64::from(self.reserved) << 32));
-        h.write(&self.public_key);
-        h.finish()
+    fn mac_with(&self, key: &ClaimKey) -> u64 {
+        let words = [
+            RESPONSE_LABEL,
+            pair(self.version, self.result),
+            self.request_id,
+            self.owner_client_id,
+            pair(self.owner_pid, self.actuator),
+            pair(self.detail, self.reserved),
+        ];
+        mac_of(key, &words, &self.public_key)
     }
 
-    /// Sets [`mac`](Self::mac) for `key` (after every other field is final).
-    pub fn sign(&mut self, key: &ClaimKey) {
-        self.mac = self.mac_with(key);
+    fn mac(&self) -> u64 {
+        self.mac
     }
 
-    /// Whether [`mac`](Self::mac) is this response's MAC under `key`.
-    pub fn verify(&self, key: &ClaimKey) -> bool {
-        self.mac_with(key) == self.mac
-    }
-
-    /// The result, if the stored value is valid.
-    pub const fn result(&self) -> Option<ControlResult> {
-        ControlResult::from_raw(self.result)
+    fn mac_mut(&mut self) -> &mut u64 {
+        &mut self.mac
     }
 }
 

@@ -3,6 +3,7 @@
 
 use core::mem::{align_of, offset_of, size_of};
 
+use super::auth::{ClaimKey, Signed};
 use super::control::{ControlRequest, ControlResponse, DaemonInfo, Gains};
 use super::setpoint::{ActuatorSetpoint, SetpointFrame};
 use super::telemetry::{ActuatorTelemetry, LoopTiming, TelemetryFrame};
@@ -162,7 +163,7 @@ fn any_bytes_are_safe_to_read() {
         // No fill pattern is the current version: the daemon refuses the frame.
         assert!(sp.check_header(64).is_err());
         // The MAC check reads every byte of a frame and a request as plain data too.
-        let key = super::auth::ClaimKey::from_words(1, 2);
+        let key = ClaimKey::from_words(1, 2);
         assert!(!sp.verify(&key), "no fill pattern carries this key's MAC");
         for a in &sp.actuators {
             let _ = a.validate(&super::setpoint::SetpointBounds {

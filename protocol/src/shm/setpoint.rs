@@ -9,7 +9,7 @@
 #[cfg(feature = "iceoryx2")]
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-use super::auth::{ClaimKey, SETPOINT_LABEL, SipHasher24};
+use super::auth::{ClaimKey, SETPOINT_LABEL, Signed, SipHasher24, pair};
 use super::{ActuatorMask, CONTRACT_VERSION, MAX_ACTUATORS};
 
 /// What an actuator's setpoint asks for (stored as `u32` in [`ActuatorSetpoint::mode`]).
@@ -80,7 +80,7 @@ pub struct SetpointFrame {
     /// Which entries of `actuators` this frame sets; the others are not touched.
     pub mask: ActuatorMask,
     /// SipHash-2-4 under the writer's claim key of the header and the entries the mask
-    /// names ([`sign`](Self::sign)); the daemon applies nothing for an owned actuator unless
+    /// names ([`Signed::sign`]); the daemon applies nothing for an owned actuator unless
     /// it verifies with the owner's key (issue 13 finding 2, [`super::auth`]).
     pub mac: u64,
     /// Per actuator index (the daemon's configuration order).
@@ -300,49 +300,6 @@ impl SetpointFrame {
         }
     }
 
-    /// The MAC of this frame under `key`: SipHash-2-4 of a label, the header words
-    /// (`version` | `reserved` << 32, `client_id`, `sequence`, `timestamp_ns`, `mask`) and,
-    /// in index order, the six words of each entry the mask names (`force_ff`, `kp`, `kd`,
-    /// `position`, `velocity` as IEEE 754 bits, `mode` | `reserved` << 32). Entries outside
-    /// the mask are not covered (the daemon does not read them). RT-safe: no allocation, at
-    /// most 6 + 6·64 words.
-    pub fn mac_with(&self, key: &ClaimKey) -> u64 {
-        let mut h = SipHasher24::new(key);
-        h.write_u64(SETPOINT_LABEL);
-        h.write_u64(u64::from(self.version) | (u64::from(self.reserved) << 32));
-        h.write_u64(self.client_id);
-        h.write_u64(self.sequence);
-        h.write_u64(self.timestamp_ns);
-        h.write_u64(self.mask.bits);
-        let mut bits = self.mask.bits;
-        for _ in 0..MAX_ACTUATORS {
-            if bits == 0 {
-                break;
-            }
-            let i = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if let Some(a) = self.actuators.get(i) {
-                h.write_u64(a.force_ff.to_bits());
-                h.write_u64(a.kp.to_bits());
-                h.write_u64(a.kd.to_bits());
-                h.write_u64(a.position.to_bits());
-                h.write_u64(a.velocity.to_bits());
-                h.write_u64(u64::from(a.mode) | (u64::from(a.reserved) << 32));
-            }
-        }
-        h.finish()
-    }
-
-    /// Sets [`mac`](Self::mac) for `key` (after every other field is final).
-    pub fn sign(&mut self, key: &ClaimKey) {
-        self.mac = self.mac_with(key);
-    }
-
-    /// Whether [`mac`](Self::mac) is this frame's MAC under `key`.
-    pub fn verify(&self, key: &ClaimKey) -> bool {
-        self.mac_with(key) == self.mac
-    }
-
     /// Sets actuator `index`'s entry and adds it to the mask; false for an index ≥ 64.
     pub fn set(&mut self, index: usize, setpoint: ActuatorSetpoint) -> bool {
         match self.actuators.get_mut(index) {
@@ -371,6 +328,49 @@ impl SetpointFrame {
             Some(index) => Err(SetpointFrameError::NoSuchActuator { index: index as u8 }),
             None => Ok(()),
         }
+    }
+}
+
+impl Signed for SetpointFrame {
+    /// The MAC of this frame under `key`: SipHash-2-4 of a label, the header words
+    /// (`version` | `reserved` << 32, `client_id`, `sequence`, `timestamp_ns`, `mask`) and,
+    /// in index order, the six words of each entry the mask names (`force_ff`, `kp`, `kd`,
+    /// `position`, `velocity` as IEEE 754 bits, `mode` | `reserved` << 32). Entries outside
+    /// the mask are not covered (the daemon does not read them). RT-safe: no allocation, at
+    /// most 6 + 6·64 words.
+    fn mac_with(&self, key: &ClaimKey) -> u64 {
+        let mut h = SipHasher24::new(key);
+        h.write_u64(SETPOINT_LABEL);
+        h.write_u64(pair(self.version, self.reserved));
+        h.write_u64(self.client_id);
+        h.write_u64(self.sequence);
+        h.write_u64(self.timestamp_ns);
+        h.write_u64(self.mask.bits);
+        let mut bits = self.mask.bits;
+        for _ in 0..MAX_ACTUATORS {
+            if bits == 0 {
+                break;
+            }
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if let Some(a) = self.actuators.get(i) {
+                h.write_u64(a.force_ff.to_bits());
+                h.write_u64(a.kp.to_bits());
+                h.write_u64(a.kd.to_bits());
+                h.write_u64(a.position.to_bits());
+                h.write_u64(a.velocity.to_bits());
+                h.write_u64(pair(a.mode, a.reserved));
+            }
+        }
+        h.finish()
+    }
+
+    fn mac(&self) -> u64 {
+        self.mac
+    }
+
+    fn mac_mut(&mut self) -> &mut u64 {
+        &mut self.mac
     }
 }
 
