@@ -1,7 +1,8 @@
 //! End-to-end: sea-client against the real `sead --sim` binary (a child process with the
 //! emulated actuators `em` and `hydro`, see tests/common): a force setpoint and the
 //! telemetry against sea-model's prediction, two claimants, no daemon, a daemon SIGKILLed
-//! and replaced under a running client, and a client process SIGKILLed.
+//! and replaced under a running client, a client process SIGKILLed, and an adversary with
+//! the owner's client id (issue 13 finding 2).
 //!
 //! Needs the sead binary: `cargo build -p sead` first (same CARGO_TARGET_DIR).
 
@@ -9,13 +10,14 @@ mod common;
 
 use std::time::{Duration, Instant};
 
+use common::adversary::Adversary;
 use common::{ACTUATORS, IpcEnv, PATIENCE, SimDaemon, describe, describe_frame, workspace_path};
 use sea_client::cli::step::predicted_step;
 use sea_client::{Client, ClientError, ConnectError};
 use sea_config::RobotConfig;
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::control::ControlResult;
-use sea_protocol::shm::setpoint::ActuatorSetpoint;
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
 use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags, TelemetryFrame};
 
 const EM: usize = 0;
@@ -385,4 +387,135 @@ fn a_killed_client_s_actuator_goes_safe() {
     );
     // The hydro actuator was never touched.
     assert_eq!(t.actuators[1].state(), Some(ActuatorState::Ready));
+}
+
+/// Issue 13 finding 2 against the real daemon: while the owner holds 100 N on em, a process
+/// with ports of its own reads the owner's id from telemetry and the owner's frames from the
+/// setpoints service, and sends 600 N under that id (unsigned, tampered copies of the
+/// owner's signed frames) and the owner's own applied frames byte for byte. Each of its
+/// frames is counted in em's foreign_setpoints (waited for one at a time, so the count is
+/// exact), nothing of them is applied, and the owner's stream goes on.
+#[test]
+fn finding_2_an_adversary_with_the_owner_s_id_moves_nothing() {
+    const ATTACKS: u64 = 30;
+    let mut sim = SimDaemon::start();
+    // Subscribed before the owner publishes: it sees every frame from the first.
+    let adversary = Adversary::open(&sim.env().ipc_options(), &sim.env().instance);
+    let mut owner = sim.connect();
+    owner.claim(em()).unwrap();
+    enable_em(&mut owner);
+    let hold = ActuatorSetpoint::force(100.0);
+    let start = wait_for(&mut owner, Some(hold), "em holding 100 N", |t| {
+        let a = &t.actuators[EM];
+        a.state() == Some(ActuatorState::Enabled) && a.desired_force == 100.0
+    });
+    let id = start.actuators[EM].owner_client_id;
+    assert_eq!(id, owner.client_id(), "telemetry shows the owner's id");
+    let base = start.actuators[EM];
+    let mut observed: Vec<SetpointFrame> = Vec::new();
+    let mut applied = base.setpoint_sequence;
+    let mut peak = f64::NEG_INFINITY;
+    let deadline = Instant::now() + PATIENCE;
+    for k in 0..ATTACKS {
+        observed.extend(adversary.observe());
+        let newest = *observed
+            .iter()
+            .rev()
+            .find(|f| f.client_id == id)
+            .expect("the adversary reads the owner's frames");
+        let attack = match k % 3 {
+            // 600 N under the owner's id, unsigned, numbered ahead.
+            0 => {
+                let mut f = SetpointFrame::new(id);
+                f.sequence = newest.sequence + 1;
+                f.set(EM, ActuatorSetpoint::force(600.0));
+                f
+            }
+            // The owner's newest frame with 600 N put in, its MAC kept.
+            1 => {
+                let mut f = newest;
+                f.sequence += 1;
+                f.actuators[EM].force_ff = 600.0;
+                f
+            }
+            // A frame of the owner the daemon already applied, byte for byte.
+            _ => *observed
+                .iter()
+                .rev()
+                .find(|f| f.client_id == id && f.sequence <= applied)
+                .expect("an applied owner frame was observed"),
+        };
+        adversary.publish(attack);
+        // The owner keeps publishing every cycle until the daemon has taken the attack.
+        loop {
+            assert!(
+                Instant::now() < deadline,
+                "attack {k} never counted; sead log:\n{}",
+                sim.log()
+            );
+            owner
+                .publish(|frame| {
+                    frame.set(EM, hold);
+                })
+                .unwrap();
+            owner.wait_cycle(Duration::from_millis(100)).unwrap();
+            let Some(t) = owner.telemetry().unwrap() else {
+                continue;
+            };
+            let a = t.actuators[EM];
+            assert_eq!(
+                a.state(),
+                Some(ActuatorState::Enabled),
+                "{}",
+                describe_frame(&t)
+            );
+            assert_eq!(a.desired_force, 100.0, "attack {k}: {}", describe_frame(&t));
+            assert!(
+                a.setpoint_sequence >= applied,
+                "the owner's stream goes forward: {} after {applied}",
+                a.setpoint_sequence
+            );
+            applied = a.setpoint_sequence;
+            assert_eq!(a.rejected_setpoints, base.rejected_setpoints);
+            peak = peak.max(a.measured_force);
+            let foreign = a.foreign_setpoints - base.foreign_setpoints;
+            assert!(
+                foreign <= k + 1,
+                "more foreign frames ({foreign}) than attacks"
+            );
+            if foreign == k + 1 {
+                break;
+            }
+        }
+    }
+    // The owner's frames went on applying (its newest, seen by the adversary too, is the one
+    // applied once the owner stops for a moment), and none was counted foreign.
+    observed.extend(adversary.observe());
+    let owners_last = observed.iter().rev().find(|f| f.client_id == id).unwrap();
+    let t = wait_for(&mut owner, None, "the owner's last frame applied", |t| {
+        t.actuators[EM].setpoint_sequence == owners_last.sequence
+    });
+    let a = t.actuators[EM];
+    assert_eq!(a.foreign_setpoints - base.foreign_setpoints, ATTACKS);
+    assert!(
+        a.setpoint_sequence >= base.setpoint_sequence + ATTACKS,
+        "at least one owner frame per attack: {} from {}",
+        a.setpoint_sequence,
+        base.setpoint_sequence
+    );
+    // Bounds: 600 N was never commanded, so the force stays far from it; 150 N leaves room
+    // for any overshoot of the 0 → 100 N step, 10 N around 100 N for the loop's ripple on
+    // the emulated drive (the model test above: 3 % + 0.6 N of a step).
+    assert!(
+        peak < 150.0 && (a.measured_force - 100.0).abs() < 10.0,
+        "peak {peak:.1} N, now {:.1} N",
+        a.measured_force
+    );
+    eprintln!(
+        "{ATTACKS} attacks, all counted foreign; owner frames {}..{} applied; peak {peak:.1} N",
+        base.setpoint_sequence, a.setpoint_sequence
+    );
+    drop(adversary);
+    drop(owner);
+    drop(sim);
 }
