@@ -610,14 +610,19 @@ fn a_daemon_killed_with_sigkill_is_replaced_and_the_client_reconnects() {
     new.stop();
 }
 
-/// Publishes `force` N for actuator 0 and waits until the RT side applied it.
-fn hold(client: &mut Client, force: f64) -> TelemetryFrame {
+/// Publishes `force` N for actuator `i` and waits until the RT side applied it.
+fn hold_on(client: &mut Client, i: usize, force: f64) -> TelemetryFrame {
     client
         .publish(|f| {
-            f.set(0, ActuatorSetpoint::force(force));
+            f.set(i, ActuatorSetpoint::force(force));
         })
         .unwrap();
-    wait_telemetry(client, |t| t.actuators[0].desired_force == force)
+    wait_telemetry(client, |t| t.actuators[i].desired_force == force)
+}
+
+/// [`hold_on`] actuator 0.
+fn hold(client: &mut Client, force: f64) -> TelemetryFrame {
+    hold_on(client, 0, force)
 }
 
 /// A raw request of `kind` under `client_id` for `actuators`, with this process's pid.
@@ -756,6 +761,29 @@ fn finding_2_the_owner_s_client_id_is_not_a_credential() {
     hold(&mut a, 140.0);
     drop(adversary);
     drop(a);
+    daemon.stop();
+}
+
+/// If the daemon drops a client's claims and key on its own (as when it takes the client for
+/// dead), the client's next claim, signed with the old key, is recognised as needing a new
+/// agreement and repeated as a first claim.
+#[test]
+fn a_claim_after_the_daemon_dropped_the_key_agrees_on_a_new_one() {
+    let env = Env::new("rekey");
+    let daemon = Daemon::start(&env, 31);
+    let mut a = env.connect();
+    a.claim(mask(&[0])).unwrap();
+    let owner = a.client_id();
+    let key = daemon.ownership.key(owner).unwrap();
+    // What the control thread does for a lost client: release, then forget the key.
+    assert!(daemon.ownership.release(0, owner));
+    assert!(daemon.ownership.forget_key(owner));
+    a.claim(mask(&[1])).unwrap();
+    let new_key = daemon.ownership.key(owner).expect("a new key");
+    assert_ne!(new_key, key);
+    assert_eq!(a.claimed(), mask(&[1]), "actuator 0 went with the old key");
+    assert_eq!(daemon.ownership.owner(1), owner);
+    hold_on(&mut a, 1, 7.0);
     daemon.stop();
 }
 

@@ -44,8 +44,8 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
 use sea_protocol::shm::auth::{ClaimKey, KeyPair, Role, Signed};
 use sea_protocol::shm::control::{
-    ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, Gains,
-    GainsRejection, NO_ACTUATOR,
+    ControlRequest, ControlRequestKind, ControlResponse, ControlResult, CredentialRejection,
+    DaemonInfo, Gains, GainsRejection, NO_ACTUATOR,
 };
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service as ServiceKind, service_name};
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
@@ -518,6 +518,16 @@ impl Client {
             });
         }
         self.info = response.info;
+        if response.result() == Some(ControlResult::BadCredential)
+            && CredentialRejection::from_raw(response.detail)
+                == Some(CredentialRejection::NoPublicKey)
+        {
+            // A signed claim the daemon took for a first one: it holds no key for this
+            // client any more, so it holds none of its actuators (it released them itself,
+            // e.g. having taken the client for dead). Neither does the client now.
+            self.claim_key = None;
+            self.claimed = ActuatorMask::EMPTY;
+        }
         outcome(&response)?;
         Ok(response)
     }
@@ -525,8 +535,23 @@ impl Client {
     /// Becomes the owner of `actuators` (all or none). Refused with
     /// [`ControlResult::OwnedByOtherClient`] and the owner's client id and pid if another
     /// client holds one of them.
+    ///
+    /// The first claim agrees on the claim key; later ones are signed with it. If the daemon
+    /// turns out to hold no key for this client any more (it released its actuators on its
+    /// own), the claim is repeated once as a first claim.
     pub fn claim(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
-        self.request(ControlRequestKind::Claim, actuators, Gains::default())?;
+        let signed = self.claim_key.is_some();
+        match self.request(ControlRequestKind::Claim, actuators, Gains::default()) {
+            Err(ClientError::Refused {
+                result: ControlResult::BadCredential,
+                ..
+            }) if signed && self.claim_key.is_none() => {
+                self.request(ControlRequestKind::Claim, actuators, Gains::default())?;
+            }
+            other => {
+                other?;
+            }
+        }
         self.claimed.bits |= actuators.bits;
         Ok(())
     }
