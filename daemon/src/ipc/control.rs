@@ -197,7 +197,7 @@ pub(super) fn run(
     let ids: Vec<u64> = c.pending.keys().copied().collect();
     for id in ids {
         if let Some(p) = c.pending.remove(&id) {
-            c.respond_signed(&p, ControlResult::NotReady, NO_ACTUATOR);
+            c.respond_signed(&p, ControlResult::NotReady, NO_ACTUATOR, 0);
         }
     }
 }
@@ -569,7 +569,7 @@ impl Control {
             .collect();
         for id in late {
             if let Some(p) = self.pending.remove(&id) {
-                self.respond_signed(&p, ControlResult::NotReady, NO_ACTUATOR);
+                self.respond_signed(&p, ControlResult::NotReady, NO_ACTUATOR, 0);
             }
         }
     }
