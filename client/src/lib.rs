@@ -4,8 +4,8 @@
 //! telemetry, control requests over iceoryx2) and the `sea` command-line tool built on it
 //! (status, top, set, sweep, step, record, design, sim).
 //!
-//! **Allowed dependencies:** `sea-protocol`, `sea-model`, `sea-config`, `sea-plot`,
-//! `iceoryx2`, `mcap`.
+//! **Allowed dependencies:** `sea-protocol`, `sea-ipc`, `sea-model`, `sea-config`,
+//! `sea-plot`, `iceoryx2`, `mcap`.
 
 pub mod cli;
 pub mod connection;

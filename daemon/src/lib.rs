@@ -5,7 +5,7 @@
 //! recorder, systemd notification).
 //!
 //! **Allowed dependencies:** `sea-protocol`, `sea-control`, `sea-bus`, `sea-config`,
-//! `sea-sim` (for `--sim`), `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`.
+//! `sea-sim` (for `--sim`), `sea-ipc`, `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`.
 
 pub mod budget;
 pub mod ipc;

@@ -195,6 +195,7 @@ fn run<B: CanBus + Send + 'static>(
             return ExitCode::from(1);
         }
     };
+    eprintln!("sead: IPC root {}", ipc.root());
     let Some(rt_ipc) = ipc.take_rt() else {
         eprintln!("sead: IPC: the RT ports were already taken");
         return ExitCode::from(1);

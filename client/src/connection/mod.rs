@@ -32,7 +32,6 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use iceoryx2::config::Config;
 use iceoryx2::port::client::Client as RrClient;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
@@ -42,6 +41,7 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use sea_ipc::{Ipc, Service as Transport};
 use sea_protocol::shm::control::{
     ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, Gains,
     GainsRejection, NO_ACTUATOR,
@@ -53,18 +53,20 @@ use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, validate_name};
 
 pub use error::{ClientError, ConnectError};
 
-/// Environment variable naming iceoryx2's root directory; must match the daemon's
-/// (`sead.service` sets `/run/sea`; default: iceoryx2's `/tmp/iceoryx2/`).
-pub const ROOT_ENV: &str = "SEA_IPC_ROOT";
-/// Environment variable naming the prefix of iceoryx2's files (default `iox2_`).
-pub const PREFIX_ENV: &str = "SEA_IPC_PREFIX";
+/// Environment variable naming the prefix of the IPC files (default
+/// [`sea_ipc::DEFAULT_PREFIX`]).
+pub use sea_ipc::PREFIX_ENV;
+/// Environment variable naming the root directory of sead's IPC files; must match the
+/// daemon's (default: `/run/sea` when this user may use it, else the user's own private
+/// root, where an unprivileged `sead --sim` of the same user is; see [`sea_ipc::root`]).
+pub use sea_ipc::ROOT_ENV;
 
 /// How to reach the daemon.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ConnectOptions {
-    /// iceoryx2's root directory (`None`: its default).
+    /// The root directory of the IPC files (`None`: see [`ROOT_ENV`]).
     pub root: Option<PathBuf>,
-    /// The prefix of its files (`None`: its default).
+    /// The prefix of its files (`None`: [`sea_ipc::DEFAULT_PREFIX`]).
     pub prefix: Option<String>,
     /// How long to wait for each control answer.
     pub timeout: Duration,
@@ -96,29 +98,17 @@ impl ConnectOptions {
         }
     }
 
-    fn iceoryx_config(&self) -> Result<Config, ConnectError> {
-        let mut config = Config::default();
-        if let Some(root) = &self.root {
-            let mut s = root.to_string_lossy().into_owned();
-            if !s.ends_with('/') {
-                s.push('/');
-            }
-            let path = Path::new(s.as_bytes())
-                .map_err(|e| ConnectError::Ipc(format!("root {}: {e:?}", root.display())))?;
-            config.global.set_root_path(&path);
-        }
-        if let Some(prefix) = &self.prefix {
-            config.global.prefix = FileName::new(prefix.as_bytes())
-                .map_err(|e| ConnectError::Ipc(format!("prefix {prefix}: {e:?}")))?;
-        }
-        Ok(config)
+    /// The checked root directory and the iceoryx2 configuration in it.
+    fn transport(&self) -> Result<Ipc, ConnectError> {
+        Ipc::new(self.root.as_deref(), self.prefix.as_deref())
+            .map_err(|e| ConnectError::Ipc(e.to_string()))
     }
 }
 
 /// One telemetry frame, read in place in shared memory (no copy): derefs to
 /// [`TelemetryFrame`].
 pub struct Telemetry {
-    sample: Sample<ipc::Service, TelemetryFrame, ()>,
+    sample: Sample<Transport, TelemetryFrame, ()>,
 }
 
 impl Deref for Telemetry {
@@ -129,12 +119,12 @@ impl Deref for Telemetry {
 }
 
 struct Ports {
-    setpoints: Publisher<ipc::Service, SetpointFrame, ()>,
-    telemetry: Subscriber<ipc::Service, TelemetryFrame, ()>,
-    cycle: Listener<ipc::Service>,
-    control: RrClient<ipc::Service, ControlRequest, (), ControlResponse, ()>,
+    setpoints: Publisher<Transport, SetpointFrame, ()>,
+    telemetry: Subscriber<Transport, TelemetryFrame, ()>,
+    cycle: Listener<Transport>,
+    control: RrClient<Transport, ControlRequest, (), ControlResponse, ()>,
     // Declared last: dropped after its ports.
-    _node: Node<ipc::Service>,
+    _node: Node<Transport>,
 }
 
 /// A connection to one sead instance: claims, control requests, setpoints, telemetry and the
@@ -203,11 +193,20 @@ fn pubsub_err(instance: &str, what: &str, e: PublishSubscribeOpenError) -> Conne
 }
 
 fn open_ports(instance: &str, options: &ConnectOptions) -> Result<Ports, ConnectError> {
-    let config = options.iceoryx_config()?;
+    let transport = options.transport()?;
+    let ports = create_ports(instance, &transport);
+    // What this client just created in the root, group-only, also when the daemon is absent
+    // (the directories it made stay for the daemon, which cannot change their modes). A file
+    // it cannot fix keeps iceoryx2's mode inside the closed root: nothing to report.
+    transport.secure();
+    ports
+}
+
+fn create_ports(instance: &str, transport: &Ipc) -> Result<Ports, ConnectError> {
     let node = NodeBuilder::new()
-        .config(&config)
+        .config(transport.config())
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<Transport>()
         .map_err(|e| ConnectError::Ipc(format!("node: {e:?}")))?;
     let control = node
         .service_builder(&service(instance, ServiceKind::Control)?)

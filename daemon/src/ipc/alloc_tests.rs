@@ -63,8 +63,8 @@ fn rt_side_ipc_calls_allocate_what_the_docs_say() {
     let mut daemon = start(ipc_ports, &options, 42).unwrap();
     let (mut source, mut sink) = daemon.take_rt().unwrap().open().unwrap();
     // A client's publisher, on this thread too (its loans are outside the counted regions).
-    let config = options.iceoryx_config().unwrap();
-    let node = make_node(&config, "alloc-client").unwrap();
+    let transport = options.transport().unwrap();
+    let node = make_node(transport.config(), "alloc-client").unwrap();
     let publisher = setpoint_service(&node, &description.instance)
         .unwrap()
         .publisher_builder()
@@ -113,6 +113,9 @@ fn rt_side_ipc_calls_allocate_what_the_docs_say() {
         "no publish failed"
     );
     drop((source, sink));
+    // The files of these nodes are under `dir` now (not in /dev/shm): gone before it.
+    drop(publisher);
+    drop(node);
     daemon.take_rt();
     daemon.shutdown();
     std::fs::remove_dir_all(&dir).unwrap();

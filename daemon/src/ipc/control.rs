@@ -8,8 +8,7 @@ use std::sync::mpsc::Sender;
 use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
-use iceoryx2::config::Config;
-use iceoryx2::prelude::*;
+use sea_ipc::{Ipc, Service as Transport};
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::control::{
     ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, NO_ACTUATOR,
@@ -18,7 +17,7 @@ use sea_protocol::shm::names::Service as ServiceKind;
 
 use super::{
     IpcCounters, IpcError, MAX_CONTROL_CLIENTS, MAX_NODES, cycle_service, make_node, name_of,
-    setpoint_service, telemetry_service,
+    secure, setpoint_service, telemetry_service,
 };
 use crate::ports::{IpcPorts, ReleaseReason, RtCommand, RtReply};
 
@@ -27,12 +26,13 @@ use crate::ports::{IpcPorts, ReleaseReason, RtCommand, RtReply};
 pub const RT_REPLY_TIMEOUT: Duration = Duration::from_secs(1);
 /// How often owners are checked for liveness.
 pub const LIVENESS_PERIOD: Duration = Duration::from_millis(50);
-/// How often dead iceoryx2 nodes are cleaned up while running.
+/// How often dead iceoryx2 nodes are cleaned up, and the daemon's files given group-only
+/// modes ([`sea_ipc::secure`]), while running.
 pub const CLEANUP_PERIOD: Duration = Duration::from_secs(1);
 /// The control thread's polling period (iceoryx2 0.10's server has no blocking receive).
 const POLL: Duration = Duration::from_micros(500);
 
-type Request = ActiveRequest<ipc::Service, ControlRequest, (), ControlResponse, ()>;
+type Request = ActiveRequest<Transport, ControlRequest, (), ControlResponse, ()>;
 
 /// A claimant's process, identified by pid and start time (so a reused pid is not mistaken
 /// for the same process).
@@ -86,14 +86,14 @@ struct Control {
 
 pub(super) fn run(
     ports: IpcPorts,
-    config: Config,
+    transport: Ipc,
     epoch: u64,
     stop: Arc<AtomicBool>,
     counters: Arc<IpcCounters>,
     ready: Sender<Result<(), IpcError>>,
 ) {
     let setup = || -> Result<_, IpcError> {
-        let node = make_node(&config, "sead-control")?;
+        let node = make_node(transport.config(), "sead-control")?;
         // Stale resources of dead nodes (a daemon killed with SIGKILL, crashed clients).
         let cleaned = node.try_cleanup_dead_nodes();
         counters
@@ -139,6 +139,8 @@ pub(super) fn run(
             return;
         }
     };
+    // Before a client is told the services exist.
+    secure(&transport, &counters);
     let _ = ready.send(Ok(()));
     let mut c = Control {
         ports,
@@ -168,6 +170,8 @@ pub(super) fn run(
             c.counters
                 .dead_nodes_cleaned
                 .fetch_add(cleaned.cleanups, Ordering::Relaxed);
+            // What the RT thread's ports and new connections created since.
+            secure(&transport, &c.counters);
         }
         std::thread::sleep(POLL);
     }

@@ -15,6 +15,14 @@
 //! Allocation on the RT thread (measured by `alloc_tests` with a counting global
 //! allocator): see [`IpcTelemetrySink`] and [`IpcSetpointSource`].
 //!
+//! Where and who (issue 13, findings 5 and 6): the services are of [`sea_ipc::Service`], so
+//! every file of them is under the root directory of [`IpcOptions`] (`/run/sea` for
+//! `sead.service`, `2770 sead:sead`), nothing in `/dev/shm`; [`start`] checks that root
+//! ([`sea_ipc::Root`]: closed to others, and says in [`IpcDaemon::root`] which it is and
+//! why, for the log), and the daemon gives its files the root's group and `0660`/`2770`
+//! ([`sea_ipc::secure`]) before the first client can see them and every
+//! second after (counted: [`IpcCounters::modes_fixed`]).
+//!
 //! Stale resources: [`start`] first removes what dead nodes left behind (a daemon killed
 //! with SIGKILL, crashed clients), so a restarted daemon can create its services again.
 //! iceoryx2's own SIGINT/SIGTERM handling is disabled ([`SignalHandlingMode::Disabled`]):
@@ -36,6 +44,7 @@ use std::thread::JoinHandle;
 
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
+use sea_ipc::{Ipc, IpcSetupError, Root, RootError, Service as Transport};
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service as ServiceKind, service_name};
 use sea_protocol::shm::{FixedName, MAX_ACTUATORS};
 
@@ -43,12 +52,13 @@ use crate::ports::{IpcPorts, MAX_CLIENTS};
 
 pub use rt::{IpcSetpointSource, IpcTelemetrySink, RtIpc};
 
-/// Environment variable naming iceoryx2's root directory (shared by the daemon and every
-/// client; default: iceoryx2's `/tmp/iceoryx2/`). `sead.service` sets it to `/run/sea`.
-pub const ROOT_ENV: &str = "SEA_IPC_ROOT";
-/// Environment variable naming the prefix of iceoryx2's files (default `iox2_`); tests use
-/// it to keep runs apart.
-pub const PREFIX_ENV: &str = "SEA_IPC_PREFIX";
+/// Environment variable naming the prefix of the IPC files (default
+/// [`sea_ipc::DEFAULT_PREFIX`]); tests use it to keep runs apart.
+pub use sea_ipc::PREFIX_ENV;
+/// Environment variable naming the root directory of sead's IPC files (shared by the daemon
+/// and every client; default: `/run/sea` when usable, else the user's own private root, see
+/// [`sea_ipc::root`]). `sead.service` sets it to `/run/sea`.
+pub use sea_ipc::ROOT_ENV;
 
 /// Setpoint frames buffered per publisher (newest kept when full: safe overflow).
 pub const SETPOINT_BUFFER: usize = 2;
@@ -64,9 +74,10 @@ pub const MAX_NODES: usize = 64;
 /// Where the iceoryx2 files are: both the daemon and its clients must agree.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct IpcOptions {
-    /// iceoryx2's root directory (`None`: its default, `/tmp/iceoryx2/`).
+    /// The root directory (`None`: `/run/sea` when usable, else the user's private root;
+    /// see [`sea_ipc::root`]).
     pub root: Option<PathBuf>,
-    /// The prefix of its files (`None`: its default).
+    /// The prefix of its files (`None`: [`sea_ipc::DEFAULT_PREFIX`]).
     pub prefix: Option<String>,
 }
 
@@ -81,39 +92,25 @@ impl IpcOptions {
         }
     }
 
-    /// The iceoryx2 configuration these options describe.
-    pub fn iceoryx_config(&self) -> Result<Config, IpcError> {
-        let mut config = Config::default();
+    /// The checked root and the iceoryx2 configuration these options describe.
+    pub fn transport(&self) -> Result<Ipc, IpcError> {
+        let mut ipc =
+            Ipc::new(self.root.as_deref(), self.prefix.as_deref()).map_err(|e| match e {
+                IpcSetupError::Root(e) => IpcError::Root(e),
+                IpcSetupError::Config(m) => IpcError::Config(m),
+            })?;
         // The control thread cleans dead nodes itself (and counts them) right after creating
         // its node; iceoryx2 doing it silently inside node creation would hide the count.
-        config.global.node.cleanup_dead_nodes_on_creation = false;
-        if let Some(root) = &self.root {
-            let mut s = root.to_string_lossy().into_owned();
-            if !s.ends_with('/') {
-                s.push('/');
-            }
-            let path = Path::new(s.as_bytes()).map_err(|e| {
-                IpcError::Config(format!(
-                    "{ROOT_ENV}={}: not a usable path ({e:?})",
-                    root.display()
-                ))
-            })?;
-            config.global.set_root_path(&path);
-        }
-        if let Some(prefix) = &self.prefix {
-            config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| {
-                IpcError::Config(format!(
-                    "{PREFIX_ENV}={prefix}: not a usable file name prefix ({e:?})"
-                ))
-            })?;
-        }
-        Ok(config)
+        ipc.config_mut().global.node.cleanup_dead_nodes_on_creation = false;
+        Ok(ipc)
     }
 }
 
 /// Why the IPC layer could not start.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum IpcError {
+    /// The root directory cannot be used (what is wrong and what would be right).
+    Root(RootError),
     /// The options do not make an iceoryx2 configuration.
     Config(String),
     /// The iceoryx2 node could not be created.
@@ -144,6 +141,7 @@ pub enum IpcError {
 impl fmt::Display for IpcError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            Self::Root(e) => e.fmt(f),
             Self::Config(m) => write!(f, "IPC configuration: {m}"),
             Self::Node(m) => write!(f, "iceoryx2 node: {m}"),
             Self::Service { name, reason } => write!(
@@ -185,6 +183,11 @@ pub struct IpcCounters {
     pub clients_lost: AtomicU64,
     /// Dead iceoryx2 nodes whose resources were removed (at start and while running).
     pub dead_nodes_cleaned: AtomicU64,
+    /// Files and directories of the daemon's given the root's group and group-only modes
+    /// ([`sea_ipc::secure`], at start and every second).
+    pub modes_fixed: AtomicU64,
+    /// Files and directories whose group or mode could not be fixed.
+    pub mode_fix_failures: AtomicU64,
 }
 
 impl IpcCounters {
@@ -205,6 +208,7 @@ pub fn new_epoch() -> u64 {
 
 /// The running IPC layer: the control thread, and (until taken) the RT thread's part.
 pub struct IpcDaemon {
+    root: Root,
     rt: Option<RtIpc>,
     stop: Arc<AtomicBool>,
     control: Option<JoinHandle<()>>,
@@ -215,6 +219,11 @@ impl IpcDaemon {
     /// The part the RT thread opens on itself ([`RtIpc::open`]); `None` once taken.
     pub fn take_rt(&mut self) -> Option<RtIpc> {
         self.rt.take()
+    }
+
+    /// The root directory in use, and why (for the log).
+    pub fn root(&self) -> &Root {
+        &self.root
     }
 
     /// The counters.
@@ -242,14 +251,25 @@ impl Drop for IpcDaemon {
     }
 }
 
-pub(crate) fn make_node(config: &Config, name: &str) -> Result<Node<ipc::Service>, IpcError> {
+pub(crate) fn make_node(config: &Config, name: &str) -> Result<Node<Transport>, IpcError> {
     let name = NodeName::new(name).map_err(|e| IpcError::Node(format!("name {name}: {e:?}")))?;
     NodeBuilder::new()
         .name(&name)
         .config(config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<Transport>()
         .map_err(|e| IpcError::Node(format!("{e:?}")))
+}
+
+/// [`sea_ipc::secure`] on the daemon's files, counted in `counters`.
+pub(crate) fn secure(transport: &Ipc, counters: &IpcCounters) {
+    let done = transport.secure();
+    counters
+        .modes_fixed
+        .fetch_add(done.changed as u64, Ordering::Relaxed);
+    counters
+        .mode_fix_failures
+        .fetch_add(done.failed as u64, Ordering::Relaxed);
 }
 
 pub(crate) fn name_of(instance: &FixedName, service: ServiceKind) -> Result<ServiceName, IpcError> {
@@ -266,8 +286,9 @@ pub(crate) fn name_of(instance: &FixedName, service: ServiceKind) -> Result<Serv
 }
 
 /// Starts the IPC layer of the daemon described by `ports` (its instance name says where the
-/// services go): removes dead nodes' stale resources, creates the four services, and starts
-/// the control thread. Returns once the services exist (or with the error that prevented
+/// services go): checks the root directory ([`sea_ipc::Root`]), removes dead nodes' stale
+/// resources, creates the four services, gives its files group-only modes
+/// ([`sea_ipc::secure`]), and starts the control thread. Returns once the services exist (or with the error that prevented
 /// it). `epoch` goes into every telemetry frame and [`DaemonInfo`](sea_protocol::shm::control::DaemonInfo).
 pub fn start(ports: IpcPorts, options: &IpcOptions, epoch: u64) -> Result<IpcDaemon, IpcError> {
     if ports.description.actuators.len() > MAX_ACTUATORS {
@@ -276,7 +297,7 @@ pub fn start(ports: IpcPorts, options: &IpcOptions, epoch: u64) -> Result<IpcDae
             ports.description.actuators.len()
         )));
     }
-    let config = options.iceoryx_config()?;
+    let transport = options.transport()?;
     let stop = Arc::new(AtomicBool::new(false));
     let counters = Arc::new(IpcCounters::default());
     let instance = ports.description.instance;
@@ -284,15 +305,21 @@ pub fn start(ports: IpcPorts, options: &IpcOptions, epoch: u64) -> Result<IpcDae
     let thread = {
         let stop = Arc::clone(&stop);
         let counters = Arc::clone(&counters);
-        let config = config.clone();
+        let transport = transport.clone();
         std::thread::Builder::new()
             .name("sead-ipc-control".into())
-            .spawn(move || control::run(ports, config, epoch, stop, counters, ready_tx))
+            .spawn(move || control::run(ports, transport, epoch, stop, counters, ready_tx))
             .map_err(|e| IpcError::Thread(e.to_string()))?
     };
     match ready_rx.recv() {
         Ok(Ok(())) => Ok(IpcDaemon {
-            rt: Some(RtIpc::new(config, instance, epoch, Arc::clone(&counters))),
+            root: transport.root().clone(),
+            rt: Some(RtIpc::new(
+                transport,
+                instance,
+                epoch,
+                Arc::clone(&counters),
+            )),
             stop,
             control: Some(thread),
             counters,
@@ -310,11 +337,11 @@ pub fn start(ports: IpcPorts, options: &IpcOptions, epoch: u64) -> Result<IpcDae
 
 /// The setpoints service as both sides build it (the client opens it with the same types).
 pub(crate) fn setpoint_service(
-    node: &Node<ipc::Service>,
+    node: &Node<Transport>,
     instance: &FixedName,
 ) -> Result<
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-        ipc::Service,
+        Transport,
         sea_protocol::shm::setpoint::SetpointFrame,
         (),
     >,
@@ -338,11 +365,11 @@ pub(crate) fn setpoint_service(
 
 /// The telemetry service.
 pub(crate) fn telemetry_service(
-    node: &Node<ipc::Service>,
+    node: &Node<Transport>,
     instance: &FixedName,
 ) -> Result<
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-        ipc::Service,
+        Transport,
         sea_protocol::shm::telemetry::TelemetryFrame,
         (),
     >,
@@ -366,9 +393,9 @@ pub(crate) fn telemetry_service(
 
 /// The cycle event service.
 pub(crate) fn cycle_service(
-    node: &Node<ipc::Service>,
+    node: &Node<Transport>,
     instance: &FixedName,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Transport>, IpcError> {
     let name = name_of(instance, ServiceKind::Cycle)?;
     node.service_builder(&name)
         .event()

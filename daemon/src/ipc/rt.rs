@@ -4,22 +4,24 @@
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use iceoryx2::config::Config;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use sea_ipc::{Ipc, Service as Transport};
 use sea_protocol::shm::FixedName;
 use sea_protocol::shm::setpoint::SetpointFrame;
 use sea_protocol::shm::telemetry::TelemetryFrame;
 
-use super::{IpcCounters, IpcError, cycle_service, make_node, setpoint_service, telemetry_service};
+use super::{
+    IpcCounters, IpcError, cycle_service, make_node, secure, setpoint_service, telemetry_service,
+};
 use crate::ports::{MAX_CLIENTS, SetpointSource, TelemetrySink};
 
 /// The RT thread's part of the IPC layer before it is opened: `Send`, so it can be handed to
 /// the RT thread, which then calls [`open`](Self::open) on itself.
 pub struct RtIpc {
-    config: Config,
+    transport: Ipc,
     instance: FixedName,
     epoch: u64,
     counters: Arc<IpcCounters>,
@@ -27,13 +29,13 @@ pub struct RtIpc {
 
 impl RtIpc {
     pub(super) fn new(
-        config: Config,
+        transport: Ipc,
         instance: FixedName,
         epoch: u64,
         counters: Arc<IpcCounters>,
     ) -> Self {
         Self {
-            config,
+            transport,
             instance,
             epoch,
             counters,
@@ -43,7 +45,7 @@ impl RtIpc {
     /// Creates the RT thread's node and ports; call it on the RT thread (the results are
     /// `!Send`), before the first cycle (it allocates).
     pub fn open(self) -> Result<(IpcSetpointSource, IpcTelemetrySink), IpcError> {
-        let node = Arc::new(make_node(&self.config, "sead-rt")?);
+        let node = Arc::new(make_node(self.transport.config(), "sead-rt")?);
         let port_err = |name: &str, e: &dyn std::fmt::Debug| IpcError::Port {
             name: name.to_string(),
             reason: format!("{e:?}"),
@@ -64,6 +66,8 @@ impl RtIpc {
             .notifier_builder()
             .create()
             .map_err(|e| port_err("cycle", &e))?;
+        // The files just created, group-only before the first cycle.
+        secure(&self.transport, &self.counters);
         Ok((
             IpcSetpointSource {
                 subscriber,
@@ -89,9 +93,9 @@ impl RtIpc {
 /// [`IpcCounters::setpoints_dropped`]). `receive` does not allocate (measured by
 /// `ipc::alloc_tests`: 0 allocations per drain).
 pub struct IpcSetpointSource {
-    subscriber: Subscriber<ipc::Service, SetpointFrame, ()>,
+    subscriber: Subscriber<Transport, SetpointFrame, ()>,
     newest: Box<[SetpointFrame; MAX_CLIENTS]>,
-    _node: Arc<Node<ipc::Service>>,
+    _node: Arc<Node<Transport>>,
     counters: Arc<IpcCounters>,
 }
 
@@ -144,10 +148,10 @@ impl SetpointSource for IpcSetpointSource {
 /// zero-allocation test therefore runs with the in-memory sink, and this one bounded,
 /// constant-size allocation per cycle is the documented exception.
 pub struct IpcTelemetrySink {
-    publisher: Publisher<ipc::Service, TelemetryFrame, ()>,
-    notifier: Notifier<ipc::Service>,
+    publisher: Publisher<Transport, TelemetryFrame, ()>,
+    notifier: Notifier<Transport>,
     epoch: u64,
-    _node: Arc<Node<ipc::Service>>,
+    _node: Arc<Node<Transport>>,
     counters: Arc<IpcCounters>,
 }
 
