@@ -168,7 +168,7 @@ pub struct SimDaemon {
 /// descheduled that long on a loaded two-core machine (a host-stage run of `tests/run` saw
 /// `sea sweep` faulted with SETPOINT_STALE) would otherwise fault the actuator for a reason
 /// that is not the test's. None of these tests is about staleness (sead's rt tests are).
-fn sim_robot_for_tests() -> String {
+pub fn sim_robot_for_tests() -> String {
     let text = std::fs::read_to_string(workspace_path("examples/sim-robot.toml"))
         .expect("read examples/sim-robot.toml");
     let patched = text.replace(
@@ -184,7 +184,7 @@ fn sim_robot_for_tests() -> String {
 }
 
 /// Waits for the machine-wide `sead --sim` test slot (see [`SimDaemon`]).
-fn serial_slot() -> File {
+pub fn serial_slot() -> File {
     let path = std::env::temp_dir().join("sea-client-tests-sead-sim.lock");
     let f = File::options()
         .create(true)
@@ -353,23 +353,12 @@ impl SimDaemon {
     /// SIGKILLs it and panics if it hangs.
     pub fn stop(&mut self) -> std::process::ExitStatus {
         let mut child = self.child.take().expect("sead is running");
-        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
-        let deadline = Instant::now() + EXIT_PATIENCE;
-        loop {
-            if let Some(status) = child.try_wait().expect("try_wait sead") {
-                return status;
-            }
-            if Instant::now() >= deadline {
-                let _ = child.kill();
-                let _ = child.wait();
-                panic!(
-                    "sead did not exit within {EXIT_PATIENCE:?} of SIGTERM (SIGKILLed); its log:\n{}",
-                    self.log()
-                );
-            }
-            std::thread::sleep(POLL);
-        }
+        terminate(&mut child, EXIT_PATIENCE).unwrap_or_else(|| {
+            panic!(
+                "sead did not exit within {EXIT_PATIENCE:?} of SIGTERM (SIGKILLed); its log:\n{}",
+                self.log()
+            )
+        })
     }
 }
 
@@ -381,14 +370,7 @@ impl Drop for SimDaemon {
         if std::thread::panicking() {
             // Already failing: stop it without a second panic.
             if let Some(mut child) = self.child.take() {
-                let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-                let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
-                let deadline = Instant::now() + EXIT_PATIENCE;
-                while child.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
-                    std::thread::sleep(POLL);
-                }
-                let _ = child.kill();
-                let _ = child.wait();
+                let _ = terminate(&mut child, EXIT_PATIENCE);
             }
             return;
         }
@@ -398,6 +380,25 @@ impl Drop for SimDaemon {
             "sead --sim exited with {status} after SIGTERM; its log:\n{}",
             self.log()
         );
+    }
+}
+
+/// SIGTERM to `child`, then waits up to `patience` for it to exit: its status, or `None`
+/// if it hung (it is then SIGKILLed and reaped).
+pub fn terminate(child: &mut Child, patience: Duration) -> Option<std::process::ExitStatus> {
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+    let deadline = Instant::now() + patience;
+    loop {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        if Instant::now() >= deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(POLL);
     }
 }
 
