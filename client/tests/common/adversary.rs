@@ -13,6 +13,7 @@ use iceoryx2::prelude::*;
 use sea_protocol::shm::control::{ControlRequest, ControlResponse};
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service, service_name};
 use sea_protocol::shm::setpoint::SetpointFrame;
+use sea_ipc::Service as Transport;
 use sead::ipc::IpcOptions;
 
 /// How long a raw request waits for its answer (an answer normally takes well under 1 ms).
@@ -20,11 +21,11 @@ const ANSWER_PATIENCE: Duration = Duration::from_secs(10);
 
 /// The adversary's ports (drop them before the daemon stops).
 pub struct Adversary {
-    control: RrClient<ipc::Service, ControlRequest, (), ControlResponse, ()>,
-    setpoints: Publisher<ipc::Service, SetpointFrame, ()>,
-    observer: Subscriber<ipc::Service, SetpointFrame, ()>,
+    control: RrClient<Transport, ControlRequest, (), ControlResponse, ()>,
+    setpoints: Publisher<Transport, SetpointFrame, ()>,
+    observer: Subscriber<Transport, SetpointFrame, ()>,
     // Declared last: dropped after its ports.
-    _node: Node<ipc::Service>,
+    _node: Node<Transport>,
 }
 
 fn name(instance: &str, service: Service) -> ServiceName {
@@ -35,11 +36,11 @@ fn name(instance: &str, service: Service) -> ServiceName {
 impl Adversary {
     /// Opens the services of `instance` under `options` (the daemon must be serving).
     pub fn open(options: &IpcOptions, instance: &str) -> Self {
-        let config = options.iceoryx_config().unwrap();
+        let transport = options.transport().unwrap();
         let node = NodeBuilder::new()
-            .config(&config)
+            .config(transport.config())
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+            .create::<Transport>()
             .unwrap();
         let control = node
             .service_builder(&name(instance, Service::Control))
