@@ -11,5 +11,8 @@ pub mod cli;
 pub mod connection;
 pub mod design;
 pub mod sweep;
+pub mod validate;
 
-pub use connection::{Client, ClientError, ConnectError, ConnectOptions, Telemetry};
+pub use connection::{
+    Client, ClientError, ConnectError, ConnectOptions, DaemonLiveness, Telemetry,
+};

@@ -6,17 +6,20 @@ use std::io::Write;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use nix::sys::signal::{SigSet, Signal};
+use sea_config::RobotConfig;
 use sea_protocol::cia402::DriveState;
 use sea_protocol::reference_node::DriveKind;
 use sea_protocol::shm::control::{ControlResult, DaemonInfo};
-use sea_protocol::shm::setpoint::SetpointMode;
+use sea_protocol::shm::setpoint::{SetpointBounds, SetpointMode};
 use sea_protocol::shm::telemetry::{ActuatorState, DegradedFlags, FaultFlags, TelemetryFrame};
 use sea_protocol::shm::{ActuatorMask, MAX_ACTUATORS};
 use serde_json::{Value, json};
 
 use super::status::next_frame;
+use crate::validate::{InvalidInput, UNBOUNDED_SETPOINT};
 use crate::{Client, ClientError, ConnectError, ConnectOptions};
 
 /// Environment variable with the default instance of `--instance`.
@@ -38,6 +41,11 @@ pub const EXIT_NO_DAEMON: u8 = 3;
 pub const EXIT_REFUSED: u8 = 4;
 /// Exit status: the daemon speaks another contract version.
 pub const EXIT_VERSION: u8 = 5;
+
+/// How long a command that holds actuators waits without telemetry before it asks whether
+/// the daemon still runs and stops with an error (the daemon publishes every period, 1 ms
+/// on the simulated robot; 0.5 s is far beyond any scheduling hiccup).
+pub const DAEMON_SILENCE: Duration = Duration::from_millis(500);
 
 /// The arguments of the one-shot actuator commands (`sea clear`, `sea disable`): which
 /// actuators, and the output form.
@@ -75,13 +83,13 @@ pub fn claimed_request(
     Ok(after)
 }
 
-/// The instance option of every daemon-facing subcommand.
-#[derive(Debug, Clone, clap::Args)]
+/// The instance of a daemon-facing subcommand: the global `--instance` option (see
+/// [`super::Cli`]), filled in by [`super::run`] (so it is given before or after the
+/// subcommand's name alike).
+#[derive(Debug, Clone, Default, clap::Args)]
 pub struct InstanceArgs {
-    /// The sead instance (default: $SEA_INSTANCE, else "sim", the instance of `sead --sim`).
-    /// iceoryx2's root directory and file prefix come from $SEA_IPC_ROOT and
-    /// $SEA_IPC_PREFIX (they must match the daemon's).
-    #[arg(long, value_name = "NAME")]
+    /// The instance named with `--instance` (`None`: `$SEA_INSTANCE`, else "sim").
+    #[arg(skip)]
     pub instance: Option<String>,
 }
 
@@ -116,6 +124,10 @@ pub enum CliError {
         /// The daemon's actuators.
         known: Vec<String>,
     },
+    /// The daemon switched a held actuator off: it is shutting down (message says which).
+    DaemonStopping(String),
+    /// The daemon refused, for a reason the message explains better than the result code.
+    Refused(String),
     /// Anything else (message says what and what to do).
     Failed(String),
 }
@@ -129,6 +141,12 @@ impl From<ConnectError> for CliError {
 impl From<ClientError> for CliError {
     fn from(e: ClientError) -> Self {
         Self::Client(e)
+    }
+}
+
+impl From<InvalidInput> for CliError {
+    fn from(e: InvalidInput) -> Self {
+        Self::Client(ClientError::Invalid(e))
     }
 }
 
@@ -151,13 +169,16 @@ impl CliError {
             | Self::Client(
                 ClientError::Timeout
                 | ClientError::Disconnected(_)
-                | ClientError::DaemonRestarted { .. },
-            ) => EXIT_NO_DAEMON,
+                | ClientError::DaemonRestarted { .. }
+                | ClientError::DaemonGone { .. }
+                | ClientError::NoTelemetry { .. },
+            )
+            | Self::DaemonStopping(_) => EXIT_NO_DAEMON,
             Self::Client(ClientError::Refused {
                 result: ControlResult::VersionMismatch,
                 ..
             }) => EXIT_VERSION,
-            Self::Client(ClientError::Refused { .. }) => EXIT_REFUSED,
+            Self::Client(ClientError::Refused { .. }) | Self::Refused(_) => EXIT_REFUSED,
             Self::Connect(_) | Self::Client(_) | Self::NoSuchActuator { .. } | Self::Failed(_) => {
                 EXIT_FAILED
             }
@@ -176,12 +197,16 @@ impl CliError {
                 result: ControlResult::OwnedByOtherClient,
                 ..
             }) => "owned_by_other_client",
-            Self::Client(ClientError::Refused { .. }) => "refused",
+            Self::Client(ClientError::Refused { .. }) | Self::Refused(_) => "refused",
             Self::Client(ClientError::Timeout) => "timeout",
             Self::Client(ClientError::DaemonRestarted { .. }) => "daemon_restarted",
             Self::Client(ClientError::Disconnected(_)) => "disconnected",
+            Self::Client(ClientError::DaemonGone { .. }) => "daemon_gone",
+            Self::Client(ClientError::NoTelemetry { .. }) => "no_telemetry",
+            Self::Client(ClientError::Invalid(_)) => "invalid_input",
             Self::Client(ClientError::BadResponse(_)) => "bad_response",
             Self::NoSuchActuator { .. } => "no_such_actuator",
+            Self::DaemonStopping(_) => "daemon_stopping",
             Self::Failed(_) => "failed",
         }
     }
@@ -211,7 +236,7 @@ impl CliError {
                 "the daemon has no actuator {given:?}; its actuators: {} (names or indices)",
                 known.join(", ")
             ),
-            Self::Failed(m) => m.clone(),
+            Self::DaemonStopping(m) | Self::Refused(m) | Self::Failed(m) => m.clone(),
         }
     }
 
@@ -247,6 +272,16 @@ impl CliError {
                     });
                 }
             }
+            Self::Client(ClientError::DaemonGone {
+                instance,
+                pid,
+                silent_for,
+            }) => {
+                e["instance"] = json!(instance);
+                e["daemon_pid"] = json!(pid);
+                e["silent_s"] = json!(silent_for.as_secs_f64());
+            }
+            Self::Client(ClientError::Invalid(invalid)) => e["invalid"] = invalid_json(invalid),
             Self::NoSuchActuator { given, known } => {
                 e["given"] = json!(given);
                 e["known"] = json!(known);
@@ -262,17 +297,96 @@ impl CliError {
         eprintln!("sea: error: {}", self.message());
         if json {
             let mut out = std::io::stdout().lock();
-            let _ = writeln!(out, "{}", self.to_json());
+            let _ = writeln!(out, "{}", tidy(self.to_json()));
             let _ = out.flush();
         }
         ExitCode::from(self.code())
     }
 }
 
-/// Prints `value` as one line of JSON to stdout.
+/// An [`InvalidInput`] as JSON: what, the value (a string when not finite: JSON has no NaN)
+/// and the allowed range.
+fn invalid_json(e: &InvalidInput) -> Value {
+    let number = |v: f64| {
+        if v.is_finite() {
+            json!(v)
+        } else {
+            json!(v.to_string())
+        }
+    };
+    let (what, value, allowed) = match e {
+        InvalidInput::Setpoint {
+            actuator,
+            field,
+            value,
+            allowed,
+        } => (
+            json!({
+                "setpoint_field": field.map(crate::validate::setpoint_field_name),
+                "actuator": actuator,
+            }),
+            value,
+            allowed,
+        ),
+        InvalidInput::Gain {
+            field,
+            value,
+            allowed,
+        } => (
+            json!({ "gain": crate::validate::gain_field_name(*field) }),
+            value,
+            allowed,
+        ),
+        InvalidInput::Duration {
+            name,
+            value,
+            allowed,
+        } => (json!({ "option": name }), value, allowed),
+    };
+    let end = |v: f64| (v.abs() < f64::MAX).then_some(v);
+    let mut doc = what;
+    doc["value"] = number(*value);
+    doc["allowed"] = json!({
+        "min": end(allowed.min),
+        "max": end(allowed.max),
+        "unit": allowed.unit,
+    });
+    doc
+}
+
+/// Significant digits of the floating-point numbers `sea` prints as JSON (README: "numbers"):
+/// more than any measurement carries, fewer than the 17 that show binary rounding noise
+/// (`19501 × 1e-9` prints as `0.000019501000000000002`, rounded it is `1.9501e-5`).
+pub const JSON_DIGITS: usize = 12;
+
+/// `value` with every floating-point number rounded to [`JSON_DIGITS`] significant digits
+/// (integers — counters, cycles, ids, pids — are untouched).
+pub fn tidy(mut value: Value) -> Value {
+    fn walk(v: &mut Value) {
+        match v {
+            Value::Number(n) if n.is_f64() => {
+                if let Some(x) = n.as_f64() {
+                    let rounded: f64 = format!("{x:.prec$e}", prec = JSON_DIGITS - 1)
+                        .parse()
+                        .unwrap_or(x);
+                    if let Some(r) = serde_json::Number::from_f64(rounded) {
+                        *n = r;
+                    }
+                }
+            }
+            Value::Array(items) => items.iter_mut().for_each(walk),
+            Value::Object(map) => map.values_mut().for_each(walk),
+            _ => {}
+        }
+    }
+    walk(&mut value);
+    value
+}
+
+/// Prints `value` (its numbers [`tidy`]) as one line of JSON to stdout.
 pub fn print_json(value: &Value) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
-    writeln!(out, "{value}")
+    writeln!(out, "{}", tidy(value.clone()))
         .and_then(|()| out.flush())
         .map_err(|e| CliError::Failed(format!("cannot write to stdout: {e}")))
 }
@@ -298,6 +412,58 @@ pub fn actuator_names(info: &DaemonInfo) -> Vec<String> {
         .collect()
 }
 
+/// The robot file the daemon runs, as its info names it, read and validated with sea-config
+/// (the error says why not: not readable by this user, changed since, …).
+pub fn daemon_robot(info: &DaemonInfo) -> Result<(String, RobotConfig), String> {
+    let path = match info.robot_file.as_str() {
+        Some("") | None => return Err("the daemon names no robot file".into()),
+        Some(p) => p.to_string(),
+    };
+    let config = RobotConfig::from_file(&path).map_err(|e| {
+        e.errors()
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join("\n")
+    })?;
+    Ok((path, config))
+}
+
+/// Actuator `name`'s setpoint bounds as far as `config` states them itself: |force| ≤
+/// `limits.force`, the position within `limits.position` if given. The stiffness, damping
+/// and velocity limits the daemon derives from the spring and the drive are not in the file:
+/// for those only finite numbers (and stiffness, damping ≥ 0) are checked here; the daemon
+/// rejects beyond, which the holding commands report ([`HoldWatch`]).
+pub fn file_bounds(config: &RobotConfig, name: &str) -> Option<SetpointBounds> {
+    let a = config.actuators().iter().find(|a| a.name == name)?;
+    let (position_min, position_max) = a.limits.position.map_or(
+        (
+            UNBOUNDED_SETPOINT.position_min,
+            UNBOUNDED_SETPOINT.position_max,
+        ),
+        |w| (w.min, w.max),
+    );
+    Some(SetpointBounds {
+        force_max: a.limits.force,
+        position_min,
+        position_max,
+        ..UNBOUNDED_SETPOINT
+    })
+}
+
+/// Gives `client` the bounds of actuator `index` the daemon's robot file states (see
+/// [`file_bounds`]) and returns them; only the contract's finite/sign checks when the file
+/// cannot be read.
+pub fn learn_bounds(client: &mut Client, index: usize) -> SetpointBounds {
+    let names = actuator_names(client.info());
+    let bounds = daemon_robot(client.info())
+        .ok()
+        .and_then(|(_, c)| file_bounds(&c, names.get(index)?))
+        .unwrap_or(UNBOUNDED_SETPOINT);
+    client.set_setpoint_bounds(index, bounds);
+    bounds
+}
+
 /// The index of an actuator given by name or index.
 pub fn resolve(info: &DaemonInfo, given: &str) -> Result<usize, CliError> {
     let names = actuator_names(info);
@@ -320,6 +486,88 @@ pub fn resolve_mask(info: &DaemonInfo, given: &[String]) -> Result<ActuatorMask,
         mask.insert(resolve(info, g)?);
     }
     Ok(mask)
+}
+
+/// Watches the actuators a command holds enabled, one cycle at a time: the daemon must keep
+/// publishing ([`DAEMON_SILENCE`]), the actuators must stay enabled once they were (the
+/// daemon takes one out of Enabled only on a fault), and the daemon must not reject their
+/// setpoints (a rejection it only counts in telemetry: out of its bounds for the actuator).
+#[derive(Debug)]
+pub struct HoldWatch {
+    mask: ActuatorMask,
+    names: Vec<String>,
+    seen_enabled: bool,
+    rejected: Option<[u64; MAX_ACTUATORS]>,
+}
+
+impl HoldWatch {
+    /// A watch of `mask` (enabled by the caller; a frame published before the enable took
+    /// effect may still say Ready).
+    pub fn new(client: &Client, mask: ActuatorMask) -> Self {
+        Self {
+            mask,
+            names: actuator_names(client.info()),
+            seen_enabled: false,
+            rejected: None,
+        }
+    }
+
+    /// Waits up to a cycle's event for the next telemetry frame and checks it: `Ok(None)`
+    /// when none came yet (the daemon still within [`DAEMON_SILENCE`]), the frame when it
+    /// shows every watched actuator as it should be, else the error saying what happened.
+    pub fn next(&mut self, client: &mut Client) -> Result<Option<TelemetryFrame>, CliError> {
+        client.wait_cycle(Duration::from_millis(100))?;
+        let Some(t) = client.telemetry()? else {
+            client.check_publishing(DAEMON_SILENCE)?;
+            return Ok(None);
+        };
+        let frame = *t;
+        drop(t);
+        let name = |i: usize| self.names.get(i).map_or("?", String::as_str);
+        let enabled = self
+            .mask
+            .iter()
+            .all(|i| frame.actuators[i].state() == Some(ActuatorState::Enabled));
+        self.seen_enabled |= enabled;
+        if let Some(i) = self.mask.iter().find(|&i| {
+            let s = frame.actuators[i].state();
+            s == Some(ActuatorState::Fault)
+                || (self.seen_enabled && s != Some(ActuatorState::Enabled))
+        }) {
+            let a = frame.actuators[i];
+            if a.state() == Some(ActuatorState::Off) {
+                // The daemon switches its actuators off only in its shutdown sequence.
+                return Err(CliError::DaemonStopping(format!(
+                    "sead instance {:?} is shutting down: it switched {} off; start it again (`systemctl start sead`, or `sead --sim`) and claim again",
+                    client.instance(),
+                    name(i)
+                )));
+            }
+            return Err(CliError::Failed(format!(
+                "actuator {} left the enabled state: {}, faults: {}; see `sea status`, clear with `sea clear {}`",
+                name(i),
+                state_name(a.state),
+                fault_names(a.faults).join(", "),
+                name(i)
+            )));
+        }
+        let counts = std::array::from_fn(|i| frame.actuators[i].rejected_setpoints);
+        match &self.rejected {
+            None => self.rejected = Some(counts),
+            Some(before) => {
+                if let Some(i) = self.mask.iter().find(|&i| counts[i] > before[i]) {
+                    return Err(CliError::Failed(format!(
+                        "the daemon rejected {} setpoint(s) for {} (its rejected_setpoints went from {} to {}): outside the bounds it derives for this actuator from the robot file (limits, spring stiffness, drive speed); nothing out of bounds was applied",
+                        counts[i] - before[i],
+                        name(i),
+                        before[i],
+                        counts[i]
+                    )));
+                }
+            }
+        }
+        Ok(Some(frame))
+    }
 }
 
 /// Set when SIGINT or SIGTERM arrives (after [`StopSignal::install`]).
@@ -374,7 +622,7 @@ pub fn state_name(raw: u8) -> String {
 
 /// The names of the set [`FaultFlags`] bits (unknown bits as `bit<N>`).
 pub fn fault_names(bits: u32) -> Vec<String> {
-    const NAMES: [(u32, &str); 12] = [
+    const NAMES: [(u32, &str); 13] = [
         (FaultFlags::FORCE_LIMIT, "force_limit"),
         (FaultFlags::DEFLECTION_LIMIT, "deflection_limit"),
         (FaultFlags::COMMAND_LIMIT, "command_limit"),
@@ -387,6 +635,7 @@ pub fn fault_names(bits: u32) -> Vec<String> {
         (FaultFlags::BUS_ERROR, "bus_error"),
         (FaultFlags::BRING_UP_FAILED, "bring_up_failed"),
         (FaultFlags::CLIENT_LOST, "client_lost"),
+        (FaultFlags::DRIVE_RESTARTED, "drive_restarted"),
     ];
     bit_names(bits, &NAMES)
 }
@@ -450,9 +699,10 @@ pub fn mode_name(raw: u8) -> String {
     }
 }
 
-/// Nanoseconds as seconds.
+/// Nanoseconds as seconds (divided, not multiplied by 1e-9: the quotient is the double
+/// nearest to the exact value, so 19 501 ns is 1.9501e-5 s, not 1.9501000000000002e-5).
 pub fn secs(ns: u64) -> f64 {
-    ns as f64 * 1e-9
+    ns as f64 / 1e9
 }
 
 /// CLOCK_MONOTONIC now, ns (the daemon's clock).

@@ -5,15 +5,13 @@
 //! command; to command a force use `sea set`.
 
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
-use sea_protocol::shm::telemetry::ActuatorState;
 use serde_json::json;
 
 use super::common::{
-    CliError, InstanceArgs, StopSignal, actuator_names, fault_names, finish, print_json,
-    resolve_mask, state_name,
+    CliError, HoldWatch, InstanceArgs, StopSignal, actuator_names, finish, print_json, resolve_mask,
 };
 use super::set::{claim_and_enable, duration_arg, let_go};
 
@@ -50,7 +48,7 @@ fn enable(args: &Args) -> Result<(), CliError> {
     }
     let start = Instant::now();
     let mut published = 0u64;
-    let mut seen_enabled = false;
+    let mut watch = HoldWatch::new(&client, mask);
     let mut stopped_by = "signal";
     let held = loop {
         if stop.raised() {
@@ -60,32 +58,8 @@ fn enable(args: &Args) -> Result<(), CliError> {
             stopped_by = "duration";
             break Ok(());
         }
-        if let Err(e) = client.wait_cycle(Duration::from_millis(100)) {
-            break Err(CliError::from(e));
-        }
-        match client.telemetry() {
-            Ok(Some(t)) => {
-                let enabled = mask
-                    .iter()
-                    .all(|i| t.actuators[i].state() == Some(ActuatorState::Enabled));
-                seen_enabled |= enabled;
-                if let Some(i) = mask.iter().find(|&i| {
-                    let s = t.actuators[i].state();
-                    s == Some(ActuatorState::Fault)
-                        || (seen_enabled && s != Some(ActuatorState::Enabled))
-                }) {
-                    let a = t.actuators[i];
-                    break Err(CliError::Failed(format!(
-                        "actuator {} left the enabled state: {}, faults: {}; clear with `sea clear {}`",
-                        names[i],
-                        state_name(a.state),
-                        fault_names(a.faults).join(", "),
-                        names[i]
-                    )));
-                }
-            }
-            Ok(None) => {}
-            Err(e) => break Err(e.into()),
+        if let Err(e) = watch.next(&mut client) {
+            break Err(e);
         }
         let published_now = client.publish(|frame| {
             for i in mask.iter() {

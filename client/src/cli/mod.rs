@@ -4,9 +4,10 @@
 //! To add a subcommand: a module here with `Args` (clap derive, doc comments become the help)
 //! and `run(&Args) -> ExitCode`, a variant of [`Command`] and its arm in [`run`].
 //!
-//! The daemon-facing subcommands share [`common`]: `--instance` (default `$SEA_INSTANCE`,
-//! else `sim`), connecting with `SEA_IPC_ROOT` / `SEA_IPC_PREFIX`, errors that say what to
-//! do, and with `--json` the error as `{"error": {...}}` on stdout too.
+//! The daemon-facing subcommands share [`common`]: `--instance` (a global option, before or
+//! after the subcommand; default `$SEA_INSTANCE`, else `sim`), connecting with
+//! `SEA_IPC_ROOT` / `SEA_IPC_PREFIX`, errors that say what to do, and with `--json` the error
+//! as `{"error": {...}}` on stdout too.
 //!
 //! Exit codes (also in `sea --help`): see [`EXIT_CODES`].
 
@@ -47,13 +48,19 @@ Environment: SEA_INSTANCE (default instance), SEA_IPC_ROOT and SEA_IPC_PREFIX
 #[derive(Debug, Parser)]
 #[command(name = "sea", version, about, long_about = None, after_help = EXIT_CODES)]
 pub struct Cli {
+    /// The sead instance of the daemon-facing subcommands (default: $SEA_INSTANCE, else
+    /// "sim", the instance of `sead --sim`); before or after the subcommand. iceoryx2's root
+    /// directory and file prefix come from $SEA_IPC_ROOT and $SEA_IPC_PREFIX (they must match
+    /// the daemon's).
+    #[arg(long, value_name = "NAME", global = true)]
+    pub instance: Option<String>,
     /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
 }
 
 /// The subcommands.
-#[derive(Debug, Subcommand)]
+#[derive(Debug, Clone, Subcommand)]
 pub enum Command {
     /// Analyse and design the actuators of a robot file with the thesis's models: report,
     /// JSON and Bode plots.
@@ -81,9 +88,31 @@ pub enum Command {
     Sweep(sweep::Args),
 }
 
-/// Runs a parsed command line.
+impl Command {
+    /// The instance of a daemon-facing subcommand (`None` for the others).
+    fn instance_mut(&mut self) -> Option<&mut common::InstanceArgs> {
+        match self {
+            Self::Status(a) => Some(&mut a.instance),
+            Self::Top(a) => Some(&mut a.instance),
+            Self::Set(a) => Some(&mut a.instance),
+            Self::Enable(a) => Some(&mut a.instance),
+            Self::Disable(a) => Some(&mut a.instance),
+            Self::Clear(a) => Some(&mut a.instance),
+            Self::Step(a) => Some(&mut a.instance),
+            Self::Record(a) => Some(&mut a.instance),
+            Self::Sweep(a) => Some(&mut a.instance),
+            Self::Design(_) | Self::Sim(_) => None,
+        }
+    }
+}
+
+/// Runs a parsed command line (the global options applied to its subcommand).
 pub fn run(cli: &Cli) -> ExitCode {
-    match &cli.command {
+    let mut command = cli.command.clone();
+    if let Some(instance) = command.instance_mut() {
+        instance.instance.clone_from(&cli.instance);
+    }
+    match &command {
         Command::Design(args) => design::run(args),
         Command::Status(args) => status::run(args),
         Command::Top(args) => top::run(args),

@@ -9,13 +9,14 @@ use std::time::{Duration, Instant};
 
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
-use sea_protocol::shm::telemetry::{ActuatorState, TelemetryFrame};
+use sea_protocol::shm::telemetry::TelemetryFrame;
 use serde_json::json;
 
 use super::common::{
-    CliError, InstanceArgs, StopSignal, actuator_names, fault_names, finish, mode_name, print_json,
-    resolve, secs, state_name,
+    CliError, HoldWatch, InstanceArgs, StopSignal, actuator_names, finish, learn_bounds, mode_name,
+    print_json, resolve, secs,
 };
+use crate::validate::{self, UNBOUNDED_SETPOINT};
 use crate::{Client, ClientError};
 
 /// Arguments of `sea set`.
@@ -85,15 +86,15 @@ pub struct HoldSummary {
     pub stopped_by: &'static str,
 }
 
-/// Parses a duration option (finite, ≥ 0 seconds).
+/// The longest duration an option takes, s (about 31 years: "for ever", still a number).
+pub const MAX_DURATION_S: f64 = 1e9;
+
+/// Parses a duration option (finite, 0 to [`MAX_DURATION_S`] seconds).
 pub fn duration_arg(name: &str, seconds: Option<f64>) -> Result<Option<Duration>, CliError> {
-    match seconds {
-        None => Ok(None),
-        Some(s) if (0.0..1e9).contains(&s) => Ok(Some(Duration::from_secs_f64(s))),
-        Some(s) => Err(CliError::Failed(format!(
-            "{name} {s}: give a number of seconds ≥ 0"
-        ))),
-    }
+    seconds
+        .map(|s| validate::duration(name, s, 0.0, MAX_DURATION_S))
+        .transpose()
+        .map_err(CliError::from)
 }
 
 /// Claims and enables `actuators` (all or none); refusals say by whom.
@@ -104,7 +105,8 @@ pub fn claim_and_enable(client: &mut Client, actuators: ActuatorMask) -> Result<
 }
 
 /// Publishes `setpoint` for actuator `index` every cycle until `stop` or `duration`; fails if
-/// the actuator leaves the Enabled state (a fault latched) or the daemon goes away.
+/// the actuator leaves the Enabled state (a fault latched), the daemon rejects the setpoint
+/// or the daemon goes away ([`HoldWatch`]).
 pub fn hold(
     client: &mut Client,
     index: usize,
@@ -120,33 +122,16 @@ pub fn hold(
         last: None,
         stopped_by: "signal",
     };
-    let mut seen_enabled = false;
+    let mask = ActuatorMask::single(index).ok_or_else(|| CliError::Failed("index".into()))?;
+    let mut watch = HoldWatch::new(client, mask);
     while !stop.raised() {
         if duration.is_some_and(|d| start.elapsed() >= d) {
             summary.stopped_by = "duration";
             break;
         }
-        client.wait_cycle(Duration::from_millis(100))?;
-        if let Some(t) = client.telemetry()? {
+        if let Some(t) = watch.next(client)? {
             summary.frames += 1;
-            let a = t.actuators[index];
-            summary.last = Some(*t);
-            // The daemon takes the actuator out of Enabled only on a fault (or a restart,
-            // reported above as an error). A frame published before the enable took effect
-            // may still say Ready.
-            let enabled = a.state() == Some(ActuatorState::Enabled);
-            seen_enabled |= enabled;
-            if a.state() == Some(ActuatorState::Fault) || (seen_enabled && !enabled) {
-                return Err(CliError::Failed(format!(
-                    "actuator {} left the enabled state: {}, faults: {}; see `sea status`, clear with `sea clear {}`",
-                    actuator_names(client.info())
-                        .get(index)
-                        .map_or("?", String::as_str),
-                    state_name(a.state),
-                    fault_names(a.faults).join(", "),
-                    index
-                )));
-            }
+            summary.last = Some(t);
         }
         client.publish(|frame| {
             frame.set(index, setpoint);
@@ -159,6 +144,10 @@ pub fn hold(
 
 /// Disables and releases what `client` holds (best effort when the daemon is gone).
 pub fn let_go(client: &mut Client, actuators: ActuatorMask) -> Result<(), CliError> {
+    if let Some(gone) = client.gone_error() {
+        // Nothing to disable or release: the claims went with the daemon.
+        return Err(gone.into());
+    }
     match client.disable(actuators) {
         Ok(()) => {}
         Err(ClientError::Refused { .. }) => {} // Faulted or not ours any more: release anyway.
@@ -172,9 +161,13 @@ fn set(args: &Args) -> Result<(), CliError> {
     let stop = StopSignal::install()?;
     let duration = duration_arg("--for", args.duration)?;
     let setpoint = args.setpoint();
+    // What holds for every actuator, before connecting (a NaN needs no daemon to refuse).
+    validate::setpoint(None, &setpoint, &UNBOUNDED_SETPOINT)?;
     let mut client = args.instance.connect()?;
     let index = resolve(client.info(), &args.actuator)?;
     let name = actuator_names(client.info())[index].clone();
+    // And what the daemon's robot file says of this actuator, before claiming it.
+    validate::setpoint(Some(index), &setpoint, &learn_bounds(&mut client, index))?;
     let mask = ActuatorMask::single(index).ok_or_else(|| CliError::Failed("index".into()))?;
     claim_and_enable(&mut client, mask)?;
     if !args.json {

@@ -1,8 +1,11 @@
 //! Typed errors of the client library, each saying what to do.
 
 use std::fmt;
+use std::time::Duration;
 
 use sea_protocol::shm::control::{ControlResult, GainsRejection};
+
+use crate::validate::InvalidInput;
 
 /// Why [`Client::connect`](super::Client::connect) failed.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -93,6 +96,26 @@ pub enum ClientError {
     },
     /// The daemon went away and could not be reached again.
     Disconnected(ConnectError),
+    /// The daemon's process is gone (died or stopped): no telemetry for `silent_for` and
+    /// iceoryx2 shows its telemetry publisher dead or absent.
+    DaemonGone {
+        /// The instance.
+        instance: String,
+        /// The daemon's process id (as it reported it).
+        pid: u32,
+        /// How long no telemetry frame came.
+        silent_for: Duration,
+    },
+    /// The daemon's process lives but published no telemetry for `silent_for` (its RT loop
+    /// is stopped or stalled).
+    NoTelemetry {
+        /// The instance.
+        instance: String,
+        /// How long no telemetry frame came.
+        silent_for: Duration,
+    },
+    /// The client refused to send something out of range (nothing was sent).
+    Invalid(InvalidInput),
     /// The answer was malformed.
     BadResponse(String),
     /// iceoryx2 failed.
@@ -137,6 +160,24 @@ impl fmt::Display for ClientError {
                 "the daemon restarted (epoch {old_epoch} -> {new_epoch}): claims are gone, the actuators are in their safe state; claim again"
             ),
             Self::Disconnected(e) => write!(f, "disconnected: {e}"),
+            Self::DaemonGone {
+                instance,
+                pid,
+                silent_for,
+            } => write!(
+                f,
+                "sead instance {instance:?} (pid {pid}) went away: no telemetry for {:.2} s and its process is gone, so nothing it commanded is held any more; start it again (`systemctl start sead`, or `sead --sim`) and claim again",
+                silent_for.as_secs_f64()
+            ),
+            Self::NoTelemetry {
+                instance,
+                silent_for,
+            } => write!(
+                f,
+                "sead instance {instance:?} published no telemetry for {:.2} s although its process lives: its RT loop is stopped or stalled; see its log (`journalctl -u sead`)",
+                silent_for.as_secs_f64()
+            ),
+            Self::Invalid(e) => write!(f, "not sent: {e}"),
             Self::BadResponse(m) => write!(f, "malformed response: {m}"),
             Self::Ipc(m) => write!(f, "iceoryx2: {m}"),
         }

@@ -25,6 +25,7 @@
 //! ```
 
 mod error;
+mod watch;
 
 use std::ops::Deref;
 use std::os::fd::RawFd;
@@ -42,16 +43,19 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
 use sea_protocol::shm::control::{
     ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, Gains,
     GainsRejection, NO_ACTUATOR,
 };
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service as ServiceKind, service_name};
-use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
-use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, validate_name};
+use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, MAX_ACTUATORS, validate_name};
 
+use crate::validate::{self, UNBOUNDED_GAINS, UNBOUNDED_SETPOINT};
 pub use error::{ClientError, ConnectError};
+pub use watch::DaemonLiveness;
 
 /// Environment variable naming iceoryx2's root directory; must match the daemon's
 /// (`sead.service` sets `/run/sea`; default: iceoryx2's `/tmp/iceoryx2/`).
@@ -133,6 +137,8 @@ struct Ports {
     telemetry: Subscriber<ipc::Service, TelemetryFrame, ()>,
     cycle: Listener<ipc::Service>,
     control: RrClient<ipc::Service, ControlRequest, (), ControlResponse, ()>,
+    // The telemetry service itself: who publishes on it and whether that process lives.
+    telemetry_service: PubSubService<ipc::Service, TelemetryFrame, ()>,
     // Declared last: dropped after its ports.
     _node: Node<ipc::Service>,
 }
@@ -149,6 +155,10 @@ pub struct Client {
     sequence: u64,
     request_id: u64,
     claimed: ActuatorMask,
+    // What `publish` checks each actuator's setpoint against (validate.rs).
+    setpoint_bounds: [SetpointBounds; MAX_ACTUATORS],
+    // When the last telemetry frame arrived (or the connection was made).
+    last_frame: Instant,
 }
 
 fn new_client_id() -> u64 {
@@ -267,6 +277,7 @@ fn open_ports(instance: &str, options: &ConnectOptions) -> Result<Ports, Connect
             .client_builder()
             .create()
             .map_err(|e| port("control", &e))?,
+        telemetry_service: telemetry,
         _node: node,
     })
 }
@@ -307,6 +318,8 @@ impl Client {
             sequence: 0,
             request_id: 0,
             claimed: ActuatorMask::EMPTY,
+            setpoint_bounds: [UNBOUNDED_SETPOINT; MAX_ACTUATORS],
+            last_frame: Instant::now(),
         };
         client.handshake()?;
         Ok(client)
@@ -345,6 +358,7 @@ impl Client {
     pub fn reconnect(&mut self) -> Result<(), ConnectError> {
         self.ports = open_ports(&self.instance, &self.options)?;
         self.claimed = ActuatorMask::EMPTY;
+        self.last_frame = Instant::now();
         self.handshake()
     }
 
@@ -415,7 +429,11 @@ impl Client {
     ) -> Result<ControlResponse, ClientError> {
         let response = match self.exchange(kind, actuators, gains) {
             Err(ClientError::Timeout) => {
-                // The daemon may have died: one reconnection attempt says which.
+                // The daemon may have died: its process says so, else one reconnection
+                // attempt says whether it restarted.
+                if let Some(gone) = self.gone_error() {
+                    return Err(gone);
+                }
                 return match self.reconnect() {
                     Ok(()) => Err(ClientError::Timeout),
                     Err(e) => Err(ClientError::Disconnected(e)),
@@ -489,6 +507,7 @@ impl Client {
     /// Sets the force-loop gains of owned `actuators` (checked against the configured bounds
     /// by the daemon: [`ControlResult::InvalidGains`] says which gain and why).
     pub fn set_gains(&mut self, actuators: ActuatorMask, gains: Gains) -> Result<(), ClientError> {
+        validate::gains(&gains, &UNBOUNDED_GAINS).map_err(ClientError::Invalid)?;
         self.request(ControlRequestKind::SetGains, actuators, gains)
             .map(drop)
     }
@@ -506,7 +525,9 @@ impl Client {
     /// Writes one setpoint frame in place in shared memory and publishes it: `fill` gets a
     /// frame with an empty mask and sets the actuators it commands
     /// ([`SetpointFrame::set`]); the header (version, client id, sequence, timestamp) is
-    /// filled here.
+    /// filled here. A setpoint outside what the client knows to be allowed (non-finite, a
+    /// negative gain, outside [`set_setpoint_bounds`](Self::set_setpoint_bounds)) is not
+    /// sent: [`ClientError::Invalid`] names it (the daemon would drop the frame's entry).
     pub fn publish(&mut self, fill: impl FnOnce(&mut SetpointFrame)) -> Result<(), ClientError> {
         let sample = self
             .ports
@@ -516,6 +537,11 @@ impl Client {
         let mut sample = sample.write_payload(SetpointFrame::new(self.client_id));
         let frame = sample.payload_mut();
         fill(frame);
+        for i in frame.mask.iter() {
+            if let (Some(s), Some(b)) = (frame.actuators.get(i), self.setpoint_bounds.get(i)) {
+                validate::setpoint(Some(i), s, b).map_err(ClientError::Invalid)?;
+            }
+        }
         self.sequence += 1;
         frame.version = self.options.contract_version;
         frame.client_id = self.client_id;
@@ -542,6 +568,7 @@ impl Client {
         let Some(sample) = newest else {
             return Ok(None);
         };
+        self.last_frame = Instant::now();
         let epoch = sample.payload().daemon_epoch;
         if epoch != self.info.daemon_epoch {
             let old_epoch = self.info.daemon_epoch;
@@ -586,7 +613,7 @@ impl Client {
 
 impl Drop for Client {
     fn drop(&mut self) {
-        if !self.claimed.is_empty() {
+        if !self.claimed.is_empty() && !self.daemon_gone() {
             // Best effort: if the daemon is gone it no longer holds the claims anyway.
             let _ = self.exchange(ControlRequestKind::Release, self.claimed, Gains::default());
         }
