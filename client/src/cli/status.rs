@@ -1,12 +1,13 @@
 //! `sea status [--instance NAME] [--json]`: the daemon (pid, version, epoch, period,
 //! degraded flags), its loop timing and each actuator's state, faults, owner, forces and
-//! counters, from one telemetry frame and the daemon's info.
+//! counters, from one telemetry frame and the daemon's info. The text fits
+//! [`TEXT_WIDTH`] columns (`sea top` redraws it on a terminal).
 
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use sea_protocol::shm::control::DaemonInfo;
-use sea_protocol::shm::telemetry::TelemetryFrame;
+use sea_protocol::shm::telemetry::{BringUpPhase, BusHealth, TelemetryFrame};
 use serde_json::{Value, json};
 
 use super::common::{
@@ -29,21 +30,58 @@ pub struct Args {
 /// How long to wait for a telemetry frame (the daemon publishes one per cycle, ~1 ms).
 const TELEMETRY_PATIENCE: Duration = Duration::from_secs(2);
 
-/// The next telemetry frame, copied (waits up to [`TELEMETRY_PATIENCE`]).
+/// The columns the text view fits in (`sea top` draws it on terminals of at least this).
+pub const TEXT_WIDTH: usize = 80;
+
+/// The next telemetry frame, copied: waits until one comes, or until none came for
+/// [`TELEMETRY_PATIENCE`] (then says whether the daemon died or its loop stalls).
 pub fn next_frame(client: &mut Client) -> Result<TelemetryFrame, CliError> {
-    let deadline = Instant::now() + TELEMETRY_PATIENCE;
     loop {
         client.wait_cycle(Duration::from_millis(50))?;
         if let Some(t) = client.telemetry()? {
             return Ok(*t);
         }
-        if Instant::now() >= deadline {
-            return Err(CliError::Failed(format!(
-                "sead instance {:?} answers but published no telemetry within {TELEMETRY_PATIENCE:?}: is its RT loop running? see its log (`journalctl -u sead`)",
-                client.instance()
-            )));
-        }
+        client.check_publishing(TELEMETRY_PATIENCE)?;
     }
+}
+
+/// A [`BringUpPhase`] as a word.
+pub fn bring_up_phase_name(raw: u8) -> String {
+    BringUpPhase::from_raw(raw).map_or_else(
+        || format!("unknown({raw})"),
+        |p| format!("{p:?}").to_lowercase(),
+    )
+}
+
+/// A [`BusHealth`] as a word.
+pub fn bus_health_name(raw: u8) -> String {
+    match BusHealth::from_raw(raw) {
+        Some(BusHealth::Ok) => "ok".into(),
+        Some(BusHealth::Degraded) => "degraded".into(),
+        Some(BusHealth::BusOff) => "bus_off".into(),
+        Some(BusHealth::Down) => "down".into(),
+        None => format!("unknown({raw})"),
+    }
+}
+
+/// `line` broken after its ", " separators into lines of at most `width` characters, the
+/// continuations indented by `indent` spaces (a part longer than a line stays whole).
+pub fn wrap(line: &str, width: usize, indent: usize) -> String {
+    let mut out = String::new();
+    let mut current = String::new();
+    let parts: Vec<&str> = line.split_inclusive(", ").collect();
+    for part in parts {
+        let len = |s: &str| s.chars().count();
+        if !current.is_empty() && len(&current) + len(part.trim_end()) > width {
+            out.push_str(current.trim_end());
+            out.push('\n');
+            current = " ".repeat(indent);
+        }
+        current.push_str(part);
+    }
+    out.push_str(current.trim_end());
+    out.push('\n');
+    out
 }
 
 /// The process id of actuator `i`'s owner `client_id`: the one the daemon knows from the
@@ -85,6 +123,7 @@ pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
                 "state": state_name(a.state),
                 "faults": fault_names(a.faults),
                 "fault_bits": a.faults,
+                "waiting_for": fault_names(a.active_faults),
                 "last_emcy_code": a.last_emcy_code,
                 "owner": owner_json(a.owner_client_id, owner_pid(info, i, a.owner_client_id)),
                 "mode": mode_name(a.mode),
@@ -105,6 +144,11 @@ pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
                 "rejected_setpoints": a.rejected_setpoints,
                 "rejected_frames": a.rejected_frames,
                 "missed_frames": a.missed_frames,
+                "foreign_setpoints": a.foreign_setpoints,
+                "dropped_commands": a.dropped_commands,
+                "bring_ups": a.bring_ups,
+                "bring_up_phase": bring_up_phase_name(a.bring_up_phase),
+                "bus_health": bus_health_name(a.bus_health),
             })
         })
         .collect();
@@ -130,42 +174,52 @@ pub fn status_json(info: &DaemonInfo, frame: &TelemetryFrame) -> Value {
     })
 }
 
-/// The status as text (the same content as [`status_json`]).
+/// The status as text (the content of [`status_json`]), every line at most [`TEXT_WIDTH`]
+/// characters.
 pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
     let names = actuator_names(info);
     let t = &frame.timing;
-    let us = |ns: u64| ns as f64 * 1e-3;
-    let degraded = degraded_names(t.degraded | info.degraded);
-    let mut s = format!(
-        "sead {:?}: pid {}, contract v{}, period {:.3} ms, cycle {}\n\
-         robot file: {}\n\
-         loop: last period {:.1} µs, wake latency {:.1} µs (max {:.1}), compute {:.1} µs (max {:.1}), overruns {}\n\
-         degraded: {}\n",
-        info.instance.as_str().unwrap_or("?"),
-        info.daemon_pid,
-        info.contract_version,
-        info.period_ns as f64 * 1e-6,
-        t.cycle,
-        match info.robot_file.as_str() {
-            Some("") => "built in",
-            Some(p) => p,
-            None => "(not UTF-8)",
-        },
-        us(t.last_period_ns),
-        us(t.wake_latency_ns),
-        us(t.wake_latency_max_ns),
-        us(t.compute_ns),
-        us(t.compute_max_ns),
-        t.overruns,
-        if degraded.is_empty() {
+    let us = |ns: u64| ns as f64 / 1e3;
+    let list = |items: Vec<String>| {
+        if items.is_empty() {
             "none".to_string()
         } else {
-            degraded.join(", ")
-        },
-    );
+            items.join(", ")
+        }
+    };
+    let mut lines = vec![
+        format!(
+            "sead {:?}: pid {}, contract v{}, period {:.3} ms, cycle {}",
+            info.instance.as_str().unwrap_or("?"),
+            info.daemon_pid,
+            info.contract_version,
+            info.period_ns as f64 / 1e6,
+            t.cycle,
+        ),
+        format!(
+            "robot file: {}",
+            match info.robot_file.as_str() {
+                Some("") => "built in",
+                Some(p) => p,
+                None => "(not UTF-8)",
+            }
+        ),
+        format!(
+            "loop: last period {:.1} µs, wake latency {:.1} µs (max {:.1} µs), compute {:.1} µs (max {:.1} µs), overruns {}",
+            us(t.last_period_ns),
+            us(t.wake_latency_ns),
+            us(t.wake_latency_max_ns),
+            us(t.compute_ns),
+            us(t.compute_max_ns),
+            t.overruns,
+        ),
+        format!(
+            "degraded: {}",
+            list(degraded_names(t.degraded | info.degraded))
+        ),
+    ];
     for (i, a) in frame.active().iter().enumerate() {
         let kind = info.actuator_kinds.get(i).copied().unwrap_or(0);
-        let faults = fault_names(a.faults);
         let owner = if a.owner_client_id == 0 {
             "unowned".to_string()
         } else {
@@ -175,31 +229,60 @@ pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
                 process_name(pid).unwrap_or_else(|| format!("client {:#x}", a.owner_client_id))
             )
         };
-        s.push_str(&format!(
-            "[{i}] {:<10} {:<12} {:<16} F {:>9.2} N (desired {:>9.2}, error {:>8.2}), command {:.4} {}, deflection {:.3} mm, {owner}, faults: {}\n",
+        lines.push(format!(
+            "[{i}] {} {}, {}, {owner}",
             names.get(i).map_or("?", String::as_str),
             state_name(a.state),
             kind_name(kind),
+        ));
+        lines.push(format!(
+            "    F {:.2} N (desired {:.2} N, error {:.2} N), command {:.4} {}, deflection {:.3} mm",
             a.measured_force,
             a.desired_force,
             a.force_error,
             a.command,
             command_unit(kind),
             a.deflection * 1e3,
-            if faults.is_empty() {
-                "none".to_string()
-            } else {
-                faults.join(", ")
-            },
         ));
-        if a.rejected_setpoints + a.rejected_frames + a.missed_frames > 0 {
-            s.push_str(&format!(
-                "    rejected setpoints {}, rejected frames {}, missed frames {}\n",
-                a.rejected_setpoints, a.rejected_frames, a.missed_frames
+        let mut faults = format!("    faults: {}", list(fault_names(a.faults)));
+        if a.active_faults != 0 {
+            faults.push_str(&format!(
+                "; a clear waits for: {}",
+                list(fault_names(a.active_faults))
             ));
         }
+        lines.push(faults);
+        let phase = BringUpPhase::from_raw(a.bring_up_phase);
+        let bus = BusHealth::from_raw(a.bus_health);
+        if !matches!(phase, Some(BringUpPhase::Up | BringUpPhase::Idle))
+            || bus != Some(BusHealth::Ok)
+        {
+            lines.push(format!(
+                "    bring-up {} ({} so far), bus {}",
+                bring_up_phase_name(a.bring_up_phase),
+                a.bring_ups,
+                bus_health_name(a.bus_health)
+            ));
+        }
+        let counters = [
+            ("rejected setpoints", a.rejected_setpoints),
+            ("rejected frames", a.rejected_frames),
+            ("missed frames", a.missed_frames),
+            ("foreign setpoints", a.foreign_setpoints),
+            ("dropped commands", a.dropped_commands),
+        ];
+        if counters.iter().any(|(_, n)| *n > 0) {
+            let shown: Vec<String> = counters.iter().map(|(w, n)| format!("{w} {n}")).collect();
+            lines.push(format!("    {}", shown.join(", ")));
+        }
     }
-    s
+    lines
+        .iter()
+        .map(|l| {
+            let indent = if l.starts_with("loop") { 6 } else { 4 };
+            wrap(l, TEXT_WIDTH, indent)
+        })
+        .collect()
 }
 
 fn status(args: &Args) -> Result<(), CliError> {
