@@ -3,7 +3,15 @@
 //! the force setpoint to the amplitude for `--duration`, returns to 0 N, disables and
 //! releases; prints the rise time (10–90 %), settling time (2 % band), overshoot, peak and
 //! steady-state error measured from the telemetry, and with `--config` the same figures of
-//! `sea-model`'s prediction of the sampled loop (`sea_model::discrete`).
+//! `sea-model`'s prediction of the sampled loop: the daemon's discrete law
+//! (`sea_model::discrete`) with its command clamp at `limits.command`, driving sea-model's
+//! nonlinear plant (`sea_model::sim`: the drive's own saturation, back-EMF, the flow law), so
+//! a step large enough to saturate is predicted as slow as it is ([`predict_step`]).
+//!
+//! The step measures a force held against the load: on a load that cannot hold one (a free
+//! mass, a mass under gravity without an end stop, as the daemon's robot file describes it)
+//! it is refused before anything moves, and a step whose force is not held (the final value
+//! less than half the step) fails, saying so, instead of reporting a meaningless overshoot.
 //!
 //! Telemetry has history 1: a frame the command did not read in time is missing; time is
 //! taken from the frames' cycle numbers, so a missed frame is a gap, never a shift, and
@@ -16,19 +24,23 @@ use std::time::{Duration, Instant};
 
 use sea_config::RobotConfig;
 use sea_config::to_model::ModelActuator;
-use sea_model::discrete::DiscreteLoop;
+use sea_model::discrete::{DiscreteLoop, DiscreteSs};
+use sea_model::params::{Controller, Load};
+use sea_model::plant::LoadInput;
+use sea_model::sim::Simulator;
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
-use sea_protocol::shm::telemetry::{ActuatorState, TelemetryFrame};
+use sea_protocol::shm::telemetry::ActuatorState;
 use serde::Serialize;
 use serde_json::json;
 
 use super::common::{
-    CliError, InstanceArgs, StopSignal, actuator_names, fault_names, finish, print_json, resolve,
-    secs, state_name,
+    CliError, HoldWatch, InstanceArgs, StopSignal, actuator_names, daemon_robot, finish,
+    learn_bounds, print_json, resolve, secs,
 };
-use super::set::{claim_and_enable, duration_arg, let_go};
+use super::set::{MAX_DURATION_S, claim_and_enable, let_go};
 use crate::Client;
+use crate::validate;
 
 /// Arguments of `sea step`.
 #[derive(Debug, Clone, clap::Args)]
@@ -147,27 +159,170 @@ pub fn step_metrics(t: &[f64], y: &[f64], initial: f64, commanded: f64) -> StepM
     }
 }
 
+/// The simulation sub-step of the prediction's nonlinear plant, s (sea-sim's default: the
+/// emulator integrates the same model at this step).
+const PREDICTION_SUBSTEP_S: f64 = 50e-6;
+
+/// The fraction of the step the final force must reach for the load to count as holding it.
+const HELD_FRACTION: f64 = 0.5;
+
+/// sea-model's prediction of a step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepPrediction {
+    /// The measured force F[k], N, k = 0..n.
+    pub force: Vec<f64>,
+    /// Cycles whose command the law clamped at the command limit.
+    pub saturated_cycles: usize,
+    /// The command limit, in the drive's unit (`limits.command`).
+    pub command_limit: f64,
+}
+
+/// One step of a discrete state-space system: returns y[k], advances x.
+fn ss_step(ss: &DiscreteSs, x: &mut nalgebra::DVector<f64>, u: f64) -> f64 {
+    let y = ss.c.dot(x) + ss.d * u;
+    *x = &ss.a * &*x + &ss.b * u;
+    y
+}
+
+/// The daemon's control law in discrete time with its command clamp: the P and PD laws are
+/// the model's C(z) (their states see only the error) clamped; the PI law's integrator stops
+/// where integrating would push the command further into the clamp and is itself kept inside
+/// it (the daemon's anti-windup, `AntiWindup::Clamp`).
+enum Law {
+    Linear {
+        c: DiscreteSs,
+        x: nalgebra::DVector<f64>,
+    },
+    Pi {
+        k: f64,
+        ki: f64,
+        integrator: f64,
+    },
+}
+
+impl Law {
+    fn new(controller: &Controller, l: &DiscreteLoop) -> Self {
+        match *controller {
+            Controller::PI { k, ki } => Self::Pi {
+                k,
+                ki,
+                integrator: 0.0,
+            },
+            Controller::P { .. } | Controller::PD { .. } => Self::Linear {
+                x: nalgebra::DVector::zeros(l.controller.order()),
+                c: l.controller.clone(),
+            },
+        }
+    }
+
+    /// The command for error `e`, unclamped feed-forward `ff` added, clamped to ±`limit`;
+    /// whether it was clamped.
+    fn step(&mut self, e: f64, ff: f64, limit: f64, period: f64) -> (f64, bool) {
+        let unclamped = match self {
+            Self::Linear { c, x } => ss_step(c, x, e) + ff,
+            Self::Pi { k, ki, integrator } => {
+                let increment = *k * *ki * period * e;
+                let candidate = *integrator + increment;
+                let unsaturated = *k * e + candidate + ff;
+                let deeper = (unsaturated > limit && increment > 0.0)
+                    || (unsaturated < -limit && increment < 0.0);
+                if !deeper {
+                    *integrator = candidate.clamp(-limit, limit);
+                }
+                *k * e + *integrator + ff
+            }
+        };
+        let u = unclamped.clamp(-limit, limit);
+        (u, u != unclamped)
+    }
+}
+
 /// sea-model's prediction of the measured force F[k], k = 0..n, for a step of `amplitude`
-/// N in the desired force of actuator `index` of `config` at k = 0, from rest: the sampled
-/// closed loop the daemon runs (`DiscreteLoop::closed_loop`: plant with hold, one period of
-/// command delay, the controller, the sensor and derivative filters).
+/// N in the desired force of actuator `index` of `config` at k = 0, from rest: the law the
+/// daemon runs at the file's rate (sensor low-pass, law, feed-forward, clamp at
+/// `limits.command`), its command applied one period after the sample it answers (as on the
+/// wire), driving sea-model's nonlinear plant with the file's load (a prescribed load held
+/// still). Sensor quantisation and the drive's noise are left out.
+pub fn predict_step(
+    config: &RobotConfig,
+    index: usize,
+    amplitude: f64,
+    n: usize,
+) -> Result<StepPrediction, String> {
+    let m = ModelActuator::from_config(config, index).map_err(|e| e.to_string())?;
+    let period = config.rt().period_s;
+    let l = DiscreteLoop::new(&m.actuator, &m.controller, &m.filters, period)
+        .map_err(|e| e.to_string())?;
+    let limit = config
+        .actuators()
+        .get(index)
+        .map(|a| a.limits.command)
+        .ok_or_else(|| format!("the robot file has no actuator {index}"))?;
+    let substeps = ((period / PREDICTION_SUBSTEP_S).ceil() as usize).max(1);
+    let mut plant =
+        Simulator::new(m.actuator.clone(), m.load, period, substeps).map_err(|e| e.to_string())?;
+    let mut sensor = nalgebra::DVector::zeros(l.sensor.order());
+    let mut law = Law::new(&m.controller, &l);
+    let still = LoadInput {
+        position: 0.0,
+        velocity: 0.0,
+        force: 0.0,
+    };
+    let mut applied = 0.0;
+    let mut force = Vec::with_capacity(n);
+    let mut saturated_cycles = 0;
+    for k in 0..n {
+        let measured = plant.outputs().spring_force;
+        force.push(measured);
+        let filtered = ss_step(&l.sensor, &mut sensor, measured);
+        let (u, clamped) = law.step(
+            amplitude - filtered,
+            l.feedforward * amplitude,
+            limit,
+            period,
+        );
+        saturated_cycles += usize::from(clamped);
+        plant
+            .step(applied, &still)
+            .map_err(|e| format!("the model's simulation stopped at cycle {k}: {e}"))?;
+        applied = u;
+    }
+    Ok(StepPrediction {
+        force,
+        saturated_cycles,
+        command_limit: limit,
+    })
+}
+
+/// The measured force of [`predict_step`] alone.
 pub fn predicted_step(
     config: &RobotConfig,
     index: usize,
     amplitude: f64,
     n: usize,
 ) -> Result<Vec<f64>, String> {
-    let m = ModelActuator::from_config(config, index).map_err(|e| e.to_string())?;
-    let l = DiscreteLoop::new(&m.actuator, &m.controller, &m.filters, config.rt().period_s)
-        .map_err(|e| e.to_string())?;
-    let ss = &l.closed_loop;
-    let mut x = &ss.b * 0.0;
-    let mut y = Vec::with_capacity(n);
-    for _ in 0..n {
-        y.push(ss.c.dot(&x) + ss.d * amplitude);
-        x = &ss.a * &x + &ss.b * amplitude;
+    predict_step(config, index, amplitude, n).map(|p| p.force)
+}
+
+/// Why actuator `name`'s load (as `config` describes it) cannot hold a force step, if so.
+pub fn load_cannot_hold(config: &RobotConfig, name: &str) -> Option<String> {
+    let index = config.actuators().iter().position(|a| a.name == name)?;
+    let (load, _) = sea_config::to_model::load(config, index).ok()?;
+    match load {
+        Load::FreeMass { mass } => Some(format!(
+            "{name} drives a free {mass} kg mass ({}, [actuator.load]): a force accelerates it instead of being held, so a step has no final value to measure rise, settling and overshoot against; use `sea sweep` (the free-mass response) or a fixed load",
+            config.file()
+        )),
+        Load::MassGravity {
+            mass,
+            end_stop: None,
+            ..
+        } => Some(format!(
+            "{name} drives a {mass} kg mass under gravity with no end stop ({}, [actuator.load]): only its weight is held, any other force accelerates it; use a fixed load or an end stop",
+            config.file()
+        )),
+        Load::Fixed | Load::Prescribed | Load::MassGravity { .. } => None,
     }
-    Ok(y)
 }
 
 /// One received frame of the actuator.
@@ -198,12 +353,13 @@ fn run_step(
     hold: Duration,
     stop: &StopSignal,
 ) -> Result<Vec<(Phase, Row)>, CliError> {
-    let names = actuator_names(client.info());
     let mut rows = Vec::new();
     let mut phase = Phase::Baseline;
     let mut phase_start = Instant::now();
     // Return to 0 N for a tenth of the step (the drop is in the CSV; not analysed).
     let ret = hold / 10;
+    let mask = ActuatorMask::single(index).ok_or_else(|| CliError::Failed("index".into()))?;
+    let mut watch = HoldWatch::new(client, mask);
     let mut seen_enabled = false;
     loop {
         if stop.raised() {
@@ -226,21 +382,10 @@ fn run_step(
         client.publish(|frame| {
             frame.set(index, ActuatorSetpoint::force(force));
         })?;
-        client.wait_cycle(Duration::from_millis(100))?;
-        if let Some(t) = client.telemetry()? {
-            let frame: &TelemetryFrame = &t;
+        if let Some(frame) = watch.next(client)? {
             let a = frame.actuators[index];
             let enabled = a.state() == Some(ActuatorState::Enabled);
             seen_enabled |= enabled;
-            if a.state() == Some(ActuatorState::Fault) || (seen_enabled && !enabled) {
-                return Err(CliError::Failed(format!(
-                    "actuator {} left the enabled state during the step: {}, faults: {}; clear with `sea clear {}`",
-                    names[index],
-                    state_name(a.state),
-                    fault_names(a.faults).join(", "),
-                    names[index]
-                )));
-            }
             if enabled {
                 rows.push((
                     phase,
@@ -268,7 +413,12 @@ struct Analysis {
     missed: u64,
 }
 
-fn analyse(rows: &[(Phase, Row)], amplitude: f64, period_s: f64) -> Result<Analysis, CliError> {
+/// `k` cycles of `period_ns`, s (an integer of ns divided once: no rounding noise).
+fn cycles_s(k: u64, period_ns: u64) -> f64 {
+    secs(k.saturating_mul(period_ns))
+}
+
+fn analyse(rows: &[(Phase, Row)], amplitude: f64, period_ns: u64) -> Result<Analysis, CliError> {
     // The step cycle: the first frame whose applied setpoint is the step.
     let step_sequence = rows
         .iter()
@@ -294,7 +444,7 @@ fn analyse(rows: &[(Phase, Row)], amplitude: f64, period_s: f64) -> Result<Analy
         .collect();
     let t: Vec<f64> = step
         .iter()
-        .map(|r| (r.sequence - step_sequence) as f64 * period_s)
+        .map(|r| cycles_s(r.sequence - step_sequence, period_ns))
         .collect();
     let y: Vec<f64> = step.iter().map(|r| r.measured).collect();
     let span = step.last().map_or(0, |r| r.sequence - step_sequence + 1);
@@ -310,7 +460,7 @@ fn write_csv(
     path: &PathBuf,
     rows: &[(Phase, Row)],
     step_sequence: u64,
-    period_s: f64,
+    period_ns: u64,
 ) -> Result<(), CliError> {
     let write = || -> std::io::Result<()> {
         let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
@@ -319,7 +469,11 @@ fn write_csv(
             "t_s,cycle,phase,desired_force_n,measured_force_n,command,deflection_m,motor_velocity_m_s,load_position_m"
         )?;
         for (p, r) in rows {
-            let t = (r.sequence as f64 - step_sequence as f64) * period_s;
+            let t = if r.sequence >= step_sequence {
+                cycles_s(r.sequence - step_sequence, period_ns)
+            } else {
+                -cycles_s(step_sequence - r.sequence, period_ns)
+            };
             let phase = match p {
                 Phase::Baseline => "baseline",
                 Phase::Step => "step",
@@ -362,18 +516,19 @@ fn metrics_text(m: &StepMetrics) -> String {
 
 fn step(args: &Args) -> Result<(), CliError> {
     let stop = StopSignal::install()?;
-    let settle = duration_arg("--settle", Some(args.settle))?.unwrap_or_default();
-    let hold = duration_arg("--duration", Some(args.duration))?.unwrap_or_default();
-    if !args.amplitude.is_finite() || args.amplitude == 0.0 {
-        return Err(CliError::Failed(format!(
-            "amplitude {}: give a non-zero force in N",
-            args.amplitude
-        )));
+    let settle = validate::duration("--settle", args.settle, 0.0, MAX_DURATION_S)?;
+    let hold = validate::duration("--duration", args.duration, 0.0, MAX_DURATION_S)?;
+    let setpoint = ActuatorSetpoint::force(args.amplitude);
+    validate::setpoint(None, &setpoint, &crate::validate::UNBOUNDED_SETPOINT)?;
+    if args.amplitude == 0.0 {
+        return Err(CliError::Failed(
+            "amplitude 0 N: give a non-zero force step in N".into(),
+        ));
     }
     if hold.is_zero() {
         return Err(CliError::Failed("--duration must be > 0 s".into()));
     }
-    // The prediction first: a bad robot file fails before the actuator moves.
+    // The prediction's file first: a bad robot file fails before the actuator moves.
     let config = match &args.config {
         Some(p) => Some(
             RobotConfig::from_file(p)
@@ -384,16 +539,42 @@ fn step(args: &Args) -> Result<(), CliError> {
     let mut client = args.instance.connect()?;
     let index = resolve(client.info(), &args.actuator)?;
     let name = actuator_names(client.info())[index].clone();
-    let period_s = secs(client.info().period_ns);
+    let period_ns = client.info().period_ns;
+    let period_s = secs(period_ns);
+    validate::setpoint(Some(index), &setpoint, &learn_bounds(&mut client, index))?;
+    // The load as the daemon's own file (else --config) describes it.
+    let described = daemon_robot(client.info()).ok().map(|(_, c)| c);
+    if let Some(why) = described
+        .as_ref()
+        .or(config.as_ref())
+        .and_then(|c| load_cannot_hold(c, &name))
+    {
+        return Err(CliError::Failed(format!("not stepped: {why}")));
+    }
     let mask = ActuatorMask::single(index).ok_or_else(|| CliError::Failed("index".into()))?;
     claim_and_enable(&mut client, mask)?;
     let rows = run_step(&mut client, index, args.amplitude, settle, hold, &stop);
     let released = let_go(&mut client, mask);
     let rows = rows?;
     released?;
-    let a = analyse(&rows, args.amplitude, period_s)?;
+    let a = analyse(&rows, args.amplitude, period_ns)?;
     if let Some(path) = &args.csv {
-        write_csv(path, &rows, a.step_sequence, period_s)?;
+        write_csv(path, &rows, a.step_sequence, period_ns)?;
+    }
+    let m = &a.metrics;
+    // (A NaN final value, no tail, is not held either.)
+    let held = (m.final_n - m.initial_n) / args.amplitude >= HELD_FRACTION;
+    if !held {
+        return Err(CliError::Failed(format!(
+            "{name} did not hold the step: the force ended at {:.2} N of the {} N commanded (peak {:.2} N), so there is no step response to measure: its load does not hold a force (a free or moving mass?){}",
+            m.final_n,
+            args.amplitude,
+            m.peak_n,
+            args.csv.as_ref().map_or(String::new(), |p| format!(
+                "; the frames are in {}",
+                p.display()
+            ))
+        )));
     }
     let predicted = match &config {
         None => None,
@@ -405,10 +586,11 @@ fn step(args: &Args) -> Result<(), CliError> {
                 .ok_or_else(|| {
                     CliError::Failed(format!("the robot file has no actuator {name:?}"))
                 })?;
-            let n = (args.duration / c.rt().period_s).round() as usize;
-            let y = predicted_step(c, ci, args.amplitude, n).map_err(CliError::Failed)?;
-            let t: Vec<f64> = (0..n).map(|k| k as f64 * c.rt().period_s).collect();
-            Some(step_metrics(&t, &y, 0.0, args.amplitude))
+            let p_ns = (c.rt().period_s * 1e9).round() as u64;
+            let n = (hold.as_secs_f64() / c.rt().period_s).round() as usize;
+            let p = predict_step(c, ci, args.amplitude, n).map_err(CliError::Failed)?;
+            let t: Vec<f64> = (0..n as u64).map(|k| cycles_s(k, p_ns)).collect();
+            Some((step_metrics(&t, &p.force, 0.0, args.amplitude), p))
         }
     };
     if args.json {
@@ -421,7 +603,9 @@ fn step(args: &Args) -> Result<(), CliError> {
             "frames": a.frames,
             "missed_cycles": a.missed,
             "measured": a.metrics,
-            "predicted": predicted,
+            "predicted": predicted.as_ref().map(|(m, _)| m),
+            "predicted_saturated_cycles": predicted.as_ref().map(|(_, p)| p.saturated_cycles),
+            "command_limit": predicted.as_ref().map(|(_, p)| p.command_limit),
             "csv": args.csv.as_ref().map(|p| p.display().to_string()),
         }))
     } else {
@@ -430,8 +614,14 @@ fn step(args: &Args) -> Result<(), CliError> {
             args.amplitude, a.step_sequence, a.frames, a.missed
         );
         println!("  measured:  {}", metrics_text(&a.metrics));
-        if let Some(p) = &predicted {
-            println!("  predicted: {}", metrics_text(p));
+        if let Some((m, p)) = &predicted {
+            println!("  predicted: {}", metrics_text(m));
+            if p.saturated_cycles > 0 {
+                println!(
+                    "             (the command saturates at ±{} for {} cycles)",
+                    p.command_limit, p.saturated_cycles
+                );
+            }
         }
         if let Some(path) = &args.csv {
             println!("  frames written to {}", path.display());
