@@ -3,11 +3,12 @@
 //! ([`crate::sweep`]) and writes it as CSV and a Bode plot with the model's discrete prediction
 //! overlaid.
 //!
-//! The prediction needs the robot file the daemon runs. The daemon does not report it (its
-//! info reply has no path), so it is `--config FILE`, or else read from the daemon's command
-//! line (`/proc/<pid>/cmdline`: its `--config`, relative to its working directory; `--sim`
-//! alone means this workspace's `examples/sim-robot.toml`, as for `sead`). The file must be
-//! for the same instance, name the actuator, and have the daemon's loop rate.
+//! The prediction needs the robot file the daemon runs: `--config FILE`, or else the one the
+//! daemon's info names. The file must be for the same instance, name the actuator, and have
+//! the daemon's loop rate.
+//!
+//! While it measures it prints each frequency (each analysis window of a chirp) to stderr as
+//! the sweep reaches it, with the time done and the total.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -131,54 +132,24 @@ pub struct JsonOutput {
     pub files: Vec<String>,
 }
 
-/// The robot file the daemon was started with, from its command line.
-fn daemon_config_path(pid: u32) -> Result<PathBuf, String> {
-    let proc_dir = PathBuf::from(format!("/proc/{pid}"));
-    let cmdline = std::fs::read(proc_dir.join("cmdline"))
-        .map_err(|e| format!("cannot read the daemon's command line (pid {pid}): {e}"))?;
-    let args: Vec<String> = cmdline
-        .split(|&b| b == 0)
-        .map(|a| String::from_utf8_lossy(a).into_owned())
-        .collect();
-    if let Some(i) = args.iter().position(|a| a == "--config") {
-        let file = args.get(i + 1).ok_or("the daemon's --config has no file")?;
-        let path = PathBuf::from(file);
-        if path.is_absolute() {
-            return Ok(path);
-        }
-        let cwd = std::fs::read_link(proc_dir.join("cwd"))
-            .map_err(|e| format!("cannot read the daemon's working directory: {e}"))?;
-        return Ok(cwd.join(path));
-    }
-    if args.iter().any(|a| a == "--sim") {
-        return Ok(PathBuf::from(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../examples/sim-robot.toml"
-        )));
-    }
-    Err(format!(
-        "the daemon's command line ({}) names no robot file",
-        args.join(" ")
-    ))
-}
-
 fn load_prediction(
     args: &Args,
     info: &DaemonInfo,
     actuator: &str,
     frequencies: &[f64],
 ) -> Result<(PathBuf, Prediction), String> {
-    let path = match &args.config {
-        Some(p) => p.clone(),
-        None => daemon_config_path(info.daemon_pid)?,
+    let (path, config) = match &args.config {
+        Some(p) => RobotConfig::from_file(p)
+            .map(|c| (p.clone(), c))
+            .map_err(|e| {
+                e.errors()
+                    .iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            })?,
+        None => common::daemon_robot(info).map(|(p, c)| (PathBuf::from(p), c))?,
     };
-    let config = RobotConfig::from_file(&path).map_err(|e| {
-        e.errors()
-            .iter()
-            .map(ToString::to_string)
-            .collect::<Vec<_>>()
-            .join("\n")
-    })?;
     let daemon_instance = info.instance.as_str().unwrap_or("?");
     if config.instance().name != daemon_instance {
         return Err(format!(
@@ -187,7 +158,7 @@ fn load_prediction(
             config.instance().name
         ));
     }
-    let daemon_period = info.period_ns as f64 * 1e-9;
+    let daemon_period = common::secs(info.period_ns);
     if (config.rt().period_s - daemon_period).abs() > 1e-9 {
         return Err(format!(
             "{} runs at {} Hz, the daemon at {} Hz",
@@ -214,7 +185,7 @@ fn sweep_cmd(args: &Args) -> Result<(), CliError> {
         .get(index)
         .cloned()
         .unwrap_or_else(|| format!("#{index}"));
-    let period_s = info.period_ns as f64 * 1e-9;
+    let period_s = common::secs(info.period_ns);
     let excitation = if args.chirp {
         Excitation::chirp(
             &Chirp {
@@ -284,7 +255,21 @@ fn sweep_cmd(args: &Args) -> Result<(), CliError> {
             excitation.duration_s()
         );
     }
-    let measurement = run_on(&mut client, index, &excitation)?;
+    let windows = excitation.windows().to_vec();
+    let total_s = excitation.duration_s();
+    let mut progress = |i: usize| {
+        if let Some(w) = windows.get(i) {
+            eprintln!(
+                "sea sweep: {}/{} at {:.3} Hz ({:.1} of {:.1} s)",
+                i + 1,
+                windows.len(),
+                w.freq_hz,
+                common::secs(w.first_cycle.saturating_mul(info.period_ns)),
+                total_s
+            );
+        }
+    };
+    let measurement = run_on(&mut client, index, &excitation, &mut progress)?;
     let mut points: Vec<Option<ResponsePoint>> =
         measurement.points.iter().map(|r| r.ok()).collect();
     // Phases on the prediction's branch (or unwrapped along the sweep).
@@ -375,7 +360,8 @@ fn sweep_cmd(args: &Args) -> Result<(), CliError> {
                 .collect(),
             files: files.iter().map(|p| p.display().to_string()).collect(),
         };
-        let text = serde_json::to_string_pretty(&doc)
+        let text = serde_json::to_value(&doc)
+            .and_then(|v| serde_json::to_string_pretty(&common::tidy(v)))
             .map_err(|e| CliError::Failed(format!("cannot write the JSON: {e}")))?;
         writeln!(out, "{text}")
     } else {
@@ -399,6 +385,7 @@ fn run_on(
     client: &mut Client,
     index: usize,
     excitation: &Excitation,
+    progress: &mut dyn FnMut(usize),
 ) -> Result<Measurement, CliError> {
     let Some(mask) = ActuatorMask::single(index) else {
         return Err(CliError::Failed(format!(
@@ -414,11 +401,16 @@ fn run_on(
         .and_then(|()| client.enable(mask))
         .map_err(CliError::from)
         .and_then(|()| {
-            sweep::measure(client, index, excitation, &MeasureOptions::default()).map_err(|e| {
-                match e {
-                    SweepError::Client(c) => CliError::Client(c),
-                    e => CliError::Failed(format!("the sweep stopped: {e}")),
-                }
+            sweep::measure(
+                client,
+                index,
+                excitation,
+                &MeasureOptions::default(),
+                progress,
+            )
+            .map_err(|e| match e {
+                SweepError::Client(c) => CliError::Client(c),
+                e => CliError::Failed(format!("the sweep stopped: {e}")),
             })
         });
     let _ = client.disable(mask);

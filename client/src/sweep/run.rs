@@ -42,8 +42,6 @@ pub enum SweepError {
         /// The cycle (from the excitation's start; 0 before it began) it was noticed.
         cycle: u64,
     },
-    /// No telemetry frame arrived for this long.
-    NoTelemetry(Duration),
 }
 
 impl std::fmt::Display for SweepError {
@@ -71,7 +69,6 @@ impl std::fmt::Display for SweepError {
                  owner {owner:#x}",
                 faults.0
             ),
-            Self::NoTelemetry(d) => write!(f, "no telemetry for {d:?}: is the daemon running?"),
         }
     }
 }
@@ -143,12 +140,16 @@ pub struct Measurement {
 /// the applied F_d; neither biases the fit (see [`response_at`](super::response_at)).
 /// Before cycle 0 and after the end it commands the excitation's offset. It stops with
 /// [`SweepError::NotTracking`] as soon as the actuator is not enabled and owned by this
-/// client (a fault, a lost claim).
+/// client (a fault, a lost claim), and with the client's error when no telemetry came for
+/// [`MeasureOptions::frame_timeout`] (the daemon went away or its loop stalls). `progress`
+/// is called with the index of each [`Excitation::windows`] entry as its first cycle is
+/// reached (a frequency of a stepped sweep, an analysis window of a chirp).
 pub fn measure(
     client: &mut Client,
     actuator: usize,
     excitation: &Excitation,
     options: &MeasureOptions,
+    progress: &mut dyn FnMut(usize),
 ) -> Result<Measurement, SweepError> {
     let count = client.info().actuator_count;
     if actuator >= count as usize {
@@ -157,7 +158,7 @@ pub fn measure(
             count,
         });
     }
-    let daemon_s = client.info().period_ns as f64 * 1e-9;
+    let daemon_s = client.info().period_ns as f64 / 1e9;
     if (daemon_s - excitation.period_s()).abs() > 1e-9 * daemon_s.max(1e-12) {
         return Err(SweepError::PeriodMismatch {
             excitation_s: excitation.period_s(),
@@ -174,21 +175,13 @@ pub fn measure(
     };
     let mut start: Option<u64> = None;
     let began = Instant::now();
-    let mut last_frame = Instant::now();
+    let mut next_window = 0;
     loop {
-        if !client.wait_cycle(Duration::from_millis(50))? {
-            if last_frame.elapsed() > options.frame_timeout {
-                return Err(SweepError::NoTelemetry(options.frame_timeout));
-            }
-            continue;
-        }
+        client.wait_cycle(Duration::from_millis(50))?;
         let Some(t) = client.telemetry()? else {
-            if last_frame.elapsed() > options.frame_timeout {
-                return Err(SweepError::NoTelemetry(options.frame_timeout));
-            }
+            client.check_publishing(options.frame_timeout)?;
             continue;
         };
-        last_frame = Instant::now();
         let seq = t.sequence;
         let a = t.actuators[actuator];
         drop(t);
@@ -226,6 +219,14 @@ pub fn measure(
             let cycle = seq - start_seq;
             if cycle >= total {
                 break;
+            }
+            while excitation
+                .windows()
+                .get(next_window)
+                .is_some_and(|w| w.first_cycle <= cycle)
+            {
+                progress(next_window);
+                next_window += 1;
             }
             if (a.desired_force - excitation.force_at(cycle)).abs() > tolerance {
                 stats.held += 1;
