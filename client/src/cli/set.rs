@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, value_name = "M/S", allow_negative_numbers = true)]
     pub velocity: Option<f64>,
     /// Stop after this many seconds (default: hold until Ctrl-C or SIGTERM).
-    #[arg(long = "for", value_name = "SECONDS")]
+    #[arg(long = "for", value_name = "SECONDS", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Print a JSON summary at the end instead of text.
     #[arg(long)]

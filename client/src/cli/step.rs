@@ -54,10 +54,20 @@ pub struct Args {
     #[arg(allow_negative_numbers = true)]
     pub amplitude: f64,
     /// How long to hold the step, s.
-    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
     pub duration: f64,
     /// How long to hold 0 N before the step (the baseline), s.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.3)]
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 0.3,
+        allow_negative_numbers = true
+    )]
     pub settle: f64,
     /// Write every telemetry frame received (time from the step, cycle, desired and measured
     /// force, command, deflection, motor velocity, load position) to this CSV file.

@@ -13,6 +13,7 @@ use nix::sys::termios::{self, LocalFlags, SetArg, Termios};
 
 use super::common::{CliError, InstanceArgs, StopSignal, finish};
 use super::status::{next_frame, status_json, status_text};
+use crate::validate;
 
 /// Arguments of `sea top`.
 #[derive(Debug, Clone, clap::Args)]
@@ -21,7 +22,12 @@ pub struct Args {
     #[command(flatten)]
     pub instance: InstanceArgs,
     /// Redraw period, s.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.1)]
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 0.1,
+        allow_negative_numbers = true
+    )]
     pub interval: f64,
     /// Stop after this many frames (default: until q or Ctrl-C).
     #[arg(long, value_name = "N")]
@@ -89,13 +95,10 @@ impl Drop for RawStdin {
 
 fn top(args: &Args) -> Result<(), CliError> {
     let stop = StopSignal::install()?;
-    if !(args.interval.is_finite() && args.interval > 0.0 && args.interval <= 3600.0) {
-        return Err(CliError::Failed(format!(
-            "--interval {}: give a period in seconds (0 < s ≤ 3600)",
-            args.interval
-        )));
+    let interval = validate::duration("--interval", args.interval, 0.0, 3600.0)?;
+    if interval.is_zero() {
+        return Err(CliError::Failed("--interval must be > 0 s".into()));
     }
-    let interval = Duration::from_secs_f64(args.interval);
     let mut client = args.instance.connect()?;
     let keys = (!args.json).then(RawStdin::new);
     let mut drawn = 0u64;
