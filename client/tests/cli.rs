@@ -160,11 +160,12 @@ fn every_subcommand_against_sead_sim() {
     );
     assert!(rows.lines().count() > 200, "{} rows", rows.lines().count());
     let _ = std::fs::remove_file(&csv);
-    // step_metrics is what computes "measured": consistent with the model's curve itself.
-    let y = predicted_step(&config, 0, 100.0, 400).unwrap();
-    let t: Vec<f64> = (0..400).map(|k| k as f64 * 1e-3).collect();
-    let pm = step_metrics(&t, &y, 0.0, 100.0);
-    assert!((pm.rise_time_s.unwrap() - rp).abs() < 1e-12);
+    // step_metrics is what computes "measured": consistent with the model's curve itself
+    // (the same 5 N step; the JSON carries 12 significant digits: 1e-12 s of 2 ms).
+    let y = predicted_step(&config, 0, 5.0, 400).unwrap();
+    let t: Vec<f64> = (0..400).map(|k| f64::from(k) / 1e3).collect();
+    let pm = step_metrics(&t, &y, 0.0, 5.0);
+    assert!((pm.rise_time_s.unwrap() - rp).abs() < 1e-12, "{pm:?} {rp}");
 
     // clear and disable: claim, act, release.
     let v = json(&sim.sea(&["clear", "em", "--json"]));
