@@ -48,10 +48,11 @@ Environment: SEA_INSTANCE (default instance), SEA_IPC_ROOT and SEA_IPC_PREFIX
 #[derive(Debug, Parser)]
 #[command(name = "sea", version, about, long_about = None, after_help = EXIT_CODES)]
 pub struct Cli {
-    /// The sead instance of the daemon-facing subcommands (default: $SEA_INSTANCE, else
-    /// "sim", the instance of `sead --sim`); before or after the subcommand. iceoryx2's root
-    /// directory and file prefix come from $SEA_IPC_ROOT and $SEA_IPC_PREFIX (they must match
-    /// the daemon's).
+    /// The sead instance (default: $SEA_INSTANCE, else "sim", that of `sead --sim`).
+    ///
+    /// For the daemon-facing subcommands; given before or after the subcommand. iceoryx2's
+    /// root directory and file prefix come from $SEA_IPC_ROOT and $SEA_IPC_PREFIX (they must
+    /// match the daemon's).
     #[arg(long, value_name = "NAME", global = true)]
     pub instance: Option<String>,
     /// The subcommand.

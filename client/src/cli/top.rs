@@ -124,9 +124,12 @@ fn top(args: &Args) -> Result<(), CliError> {
                 interval.as_secs_f64() * 1e3
             )
         };
-        written
-            .and_then(|()| out.flush())
-            .map_err(|e| CliError::Failed(format!("cannot write to stdout: {e}")))?;
+        match written.and_then(|()| out.flush()) {
+            Ok(()) => {}
+            // The reader went away (`sea top | head`): like q.
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => break,
+            Err(e) => return Err(CliError::Failed(format!("cannot write to stdout: {e}"))),
+        }
         drawn += 1;
         if args.count.is_some_and(|n| drawn >= n) {
             break;
