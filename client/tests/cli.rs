@@ -253,22 +253,8 @@ fn without_a_daemon_every_daemon_command_says_how_to_start_it() {
         &["step", "em", "10", "--json"],
         &["record", "/nonexistent/never.mcap", "--json"],
     ] {
-        let out = env.sea(args);
-        assert_eq!(
-            out.status.code(),
-            Some(3),
-            "sea {args:?}: {}",
-            describe(&out)
-        );
-        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-        assert_eq!(v["error"]["kind"], "daemon_absent", "sea {args:?}: {v}");
-        assert!(
-            v["error"]["message"]
-                .as_str()
-                .unwrap()
-                .contains("sead --sim"),
-            "{v}"
-        );
+        let e = common::absent_error(&env, args);
+        assert!(e["message"].as_str().unwrap().contains("sead --sim"), "{e}");
     }
 }
 

@@ -9,52 +9,21 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{ACTUATORS, IpcEnv, PATIENCE, SimDaemon, describe, describe_frame, workspace_path};
+use common::{
+    ACTUATORS, IpcEnv, PATIENCE, SimDaemon, describe, describe_frame, wait_for, workspace_path,
+};
 use sea_client::cli::step::predicted_step;
 use sea_client::{Client, ClientError, ConnectError};
 use sea_config::RobotConfig;
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::control::ControlResult;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
-use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags, TelemetryFrame};
+use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags};
 
 const EM: usize = 0;
 
 fn em() -> ActuatorMask {
     ActuatorMask::single(EM).unwrap()
-}
-
-/// Reads telemetry (publishing `setpoint` for `EM` every cycle if given) until `f` holds;
-/// fails after [`PATIENCE`] with the last frame.
-fn wait_for(
-    client: &mut Client,
-    setpoint: Option<ActuatorSetpoint>,
-    what: &str,
-    f: impl Fn(&TelemetryFrame) -> bool,
-) -> TelemetryFrame {
-    let deadline = Instant::now() + PATIENCE;
-    let mut last = None;
-    loop {
-        assert!(
-            Instant::now() < deadline,
-            "{what}: not seen within {PATIENCE:?}; last frame: {}",
-            last.as_ref().map_or("none".into(), describe_frame)
-        );
-        if let Some(s) = setpoint {
-            client
-                .publish(|frame| {
-                    frame.set(EM, s);
-                })
-                .unwrap();
-        }
-        client.wait_cycle(Duration::from_millis(100)).unwrap();
-        if let Some(t) = client.telemetry().unwrap() {
-            if f(&t) {
-                return *t;
-            }
-            last = Some(*t);
-        }
-    }
 }
 
 /// Enables em (claimed). Without RT priority (this machine) a late emulated TPDO can latch

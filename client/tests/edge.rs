@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use common::{IpcEnv, PATIENCE, SimDaemon, describe, describe_frame, workspace_path};
+use common::{IpcEnv, PATIENCE, SimDaemon, describe, wait_for, workspace_path};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use sea_client::validate::InvalidInput;
@@ -34,38 +34,6 @@ const HYDRO: usize = 1;
 
 fn em() -> ActuatorMask {
     ActuatorMask::single(EM).unwrap()
-}
-
-/// Reads telemetry (publishing `setpoint` for em every cycle if given) until `f` holds.
-fn wait_for(
-    client: &mut Client,
-    setpoint: Option<ActuatorSetpoint>,
-    what: &str,
-    f: impl Fn(&TelemetryFrame) -> bool,
-) -> TelemetryFrame {
-    let deadline = Instant::now() + PATIENCE;
-    let mut last = None;
-    loop {
-        assert!(
-            Instant::now() < deadline,
-            "{what}: not seen within {PATIENCE:?}; last frame: {}",
-            last.as_ref().map_or("none".into(), describe_frame)
-        );
-        if let Some(s) = setpoint {
-            client
-                .publish(|frame| {
-                    frame.set(EM, s);
-                })
-                .unwrap();
-        }
-        client.wait_cycle(Duration::from_millis(100)).unwrap();
-        if let Some(t) = client.telemetry().unwrap() {
-            if f(&t) {
-                return *t;
-            }
-            last = Some(*t);
-        }
-    }
 }
 
 /// Waits (bounded) for `child` to exit; kills it and fails if it does not.
@@ -334,16 +302,8 @@ fn finding_14_instance_is_a_global_option_before_or_after_the_subcommand() {
         &["status", "--instance", "other", "--json"],
         &["--instance", "other", "set", "em", "1", "--json"],
     ] {
-        let out = env.sea(args);
-        assert_eq!(
-            out.status.code(),
-            Some(3),
-            "sea {args:?}: {}",
-            describe(&out)
-        );
-        let e = error_of(&out);
-        assert_eq!(e["kind"], "daemon_absent", "{e}");
-        assert_eq!(e["instance"], "other", "{e}");
+        let e = common::absent_error(&env, args);
+        assert_eq!(e["instance"], "other", "sea {args:?}: {e}");
     }
 }
 

@@ -28,6 +28,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 use sea_client::{Client, ClientError, ConnectError, ConnectOptions};
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
 use sea_protocol::shm::telemetry::{ActuatorState, TelemetryFrame};
 
 /// The instance `sead --sim` serves (examples/sim-robot.toml).
@@ -399,6 +400,55 @@ impl Drop for SimDaemon {
             self.log()
         );
     }
+}
+
+/// Reads telemetry (publishing `setpoint` for em, index 0, every cycle if given) until `f`
+/// holds; fails after [`PATIENCE`] with the last frame.
+pub fn wait_for(
+    client: &mut Client,
+    setpoint: Option<ActuatorSetpoint>,
+    what: &str,
+    f: impl Fn(&TelemetryFrame) -> bool,
+) -> TelemetryFrame {
+    let deadline = Instant::now() + PATIENCE;
+    let mut last = None;
+    loop {
+        assert!(
+            Instant::now() < deadline,
+            "{what}: not seen within {PATIENCE:?}; last frame: {}",
+            last.as_ref().map_or("none".into(), describe_frame)
+        );
+        if let Some(s) = setpoint {
+            client
+                .publish(|frame| {
+                    frame.set(0, s);
+                })
+                .unwrap();
+        }
+        client.wait_cycle(Duration::from_millis(100)).unwrap();
+        if let Some(t) = client.telemetry().unwrap() {
+            if f(&t) {
+                return *t;
+            }
+            last = Some(*t);
+        }
+    }
+}
+
+/// Runs `sea args` in `env` (which has no daemon) and returns its JSON error, checked to be
+/// `daemon_absent` with exit status 3.
+pub fn absent_error(env: &IpcEnv, args: &[&str]) -> serde_json::Value {
+    let out = env.sea(args);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "sea {args:?}: {}",
+        describe(&out)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("sea {args:?}: no JSON on stdout ({e}): {}", describe(&out)));
+    assert_eq!(v["error"]["kind"], "daemon_absent", "sea {args:?}: {v}");
+    v["error"].clone()
 }
 
 /// A process's status, stdout and stderr, for assertion messages.
