@@ -429,14 +429,12 @@ impl Client {
     ) -> Result<ControlResponse, ClientError> {
         let response = match self.exchange(kind, actuators, gains) {
             Err(ClientError::Timeout) => {
-                // The daemon may have died: its process says so, else one reconnection
-                // attempt says whether it restarted.
-                if let Some(gone) = self.gone_error() {
-                    return Err(gone);
-                }
+                // The daemon may have died or restarted: one reconnection attempt says
+                // which. If it fails, a dead daemon is named as such (its stale services
+                // make the attempt look like a daemon "starting").
                 return match self.reconnect() {
                     Ok(()) => Err(ClientError::Timeout),
-                    Err(e) => Err(ClientError::Disconnected(e)),
+                    Err(e) => Err(self.gone_error().unwrap_or(ClientError::Disconnected(e))),
                 };
             }
             other => other?,
