@@ -2,8 +2,8 @@
 //! ROBOT.toml] [--json]`: claims and enables the actuator, holds 0 N for `--settle`, steps
 //! the force setpoint to the amplitude for `--duration`, returns to 0 N, disables and
 //! releases; prints the rise time (10–90 %), settling time (2 % band), overshoot, peak and
-//! steady-state error measured from the telemetry, and with `--config` the same figures of
-//! `sea-model`'s prediction of the sampled loop: the daemon's discrete law
+//! steady-state error measured from the telemetry, and the same figures of `sea-model`'s
+//! prediction for the robot file (`--config`, else the daemon's own): the daemon's discrete law
 //! (`sea_model::discrete`) with its command clamp at `limits.command`, driving sea-model's
 //! nonlinear plant (`sea_model::sim`: the drive's own saturation, back-EMF, the flow law), so
 //! a step large enough to saturate is predicted as slow as it is ([`predict_step`]).
@@ -73,7 +73,8 @@ pub struct Args {
     /// force, command, deflection, motor velocity, load position) to this CSV file.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
-    /// The daemon's robot file: also print sea-model's prediction of the step.
+    /// The robot file of sea-model's prediction of the step (default: the one the daemon's
+    /// info names, when this user can read it).
     #[arg(long, value_name = "ROBOT.toml")]
     pub config: Option<PathBuf>,
     /// Print one JSON object instead of text.
@@ -586,7 +587,7 @@ fn step(args: &Args) -> Result<(), CliError> {
             ))
         )));
     }
-    let predicted = match &config {
+    let predicted = match config.as_ref().or(described.as_ref()) {
         None => None,
         Some(c) => {
             let ci = c
