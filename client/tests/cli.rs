@@ -160,11 +160,12 @@ fn every_subcommand_against_sead_sim() {
     );
     assert!(rows.lines().count() > 200, "{} rows", rows.lines().count());
     let _ = std::fs::remove_file(&csv);
-    // step_metrics is what computes "measured": consistent with the model's curve itself.
-    let y = predicted_step(&config, 0, 100.0, 400).unwrap();
-    let t: Vec<f64> = (0..400).map(|k| k as f64 * 1e-3).collect();
-    let pm = step_metrics(&t, &y, 0.0, 100.0);
-    assert!((pm.rise_time_s.unwrap() - rp).abs() < 1e-12);
+    // step_metrics is what computes "measured": consistent with the model's curve itself
+    // (the same 5 N step; the JSON carries 12 significant digits: 1e-12 s of 2 ms).
+    let y = predicted_step(&config, 0, 5.0, 400).unwrap();
+    let t: Vec<f64> = (0..400).map(|k| f64::from(k) / 1e3).collect();
+    let pm = step_metrics(&t, &y, 0.0, 5.0);
+    assert!((pm.rise_time_s.unwrap() - rp).abs() < 1e-12, "{pm:?} {rp}");
 
     // clear and disable: claim, act, release.
     let v = json(&sim.sea(&["clear", "em", "--json"]));
@@ -252,22 +253,8 @@ fn without_a_daemon_every_daemon_command_says_how_to_start_it() {
         &["step", "em", "10", "--json"],
         &["record", "/nonexistent/never.mcap", "--json"],
     ] {
-        let out = env.sea(args);
-        assert_eq!(
-            out.status.code(),
-            Some(3),
-            "sea {args:?}: {}",
-            describe(&out)
-        );
-        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-        assert_eq!(v["error"]["kind"], "daemon_absent", "sea {args:?}: {v}");
-        assert!(
-            v["error"]["message"]
-                .as_str()
-                .unwrap()
-                .contains("sead --sim"),
-            "{v}"
-        );
+        let e = common::absent_error(&env, args);
+        assert!(e["message"].as_str().unwrap().contains("sead --sim"), "{e}");
     }
 }
 

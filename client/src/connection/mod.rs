@@ -25,6 +25,7 @@
 //! ```
 
 mod error;
+mod watch;
 
 use std::ops::Deref;
 use std::os::fd::RawFd;
@@ -41,6 +42,7 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
 use sea_ipc::{Ipc, Service as Transport};
 use sea_protocol::shm::auth::{ClaimKey, KeyPair, Role, Signed};
 use sea_protocol::shm::control::{
@@ -48,11 +50,13 @@ use sea_protocol::shm::control::{
     DaemonInfo, Gains, GainsRejection, NO_ACTUATOR,
 };
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service as ServiceKind, service_name};
-use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
-use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, validate_name};
+use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, MAX_ACTUATORS, validate_name};
 
+use crate::validate::{self, UNBOUNDED_GAINS, UNBOUNDED_SETPOINT};
 pub use error::{ClientError, ConnectError};
+pub use watch::DaemonLiveness;
 
 /// Environment variable naming the prefix of the IPC files (default
 /// [`sea_ipc::DEFAULT_PREFIX`]).
@@ -124,6 +128,8 @@ struct Ports {
     telemetry: Subscriber<Transport, TelemetryFrame, ()>,
     cycle: Listener<Transport>,
     control: RrClient<Transport, ControlRequest, (), ControlResponse, ()>,
+    // The telemetry service itself: who publishes on it and whether that process lives.
+    telemetry_service: PubSubService<Transport, TelemetryFrame, ()>,
     // Declared last: dropped after its ports.
     _node: Node<Transport>,
 }
@@ -148,6 +154,10 @@ pub struct Client {
     claimed: ActuatorMask,
     /// The claim key, while the daemon holds one for this client.
     claim_key: Option<ClaimKey>,
+    // What `publish` checks each actuator's setpoint against (validate.rs).
+    setpoint_bounds: [SetpointBounds; MAX_ACTUATORS],
+    // When the last telemetry frame arrived (or the connection was made).
+    last_frame: Instant,
 }
 
 /// A client id: the process id in the upper 32 bits (so `sea status` can name the process of
@@ -280,6 +290,7 @@ fn create_ports(instance: &str, transport: &Ipc) -> Result<Ports, ConnectError> 
             .client_builder()
             .create()
             .map_err(|e| port("control", &e))?,
+        telemetry_service: telemetry,
         _node: node,
     })
 }
@@ -325,6 +336,8 @@ impl Client {
             request_id: 0,
             claimed: ActuatorMask::EMPTY,
             claim_key: None,
+            setpoint_bounds: [UNBOUNDED_SETPOINT; MAX_ACTUATORS],
+            last_frame: Instant::now(),
         };
         client.handshake()?;
         Ok(client)
@@ -365,6 +378,7 @@ impl Client {
         let old_epoch = self.info.daemon_epoch;
         let result = open_ports(&self.instance, &self.options).and_then(|ports| {
             self.ports = ports;
+            self.last_frame = Instant::now();
             self.handshake()
         });
         if result.is_err() || self.info.daemon_epoch != old_epoch {
@@ -493,10 +507,12 @@ impl Client {
     ) -> Result<ControlResponse, ClientError> {
         let response = match self.exchange(kind, actuators, gains) {
             Err(ClientError::Timeout) => {
-                // The daemon may have died: one reconnection attempt says which.
+                // The daemon may have died or restarted: one reconnection attempt says
+                // which. If it fails, a dead daemon is named as such (its stale services
+                // make the attempt look like a daemon "starting").
                 return match self.reconnect() {
                     Ok(()) => Err(ClientError::Timeout),
-                    Err(e) => Err(ClientError::Disconnected(e)),
+                    Err(e) => Err(self.gone_error().unwrap_or(ClientError::Disconnected(e))),
                 };
             }
             other => other?,
@@ -606,6 +622,7 @@ impl Client {
     /// Sets the force-loop gains of owned `actuators` (checked against the configured bounds
     /// by the daemon: [`ControlResult::InvalidGains`] says which gain and why).
     pub fn set_gains(&mut self, actuators: ActuatorMask, gains: Gains) -> Result<(), ClientError> {
+        validate::gains(&gains, &UNBOUNDED_GAINS).map_err(ClientError::Invalid)?;
         self.request(ControlRequestKind::SetGains, actuators, gains)
             .map(drop)
     }
@@ -625,6 +642,9 @@ impl Client {
     /// ([`SetpointFrame::set`]); the header (version, client id, sequence, timestamp) is
     /// filled and the frame signed with the claim key here (without a claim it is unsigned:
     /// the daemon applies nothing of it).
+    /// filled here. A setpoint outside what the client knows to be allowed (non-finite, a
+    /// negative gain, outside [`set_setpoint_bounds`](Self::set_setpoint_bounds)) is not
+    /// sent: [`ClientError::Invalid`] names it (the daemon would drop the frame's entry).
     pub fn publish(&mut self, fill: impl FnOnce(&mut SetpointFrame)) -> Result<(), ClientError> {
         let sample = self
             .ports
@@ -634,6 +654,11 @@ impl Client {
         let mut sample = sample.write_payload(SetpointFrame::new(self.client_id));
         let frame = sample.payload_mut();
         fill(frame);
+        for i in frame.mask.iter() {
+            if let (Some(s), Some(b)) = (frame.actuators.get(i), self.setpoint_bounds.get(i)) {
+                validate::setpoint(Some(i), s, b).map_err(ClientError::Invalid)?;
+            }
+        }
         self.sequence += 1;
         frame.version = self.options.contract_version;
         frame.client_id = self.client_id;
@@ -663,6 +688,7 @@ impl Client {
         let Some(sample) = newest else {
             return Ok(None);
         };
+        self.last_frame = Instant::now();
         let epoch = sample.payload().daemon_epoch;
         if epoch != self.info.daemon_epoch {
             let old_epoch = self.info.daemon_epoch;
@@ -707,7 +733,7 @@ impl Client {
 
 impl Drop for Client {
     fn drop(&mut self) {
-        if !self.claimed.is_empty() {
+        if !self.claimed.is_empty() && !self.daemon_gone() {
             // Best effort: if the daemon is gone it no longer holds the claims anyway.
             let _ = self.exchange(ControlRequestKind::Release, self.claimed, Gains::default());
         }

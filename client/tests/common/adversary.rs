@@ -10,10 +10,10 @@ use iceoryx2::port::client::Client as RrClient;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use sea_ipc::Service as Transport;
 use sea_protocol::shm::control::{ControlRequest, ControlResponse};
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service, service_name};
 use sea_protocol::shm::setpoint::SetpointFrame;
-use sea_ipc::Service as Transport;
 use sead::ipc::IpcOptions;
 
 /// How long a raw request waits for its answer (an answer normally takes well under 1 ms).
