@@ -377,7 +377,13 @@ pub mod spsc {
     use super::*;
 
     struct Ring<T> {
+        /// A power of two of slots, at least `capacity`: item number `n` lives in slot
+        /// `n % slots.len()`, which stays one-to-one over any `capacity` consecutive numbers
+        /// also where the counters wrap around `usize::MAX` (2⁶⁴ is a multiple of the length;
+        /// with 3 slots, items 2⁶⁴ − 1 and 2⁶⁴ would share slot 0).
         slots: Box<[UnsafeCell<MaybeUninit<T>>]>,
+        /// Items the queue holds at most.
+        capacity: usize,
         /// Items taken so far (written by the receiver only).
         head: AtomicUsize,
         /// Items put so far (written by the sender only).
@@ -402,13 +408,23 @@ pub mod spsc {
 
     /// A queue holding up to `capacity` items (at least 1), all slots allocated now.
     pub fn channel<T: Copy + Send>(capacity: usize) -> (Sender<T>, Receiver<T>) {
-        let slots = (0..capacity.max(1))
+        channel_from(capacity, 0)
+    }
+
+    /// [`channel`] with both counters starting at `start` (0 but in the wrap-around test).
+    pub(super) fn channel_from<T: Copy + Send>(
+        capacity: usize,
+        start: usize,
+    ) -> (Sender<T>, Receiver<T>) {
+        let capacity = capacity.max(1);
+        let slots = (0..capacity.next_power_of_two())
             .map(|_| UnsafeCell::new(MaybeUninit::uninit()))
             .collect();
         let ring = Arc::new(Ring {
             slots,
-            head: AtomicUsize::new(0),
-            tail: AtomicUsize::new(0),
+            capacity,
+            head: AtomicUsize::new(start),
+            tail: AtomicUsize::new(start),
         });
         (
             Sender {
@@ -424,7 +440,7 @@ pub mod spsc {
             let ring = &*self.ring;
             let tail = ring.tail.load(Ordering::Relaxed);
             let head = ring.head.load(Ordering::Acquire);
-            if tail.wrapping_sub(head) >= ring.slots.len() {
+            if tail.wrapping_sub(head) >= ring.capacity {
                 return Err(item);
             }
             let Some(slot) = ring.slots.get(tail % ring.slots.len()) else {
@@ -558,6 +574,23 @@ mod tests {
             assert_eq!(tx.send(99), Err(99), "a full queue gives the item back");
             for i in 0..3 {
                 assert_eq!(rx.recv(), Some(round * 10 + i));
+            }
+            assert_eq!(rx.recv(), None);
+        }
+    }
+
+    #[test]
+    fn spsc_keeps_its_order_across_the_counter_wrap() {
+        // Counters two items short of wrapping around usize::MAX: with one slot per item of
+        // capacity 3, the third item would overwrite the second, still unread.
+        let (mut tx, mut rx) = spsc::channel_from::<u32>(3, usize::MAX - 1);
+        for round in 0..3u32 {
+            for i in 0..3 {
+                assert_eq!(tx.send(round * 10 + i), Ok(()));
+            }
+            assert_eq!(tx.send(99), Err(99), "still bounded at 3");
+            for i in 0..3 {
+                assert_eq!(rx.recv(), Some(round * 10 + i), "round {round}");
             }
             assert_eq!(rx.recv(), None);
         }
