@@ -3,11 +3,12 @@
 //! validates, through the conversion to sea-model's parameters and the stability checks of
 //! `sead --check` (continuous, and sampled at the file's rate). No panic, and every error
 //! names the file and a location inside it (line 1 to one past the last, column ≥ 1), a
-//! message, and displays as `file:line:column: …`.
+//! message, and displays as `file:line:column: …` — but the line that ends a list cut at
+//! `MAX_ERRORS`, saying how many more there were.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use sea_config::{ConfigError, RobotConfig, to_model};
+use sea_config::{ConfigError, MAX_ERRORS, RobotConfig, to_model};
 
 const FILE: &str = "fuzz.toml";
 
@@ -29,9 +30,21 @@ fuzz_target!(|data: &[u8]| {
     let source = String::from_utf8_lossy(data);
     match RobotConfig::parse(&source, FILE) {
         Err(errors) => {
-            assert!(!errors.errors().is_empty());
-            for e in errors.errors() {
+            let errors = errors.errors();
+            assert!(!errors.is_empty());
+            // Beyond MAX_ERRORS the list is cut and ends with one line saying how many more
+            // there were: the only entry that is about no place in the file.
+            let (last, located) = errors.split_last().expect("not empty");
+            for e in located {
                 check_error(e, &source);
+            }
+            if last.location().is_none() && located.len() >= MAX_ERRORS {
+                assert!(
+                    last.path().is_empty() && last.message().contains("not shown"),
+                    "{last}"
+                );
+            } else {
+                check_error(last, &source);
             }
         }
         Ok(config) => {
