@@ -52,8 +52,12 @@ pub fn header(instance: &str, rate_hz: f64, buses: &[BusDef]) -> String {
 /// Supervisor timeouts for a client in the loop: the setpoint goes stale after 0.5 s of
 /// core time (lockstep: 500 cycles) rather than 50 ms, because the client on the TCG guest
 /// can be descheduled for tens of cycles while the daemon runs on; the sensor timeout is
-/// the default 3 cycles.
-pub const TIMEOUTS: &str = "timeouts = { sensor_missing_cycles = 3, setpoint_stale_s = 0.5 }\n";
+/// the default 3 cycles. The drives' own watchdogs of sead (consumer heartbeat, RPDO
+/// timeout) run on sea-sim's monotonic clock while lockstep sead in the guest runs slower
+/// than real time and sends its heartbeat by core time: they get 60 s here, so these
+/// scenarios measure physics, not the guest's speed (the watchdogs have their own tests).
+pub const TIMEOUTS: &str = "timeouts = { sensor_missing_cycles = 3, setpoint_stale_s = 0.5, \
+                            master_heartbeat_s = 60.0, rpdo_s = 60.0 }\n";
 
 /// The EM prototype (table 5.1) as `[[actuator]]` `name` on `bus`, node `node`, with the
 /// `control`, `load` and `em_extra` (extra keys of `[actuator.em]`, e.g. static friction)

@@ -166,9 +166,8 @@ struct BusRt<B> {
     received: usize,
     /// Consecutive cycles that looked bus-off.
     off_cycles: u32,
-    /// When sead's heartbeat last went out on this bus: core time (s) and CLOCK_MONOTONIC
-    /// (ns).
-    heartbeat_sent: Option<(f64, u64)>,
+    /// When sead's heartbeat last went out on this bus, core time (s).
+    heartbeat_sent: Option<f64>,
 }
 
 impl<B: CanBus> BusRt<B> {
@@ -786,11 +785,12 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
     }
 
     /// Sends sead's heartbeat, which every drive watches (0x1016), on the buses where it is
-    /// due: a period has passed in the core's time (lockstep: cycles) or on the wall clock
-    /// (a slow lockstep loop must not starve a drive that watches with its own clock). After
+    /// due: a period has passed in the core's time (realtime: the monotonic clock; lockstep:
+    /// cycles, so a lockstep run is the same frame for frame on any bus — a lockstep loop
+    /// slower than real time must give its drives consumer times to match). After
     /// the RPDOs, so it never delays a TPDO in the sync window (its identifier, 0x700 +
     /// node, loses arbitration to theirs anyway, but not a frame already on the wire).
-    fn send_heartbeats(&mut self, now_ns: u64) {
+    fn send_heartbeats(&mut self) {
         if self.stage == ShutdownStage::Stopped {
             return;
         }
@@ -799,16 +799,15 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             state: NmtState::Operational,
         });
         let period_s = self.heartbeat_period_s;
-        let period_ns = (period_s * 1e9) as u64;
         let now_s = self.now_s;
         for b in &mut self.buses {
-            let due = b.heartbeat_sent.is_none_or(|(at_s, at_ns)| {
-                now_s - at_s >= period_s - 1e-9 || now_ns.saturating_sub(at_ns) >= period_ns
-            });
+            let due = b
+                .heartbeat_sent
+                .is_none_or(|at_s| now_s - at_s >= period_s - 1e-9);
             if due {
                 let result = b.bus.send(&heartbeat);
                 if result.is_ok() {
-                    b.heartbeat_sent = Some((now_s, now_ns));
+                    b.heartbeat_sent = Some(now_s);
                 }
                 b.note_send(result);
             }
@@ -969,7 +968,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 }
             }
         }
-        self.send_heartbeats(self.wake_ns);
+        self.send_heartbeats();
         let sent_ns = clock::now_ns();
         self.advance_shutdown();
         // This cycle's timing, then the frame that reports it.
