@@ -760,6 +760,9 @@ fn finding_2_the_owner_s_client_id_is_not_a_credential() {
     // Releasing everything drops the key; the next claim agrees on a new one.
     a.release(mask(&[0, 1])).unwrap();
     assert_eq!(daemon.ownership.key(owner), None);
+    // The release's safe-state command reaches the RT side after the reply: wait for it, or
+    // the pretend RT loop may take the next setpoint first and then zero it.
+    daemon.expect_command(|c| matches!(c, RtCommand::ReleaseToSafe { .. }));
     a.claim(mask(&[0])).unwrap();
     let key2 = daemon.ownership.key(owner).unwrap();
     assert_ne!(key2, key, "a new claim, a new key");
