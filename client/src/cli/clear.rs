@@ -72,15 +72,22 @@ fn clear(args: &Args) -> Result<bool, CliError> {
         Err(CliError::Client(ClientError::Refused {
             result: ControlResult::Faulted,
             actuator: Some(i),
+            waiting_for,
             ..
         })) => {
-            // The daemon refuses a clear whose cause it cannot remove: say which.
+            // The daemon refuses a clear whose cause it cannot remove: say which (its
+            // answer names the conditions; else the telemetry's).
             let a = next_frame(&mut client)?.actuators[i as usize];
+            let waits = if waiting_for != 0 {
+                waiting_for
+            } else {
+                a.active_faults
+            };
             return Err(CliError::Refused(format!(
                 "{}: the daemon refused the clear: the cause of its faults persists (faults: {}; a clear waits for: {}); remove the cause, then clear again",
                 names.get(i as usize).map_or("?", String::as_str),
                 names_or_none(&fault_names(a.faults)),
-                names_or_none(&fault_names(a.active_faults)),
+                names_or_none(&fault_names(waits)),
             )));
         }
         Err(e) => return Err(e),

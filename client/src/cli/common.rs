@@ -622,22 +622,7 @@ pub fn state_name(raw: u8) -> String {
 
 /// The names of the set [`FaultFlags`] bits (unknown bits as `bit<N>`).
 pub fn fault_names(bits: u32) -> Vec<String> {
-    const NAMES: [(u32, &str); 13] = [
-        (FaultFlags::FORCE_LIMIT, "force_limit"),
-        (FaultFlags::DEFLECTION_LIMIT, "deflection_limit"),
-        (FaultFlags::COMMAND_LIMIT, "command_limit"),
-        (FaultFlags::POSITION_LIMIT, "position_limit"),
-        (FaultFlags::SENSOR_TIMEOUT, "sensor_timeout"),
-        (FaultFlags::HEARTBEAT_LOST, "heartbeat_lost"),
-        (FaultFlags::SETPOINT_STALE, "setpoint_stale"),
-        (FaultFlags::DRIVE_FAULT, "drive_fault"),
-        (FaultFlags::EMCY, "emcy"),
-        (FaultFlags::BUS_ERROR, "bus_error"),
-        (FaultFlags::BRING_UP_FAILED, "bring_up_failed"),
-        (FaultFlags::CLIENT_LOST, "client_lost"),
-        (FaultFlags::DRIVE_RESTARTED, "drive_restarted"),
-    ];
-    bit_names(bits, &NAMES)
+    bit_names(bits, &FaultFlags::NAMES)
 }
 
 /// The names of the set [`DegradedFlags`] bits (unknown bits as `bit<N>`).

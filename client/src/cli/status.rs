@@ -275,6 +275,13 @@ pub fn status_text(info: &DaemonInfo, frame: &TelemetryFrame) -> String {
             let shown: Vec<String> = counters.iter().map(|(w, n)| format!("{w} {n}")).collect();
             lines.push(format!("    {}", shown.join(", ")));
         }
+        if a.foreign_setpoints > 0 {
+            lines.push(
+                "    (foreign setpoints: frames for it not from its owner, another process \
+                 using the owner's id or copies of its frames; never applied)"
+                    .into(),
+            );
+        }
     }
     lines
         .iter()
@@ -306,6 +313,7 @@ pub fn run(args: &Args) -> ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sea_protocol::shm::telemetry::FaultFlags;
     use sea_protocol::shm::{FixedName, FixedPath};
 
     #[test]
@@ -335,5 +343,54 @@ mod tests {
         assert_eq!(json["actuators"][0]["owner"]["pid"], 4321);
         info.robot_file = FixedPath::EMPTY;
         assert!(status_text(&info, &frame).contains("robot file: built in\n"));
+    }
+
+    #[test]
+    fn finding_2_status_shows_the_foreign_setpoints() {
+        let mut info = DaemonInfo::EMPTY;
+        info.actuator_count = 1;
+        let mut frame = TelemetryFrame::new(1);
+        assert!(
+            !status_text(&info, &frame).contains("foreign"),
+            "none: not shown"
+        );
+        assert_eq!(
+            status_json(&info, &frame)["actuators"][0]["foreign_setpoints"],
+            0
+        );
+        frame.actuators[0].foreign_setpoints = 1234;
+        let text = status_text(&info, &frame);
+        assert!(text.contains("foreign setpoints 1234"), "{text}");
+        assert_eq!(
+            status_json(&info, &frame)["actuators"][0]["foreign_setpoints"],
+            1234
+        );
+    }
+
+    #[test]
+    fn finding_14_the_text_fits_80_columns_whatever_the_content() {
+        let mut info = DaemonInfo::EMPTY;
+        info.actuator_count = 2;
+        info.robot_file = FixedPath::new("/etc/sead/robot.toml");
+        info.actuator_names[0] = FixedName::new("left_knee_flexion").unwrap();
+        let mut frame = TelemetryFrame::new(2);
+        frame.timing.wake_latency_max_ns = 123_456_789;
+        for a in frame.actuators.iter_mut().take(2) {
+            a.faults = u32::MAX;
+            a.active_faults = u32::MAX;
+            a.measured_force = -12_345.678;
+            a.desired_force = 12_345.678;
+            a.rejected_setpoints = u64::MAX;
+            a.foreign_setpoints = 1;
+            a.owner_client_id = (4_194_304u64 << 32) | 7;
+        }
+        let text = status_text(&info, &frame);
+        for line in text.lines() {
+            assert!(line.chars().count() <= TEXT_WIDTH, "{line:?}");
+        }
+        // Wrapping loses nothing: every fault name is there.
+        for (_, name) in FaultFlags::NAMES {
+            assert!(text.contains(name), "{name} missing: {text}");
+        }
     }
 }
