@@ -1,4 +1,5 @@
-//! Issue 13's findings at the client's edge, each in a test named after it: `sea set` and
+//! Issue 13's findings at the client's edge, each in a test named after it: a `sea set`
+//! paused past the stale-setpoint timeout says so and the fault clears (3); `sea set` and
 //! the library notice the daemon's death (9); bad setpoints, gains and durations are refused
 //! before they are sent (10); the CLI tried as a new user (14: a step on a free mass, the
 //! step's prediction with the command saturation, `--instance` anywhere, the sweep's
@@ -139,6 +140,42 @@ fn finding_9_sea_set_exits_with_a_clear_error_when_the_daemon_dies() {
         }
     };
     assert!(matches!(e, ClientError::DaemonGone { .. }), "{e:?}");
+}
+
+#[test]
+fn finding_3_a_sea_set_paused_past_the_stale_timeout_says_why_and_the_fault_clears() {
+    let mut sim = SimDaemon::start();
+    let mut watcher = sim.connect();
+    let child = spawn_holding_set(&sim, &mut watcher);
+    let pid = Pid::from_raw(child.id() as i32);
+    // Short stops first: one that catches it inside its wait for the cycle event makes that
+    // wait fail with EINTR when it continues (signal(7), stop signals); the pauses are the
+    // scenario, not a synchronisation.
+    for _ in 0..50 {
+        kill(pid, Signal::SIGSTOP).unwrap();
+        std::thread::sleep(Duration::from_micros(300));
+        kill(pid, Signal::SIGCONT).unwrap();
+        std::thread::sleep(Duration::from_millis(3));
+    }
+    // Then paused for 1 s, twice the test robot's 0.5 s stale-setpoint timeout.
+    kill(pid, Signal::SIGSTOP).unwrap();
+    std::thread::sleep(Duration::from_secs(1));
+    kill(pid, Signal::SIGCONT).unwrap();
+    let (out, _) = wait_exit(child, PATIENCE, "sea set after its pause");
+    // Its interrupted wait is no iceoryx2 error: it reports the fault its silence caused.
+    assert_eq!(out.status.code(), Some(1), "{}", describe(&out));
+    let e = error_of(&out);
+    assert_eq!(e["kind"], "failed", "{e}");
+    let message = e["message"].as_str().unwrap();
+    assert!(message.contains("setpoint_stale"), "{message}");
+    // And the fault clears (its cause, the stale setpoint, went with the release).
+    let v = common::json(&sim.sea(&["clear", "em", "--json"]));
+    assert_eq!(
+        v["cleared"][0]["faults_after"],
+        serde_json::json!([]),
+        "{v}"
+    );
+    assert_eq!(v["cleared"][0]["state"], "ready", "{v}");
 }
 
 #[test]

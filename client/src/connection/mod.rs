@@ -34,7 +34,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::client::Client as RrClient;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -704,12 +704,14 @@ impl Client {
 
     /// Waits up to `timeout` for the cycle event (notified after each telemetry frame);
     /// returns whether it came. Several cycles since the last call count as one.
+    /// A wait interrupted by a signal (EINTR: the process was stopped and continued, SIGSTOP
+    /// then SIGCONT) returns `false` like a timeout.
     pub fn wait_cycle(&mut self, timeout: Duration) -> Result<bool, ClientError> {
-        self.ports
-            .cycle
-            .timed_wait(|_| {}, timeout)
-            .map(|n| n > 0)
-            .map_err(|e| ClientError::Ipc(format!("wait for the cycle event: {e:?}")))
+        match self.ports.cycle.timed_wait(|_| {}, timeout) {
+            Ok(n) => Ok(n > 0),
+            Err(ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(ClientError::Ipc(format!("wait for the cycle event: {e:?}"))),
+        }
     }
 
     /// Takes the cycle events that came since the last wait without blocking (after the fd of
