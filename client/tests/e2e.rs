@@ -326,14 +326,10 @@ fn a_killed_client_s_actuator_goes_safe() {
                 break None;
             }
             watcher.wait_cycle(Duration::from_millis(100)).unwrap();
-            if let Some(t) = watcher.telemetry().unwrap() {
-                let a = &t.actuators[EM];
-                if a.state() == Some(ActuatorState::Enabled)
-                    && a.desired_force == 20.0
-                    && a.owner_client_id != 0
-                {
-                    break Some(*t);
-                }
+            if let Some(t) = watcher.telemetry().unwrap()
+                && common::em_held_at(&t, 20.0)
+            {
+                break Some(*t);
             }
         };
         if let Some(t) = seen {

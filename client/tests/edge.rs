@@ -69,14 +69,10 @@ fn spawn_holding_set(sim: &SimDaemon, watcher: &mut Client) -> Child {
         }
         assert!(Instant::now() < deadline, "sea set never held em at 20 N");
         watcher.wait_cycle(Duration::from_millis(100)).unwrap();
-        if let Some(t) = watcher.telemetry().unwrap() {
-            let a = &t.actuators[EM];
-            if a.state() == Some(ActuatorState::Enabled)
-                && a.desired_force == 20.0
-                && a.owner_client_id != 0
-            {
-                return child;
-            }
+        if let Some(t) = watcher.telemetry().unwrap()
+            && common::em_held_at(&t, 20.0)
+        {
+            return child;
         }
     }
 }

@@ -446,6 +446,12 @@ pub fn wait_for(
     }
 }
 
+/// Whether `t` shows em (index 0) enabled at `force` N and owned by some client.
+pub fn em_held_at(t: &TelemetryFrame, force: f64) -> bool {
+    let a = &t.actuators[0];
+    a.state() == Some(ActuatorState::Enabled) && a.desired_force == force && a.owner_client_id != 0
+}
+
 /// Runs `sea args` in `env` (which has no daemon) and returns its JSON error, checked to be
 /// `daemon_absent` with exit status 3.
 pub fn absent_error(env: &IpcEnv, args: &[&str]) -> serde_json::Value {
