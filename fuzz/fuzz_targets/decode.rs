@@ -12,6 +12,7 @@ use sea_protocol::cia402::Statusword;
 use sea_protocol::frame::{CanId, FD_LENGTHS, Frame};
 use sea_protocol::pdo_map::PdoFormat;
 use sea_protocol::reference_node::{Command, DriveKind, Feedback};
+use sea_protocol::signal::SignalMap;
 use sea_protocol::{Message, decode, encode};
 
 fn frame_from(data: &[u8]) -> Option<Frame> {
@@ -56,14 +57,15 @@ fuzz_target!(|data: &[u8]| {
         for format in [PdoFormat::Classic, PdoFormat::Fd] {
             let tpdo = kind.tpdo(format);
             let rpdo = kind.rpdo(format);
-            if let Ok(fb) = Feedback::decode(&tpdo, kind, frame.data()) {
+            let signals = SignalMap::reference(kind);
+            if let Ok(fb) = Feedback::decode(&tpdo, &signals, frame.data()) {
                 let _ = fb.statusword.state();
                 // What decodes re-encodes to the same bytes.
-                let bytes = fb.encode(&tpdo, kind).expect("decoded feedback re-encodes");
+                let bytes = fb.encode(&tpdo, &signals).expect("decoded feedback re-encodes");
                 assert_eq!(bytes.as_bytes(), frame.data());
             }
-            if let Ok(cmd) = Command::decode(&rpdo, kind, frame.data()) {
-                let bytes = cmd.encode(&rpdo, kind).expect("decoded command re-encodes");
+            if let Ok(cmd) = Command::decode(&rpdo, &signals, frame.data()) {
+                let bytes = cmd.encode(&rpdo, &signals).expect("decoded command re-encodes");
                 assert_eq!(bytes.as_bytes(), frame.data());
             }
         }

@@ -34,6 +34,7 @@ pub mod pdo_map;
 pub mod reference_node;
 pub mod sdo;
 pub mod shm;
+pub mod signal;
 pub mod sync;
 
 pub use message::{DecodeError, Message, decode, encode};

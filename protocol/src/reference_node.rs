@@ -32,6 +32,7 @@ use crate::pdo_map::{
     PdoDecodeError, PdoEncodeError, PdoEntry, PdoFormat, PdoMap, PdoMapError, Width,
 };
 use crate::sdo::ObjectAddr;
+use crate::signal::{Signal, SignalMap};
 
 /// 0x1000 device type.
 pub const DEVICE_TYPE: ObjectAddr = ObjectAddr::new(0x1000, 0);
@@ -391,51 +392,61 @@ pub enum CyclicEncodeError {
 }
 
 impl Feedback {
-    /// Decodes a TPDO payload through `map` (objects found by address, so any map that
-    /// carries at least statusword, deflection and motor position works).
-    pub fn decode(map: &PdoMap, kind: DriveKind, data: &[u8]) -> Result<Self, CyclicDecodeError> {
+    /// Decodes a TPDO payload through `map`, finding each signal by the object `signals`
+    /// says carries it (so any map that carries at least statusword, deflection and motor
+    /// position works, whatever the drive's objects).
+    pub fn decode(
+        map: &PdoMap,
+        signals: &SignalMap,
+        data: &[u8],
+    ) -> Result<Self, CyclicDecodeError> {
         let v = map.decode(data).map_err(CyclicDecodeError::Pdo)?;
-        let need = |o| v.si_of(map, o).ok_or(CyclicDecodeError::MissingObject(o));
+        let object = |s: Signal| signals.object(s).unwrap_or(ObjectAddr::new(0, 0));
+        let si = |s: Signal| v.si_of(map, object(s));
+        let need = |s: Signal| si(s).ok_or(CyclicDecodeError::MissingObject(object(s)));
         let status = v
-            .raw_of(map, STATUSWORD)
-            .ok_or(CyclicDecodeError::MissingObject(STATUSWORD))?;
+            .raw_of(map, object(Signal::Statusword))
+            .ok_or(CyclicDecodeError::MissingObject(object(Signal::Statusword)))?;
         Ok(Self {
             statusword: Statusword::new(status as u16),
-            spring_deflection: need(SPRING_DEFLECTION)?,
-            motor_position: need(POSITION_ACTUAL)?,
-            motor_velocity: v.si_of(map, VELOCITY_ACTUAL),
-            load_position: v.si_of(map, LOAD_POSITION),
-            load_velocity: v.si_of(map, LOAD_VELOCITY),
-            effort: v.si_of(map, kind.effort_object()),
-            error_code: v.raw_of(map, ERROR_CODE).map(|c| c as u16),
+            spring_deflection: need(Signal::SpringDeflection)?,
+            motor_position: need(Signal::MotorPosition)?,
+            motor_velocity: si(Signal::MotorVelocity),
+            load_position: si(Signal::LoadPosition),
+            load_velocity: si(Signal::LoadVelocity),
+            effort: si(Signal::Effort),
+            error_code: v.raw_of(map, object(Signal::ErrorCode)).map(|c| c as u16),
+        })
+    }
+
+    /// This feedback's value of `signal` (the drive side); `None` for a command signal.
+    fn value(&self, signal: Signal) -> Option<f64> {
+        Some(match signal {
+            Signal::Statusword => f64::from(self.statusword.raw()),
+            Signal::SpringDeflection => self.spring_deflection,
+            Signal::MotorPosition => self.motor_position,
+            Signal::MotorVelocity => self.motor_velocity.unwrap_or(0.0),
+            Signal::LoadPosition => self.load_position.unwrap_or(0.0),
+            Signal::LoadVelocity => self.load_velocity.unwrap_or(0.0),
+            Signal::Effort => self.effort.unwrap_or(0.0),
+            Signal::ErrorCode => f64::from(self.error_code.unwrap_or(0)),
+            Signal::Controlword | Signal::Command => return None,
         })
     }
 
     /// Encodes through `map` (the drive side, for the emulator). A mapped optional field
     /// that is `None` is sent as 0.
-    pub fn encode(&self, map: &PdoMap, kind: DriveKind) -> Result<PdoPayload, CyclicEncodeError> {
+    pub fn encode(
+        &self,
+        map: &PdoMap,
+        signals: &SignalMap,
+    ) -> Result<PdoPayload, CyclicEncodeError> {
         let mut values = [0.0; crate::pdo_map::MAX_PDO_ENTRIES];
         for (slot, e) in values.iter_mut().zip(map.entries()) {
-            let o = e.object;
-            *slot = if o == STATUSWORD {
-                f64::from(self.statusword.raw())
-            } else if o == SPRING_DEFLECTION {
-                self.spring_deflection
-            } else if o == POSITION_ACTUAL {
-                self.motor_position
-            } else if o == VELOCITY_ACTUAL {
-                self.motor_velocity.unwrap_or(0.0)
-            } else if o == LOAD_POSITION {
-                self.load_position.unwrap_or(0.0)
-            } else if o == LOAD_VELOCITY {
-                self.load_velocity.unwrap_or(0.0)
-            } else if o == kind.effort_object() {
-                self.effort.unwrap_or(0.0)
-            } else if o == ERROR_CODE {
-                f64::from(self.error_code.unwrap_or(0))
-            } else {
-                return Err(CyclicEncodeError::UnknownObject(o));
-            };
+            *slot = signals
+                .signal_of(e.object)
+                .and_then(|s| self.value(s))
+                .ok_or(CyclicEncodeError::UnknownObject(e.object))?;
         }
         let (used, _) = values.split_at(map.entries().len());
         map.encode(used).map_err(CyclicEncodeError::Pdo)
@@ -444,12 +455,19 @@ impl Feedback {
 
 impl Command {
     /// Decodes an RPDO payload through `map` (the drive side, for the emulator).
-    pub fn decode(map: &PdoMap, kind: DriveKind, data: &[u8]) -> Result<Self, CyclicDecodeError> {
+    pub fn decode(
+        map: &PdoMap,
+        signals: &SignalMap,
+        data: &[u8],
+    ) -> Result<Self, CyclicDecodeError> {
         let v = map.decode(data).map_err(CyclicDecodeError::Pdo)?;
-        let cw = v
-            .raw_of(map, CONTROLWORD)
-            .ok_or(CyclicDecodeError::MissingObject(CONTROLWORD))?;
-        let o = kind.command_object();
+        let object = |s: Signal| signals.object(s).unwrap_or(ObjectAddr::new(0, 0));
+        let cw =
+            v.raw_of(map, object(Signal::Controlword))
+                .ok_or(CyclicDecodeError::MissingObject(object(
+                    Signal::Controlword,
+                )))?;
+        let o = object(Signal::Command);
         Ok(Self {
             controlword: Controlword::new(cw as u16),
             command: v.si_of(map, o).ok_or(CyclicDecodeError::MissingObject(o))?,
@@ -457,15 +475,17 @@ impl Command {
     }
 
     /// Encodes through `map`: rounds the command to the map's resolution, range-checked.
-    pub fn encode(&self, map: &PdoMap, kind: DriveKind) -> Result<PdoPayload, CyclicEncodeError> {
+    pub fn encode(
+        &self,
+        map: &PdoMap,
+        signals: &SignalMap,
+    ) -> Result<PdoPayload, CyclicEncodeError> {
         let mut values = [0.0; crate::pdo_map::MAX_PDO_ENTRIES];
         for (slot, e) in values.iter_mut().zip(map.entries()) {
-            *slot = if e.object == CONTROLWORD {
-                f64::from(self.controlword.raw())
-            } else if e.object == kind.command_object() {
-                self.command
-            } else {
-                return Err(CyclicEncodeError::UnknownObject(e.object));
+            *slot = match signals.signal_of(e.object) {
+                Some(Signal::Controlword) => f64::from(self.controlword.raw()),
+                Some(Signal::Command) => self.command,
+                _ => return Err(CyclicEncodeError::UnknownObject(e.object)),
             };
         }
         let (used, _) = values.split_at(map.entries().len());
@@ -1177,8 +1197,9 @@ mod tests {
                     }),
                     error_code: fd.then_some(0x2310),
                 };
-                let p = fb.encode(&map, kind).unwrap();
-                let back = Feedback::decode(&map, kind, p.as_bytes()).unwrap();
+                let p = fb.encode(&map, &SignalMap::reference(kind)).unwrap();
+                let back =
+                    Feedback::decode(&map, &SignalMap::reference(kind), p.as_bytes()).unwrap();
                 assert_eq!(back.statusword, fb.statusword);
                 assert!(
                     (back.spring_deflection - fb.spring_deflection).abs() <= DEFLECTION_SCALE / 2.0
@@ -1199,17 +1220,24 @@ mod tests {
             controlword: Controlword::new(0x000F),
             command: 123.45,
         };
-        let p = cmd.encode(&map, DriveKind::EmTorque).unwrap();
+        let p = cmd
+            .encode(&map, &SignalMap::reference(DriveKind::EmTorque))
+            .unwrap();
         // 123.45 N / 0.1 N = 1234.5 → 1235 (half away from zero) = 0x04D3.
         assert_eq!(p.as_bytes(), &[0x0F, 0x00, 0xD3, 0x04]);
-        let back = Command::decode(&map, DriveKind::EmTorque, p.as_bytes()).unwrap();
+        let back = Command::decode(
+            &map,
+            &SignalMap::reference(DriveKind::EmTorque),
+            p.as_bytes(),
+        )
+        .unwrap();
         assert!((back.command - 123.5).abs() < 1e-9);
         let too_big = Command {
             command: 5000.0,
             ..cmd
         };
         assert_eq!(
-            too_big.encode(&map, DriveKind::EmTorque),
+            too_big.encode(&map, &SignalMap::reference(DriveKind::EmTorque)),
             Err(CyclicEncodeError::Pdo(PdoEncodeError::OutOfRange {
                 entry: 1
             }))
@@ -1219,18 +1247,22 @@ mod tests {
             ..cmd
         };
         assert_eq!(
-            nan.encode(&map, DriveKind::EmTorque),
+            nan.encode(&map, &SignalMap::reference(DriveKind::EmTorque)),
             Err(CyclicEncodeError::Pdo(PdoEncodeError::NotFinite {
                 entry: 1
             }))
         );
         // The wrong kind's map has no command object for this kind.
         assert_eq!(
-            cmd.encode(&map, DriveKind::VelocitySource),
+            cmd.encode(&map, &SignalMap::reference(DriveKind::VelocitySource)),
             Err(CyclicEncodeError::UnknownObject(TARGET_TORQUE))
         );
         assert_eq!(
-            Command::decode(&map, DriveKind::HydraulicValve, p.as_bytes()),
+            Command::decode(
+                &map,
+                &SignalMap::reference(DriveKind::HydraulicValve),
+                p.as_bytes()
+            ),
             Err(CyclicDecodeError::MissingObject(TARGET_VALVE_CURRENT))
         );
     }

@@ -170,39 +170,147 @@ pub enum SdoAbortCode {
     Other(u32),
 }
 
-/// The defined abort codes and their values (the `Other` variant aside).
-const ABORT_CODES: [(SdoAbortCode, u32); 31] = [
-    (SdoAbortCode::ToggleBitNotAlternated, 0x0503_0000),
-    (SdoAbortCode::Timeout, 0x0504_0000),
-    (SdoAbortCode::InvalidCommand, 0x0504_0001),
-    (SdoAbortCode::InvalidBlockSize, 0x0504_0002),
-    (SdoAbortCode::InvalidSequenceNumber, 0x0504_0003),
-    (SdoAbortCode::CrcError, 0x0504_0004),
-    (SdoAbortCode::OutOfMemory, 0x0504_0005),
-    (SdoAbortCode::UnsupportedAccess, 0x0601_0000),
-    (SdoAbortCode::WriteOnly, 0x0601_0001),
-    (SdoAbortCode::ReadOnly, 0x0601_0002),
-    (SdoAbortCode::ObjectDoesNotExist, 0x0602_0000),
-    (SdoAbortCode::NotMappable, 0x0604_0041),
-    (SdoAbortCode::PdoLengthExceeded, 0x0604_0042),
-    (SdoAbortCode::ParameterIncompatible, 0x0604_0043),
-    (SdoAbortCode::InternalIncompatibility, 0x0604_0047),
-    (SdoAbortCode::HardwareError, 0x0606_0000),
-    (SdoAbortCode::TypeLengthMismatch, 0x0607_0010),
-    (SdoAbortCode::LengthTooHigh, 0x0607_0012),
-    (SdoAbortCode::LengthTooLow, 0x0607_0013),
-    (SdoAbortCode::SubindexDoesNotExist, 0x0609_0011),
-    (SdoAbortCode::InvalidValue, 0x0609_0030),
-    (SdoAbortCode::ValueTooHigh, 0x0609_0031),
-    (SdoAbortCode::ValueTooLow, 0x0609_0032),
-    (SdoAbortCode::MaxLessThanMin, 0x0609_0036),
-    (SdoAbortCode::ResourceNotAvailable, 0x060A_0023),
-    (SdoAbortCode::General, 0x0800_0000),
-    (SdoAbortCode::CannotTransfer, 0x0800_0020),
-    (SdoAbortCode::CannotTransferLocalControl, 0x0800_0021),
-    (SdoAbortCode::CannotTransferDeviceState, 0x0800_0022),
-    (SdoAbortCode::NoObjectDictionary, 0x0800_0023),
-    (SdoAbortCode::NoDataAvailable, 0x0800_0024),
+/// The defined abort codes, their values and what they mean (CiA 301 table 22).
+const ABORT_CODES: [(SdoAbortCode, u32, &str); 31] = [
+    (
+        SdoAbortCode::ToggleBitNotAlternated,
+        0x0503_0000,
+        "toggle bit not alternated",
+    ),
+    (SdoAbortCode::Timeout, 0x0504_0000, "SDO protocol timed out"),
+    (
+        SdoAbortCode::InvalidCommand,
+        0x0504_0001,
+        "client/server command specifier not valid or unknown",
+    ),
+    (
+        SdoAbortCode::InvalidBlockSize,
+        0x0504_0002,
+        "invalid block size",
+    ),
+    (
+        SdoAbortCode::InvalidSequenceNumber,
+        0x0504_0003,
+        "invalid sequence number",
+    ),
+    (SdoAbortCode::CrcError, 0x0504_0004, "CRC error"),
+    (SdoAbortCode::OutOfMemory, 0x0504_0005, "out of memory"),
+    (
+        SdoAbortCode::UnsupportedAccess,
+        0x0601_0000,
+        "unsupported access to an object",
+    ),
+    (
+        SdoAbortCode::WriteOnly,
+        0x0601_0001,
+        "attempt to read a write-only object",
+    ),
+    (
+        SdoAbortCode::ReadOnly,
+        0x0601_0002,
+        "attempt to write a read-only object",
+    ),
+    (
+        SdoAbortCode::ObjectDoesNotExist,
+        0x0602_0000,
+        "object does not exist in the object dictionary",
+    ),
+    (
+        SdoAbortCode::NotMappable,
+        0x0604_0041,
+        "object cannot be mapped to the PDO",
+    ),
+    (
+        SdoAbortCode::PdoLengthExceeded,
+        0x0604_0042,
+        "the number and length of the mapped objects would exceed the PDO length",
+    ),
+    (
+        SdoAbortCode::ParameterIncompatible,
+        0x0604_0043,
+        "general parameter incompatibility",
+    ),
+    (
+        SdoAbortCode::InternalIncompatibility,
+        0x0604_0047,
+        "general internal incompatibility in the device",
+    ),
+    (
+        SdoAbortCode::HardwareError,
+        0x0606_0000,
+        "access failed due to a hardware error",
+    ),
+    (
+        SdoAbortCode::TypeLengthMismatch,
+        0x0607_0010,
+        "data type does not match, length of service parameter does not match",
+    ),
+    (
+        SdoAbortCode::LengthTooHigh,
+        0x0607_0012,
+        "data type does not match, length of service parameter too high",
+    ),
+    (
+        SdoAbortCode::LengthTooLow,
+        0x0607_0013,
+        "data type does not match, length of service parameter too low",
+    ),
+    (
+        SdoAbortCode::SubindexDoesNotExist,
+        0x0609_0011,
+        "subindex does not exist",
+    ),
+    (
+        SdoAbortCode::InvalidValue,
+        0x0609_0030,
+        "invalid value for parameter (download only)",
+    ),
+    (
+        SdoAbortCode::ValueTooHigh,
+        0x0609_0031,
+        "value of parameter written too high",
+    ),
+    (
+        SdoAbortCode::ValueTooLow,
+        0x0609_0032,
+        "value of parameter written too low",
+    ),
+    (
+        SdoAbortCode::MaxLessThanMin,
+        0x0609_0036,
+        "maximum value is less than minimum value",
+    ),
+    (
+        SdoAbortCode::ResourceNotAvailable,
+        0x060A_0023,
+        "resource not available: SDO connection",
+    ),
+    (SdoAbortCode::General, 0x0800_0000, "general error"),
+    (
+        SdoAbortCode::CannotTransfer,
+        0x0800_0020,
+        "data cannot be transferred or stored to the application",
+    ),
+    (
+        SdoAbortCode::CannotTransferLocalControl,
+        0x0800_0021,
+        "… because of local control",
+    ),
+    (
+        SdoAbortCode::CannotTransferDeviceState,
+        0x0800_0022,
+        "… because of the present device state",
+    ),
+    (
+        SdoAbortCode::NoObjectDictionary,
+        0x0800_0023,
+        "object dictionary dynamic generation fails or no object dictionary",
+    ),
+    (
+        SdoAbortCode::NoDataAvailable,
+        0x0800_0024,
+        "no data available",
+    ),
 ];
 
 impl SdoAbortCode {
@@ -210,8 +318,8 @@ impl SdoAbortCode {
     pub fn from_raw(raw: u32) -> Self {
         ABORT_CODES
             .iter()
-            .find(|(_, r)| *r == raw)
-            .map_or(Self::Other(raw), |(c, _)| *c)
+            .find(|(_, r, _)| *r == raw)
+            .map_or(Self::Other(raw), |(c, _, _)| *c)
     }
 
     /// The raw 32-bit value.
@@ -221,8 +329,16 @@ impl SdoAbortCode {
         }
         ABORT_CODES
             .iter()
-            .find(|(c, _)| *c == self)
-            .map_or(0, |(_, r)| *r)
+            .find(|(c, _, _)| *c == self)
+            .map_or(0, |(_, r, _)| *r)
+    }
+
+    /// What the code means, in CiA 301's words (for people: a bring-up that fails names it).
+    pub fn meaning(self) -> &'static str {
+        ABORT_CODES.iter().find(|(c, _, _)| *c == self).map_or(
+            "an abort code CiA 301 does not define (see the drive's manual)",
+            |(_, _, m)| *m,
+        )
     }
 }
 
@@ -508,10 +624,16 @@ mod tests {
 
     #[test]
     fn abort_codes_round_trip_and_unknown_are_kept() {
-        for (code, raw) in ABORT_CODES {
+        for (code, raw, meaning) in ABORT_CODES {
             assert_eq!(SdoAbortCode::from_raw(raw), code);
             assert_eq!(code.raw(), raw);
+            assert_eq!(code.meaning(), meaning);
         }
+        assert_eq!(
+            SdoAbortCode::NotMappable.meaning(),
+            "object cannot be mapped to the PDO"
+        );
+        assert!(SdoAbortCode::Other(1).meaning().contains("does not define"));
         assert_eq!(
             SdoAbortCode::from_raw(0x1234_5678),
             SdoAbortCode::Other(0x1234_5678)

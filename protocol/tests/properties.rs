@@ -11,6 +11,7 @@ use sea_protocol::pdo::{Pdo, PdoPayload};
 use sea_protocol::pdo_map::{PdoEncodeError, PdoEntry, PdoFormat, PdoMap, Width};
 use sea_protocol::reference_node::{Command, DriveKind, Feedback};
 use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoRequest, SdoResponse};
+use sea_protocol::signal::SignalMap;
 use sea_protocol::sync::{Sync, SyncCounter};
 use sea_protocol::{Message, decode, encode};
 
@@ -165,8 +166,8 @@ proptest! {
         for map in all_maps() {
             let _ = map.decode(frame.data());
             for kind in DriveKind::ALL {
-                let _ = Feedback::decode(&map, kind, frame.data());
-                let _ = Command::decode(&map, kind, frame.data());
+                let _ = Feedback::decode(&map, &SignalMap::reference(kind), frame.data());
+                let _ = Command::decode(&map, &SignalMap::reference(kind), frame.data());
             }
         }
     }

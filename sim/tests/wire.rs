@@ -827,10 +827,14 @@ fn a_stalled_drive_is_silent_then_resumes_where_it_was() {
         per_sync.push(frames);
     }
     let tpdo = |i: usize| {
-        per_sync[i]
-            .iter()
-            .find(|f| f.id().raw() == 0x182)
-            .map(|f| Feedback::decode(&VEL.tpdo(rig.format), VEL, f.data()).unwrap())
+        per_sync[i].iter().find(|f| f.id().raw() == 0x182).map(|f| {
+            Feedback::decode(
+                &VEL.tpdo(rig.format),
+                &sea_protocol::signal::SignalMap::reference(VEL),
+                f.data(),
+            )
+            .unwrap()
+        })
     };
     let silent: Vec<usize> = (0..16)
         .filter(|&i| per_sync[i].iter().all(|f| f.id().raw() & 0x7F != 2))

@@ -16,6 +16,7 @@ use sea_protocol::reference_node::{DriveKind, Feedback};
 use sea_protocol::shm::ActuatorMask;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
 use sea_protocol::shm::telemetry::ActuatorState;
+use sea_protocol::signal::SignalMap;
 
 /// The forces commanded before SIGTERM, N: EM, hydro.
 const FORCE: [f64; 2] = [200.0, 300.0];
@@ -47,7 +48,8 @@ fn node_wire(frames: &[Frame], node: u8, kind: DriveKind, format: PdoFormat, k_s
                 .push(u16::from_le_bytes([f.data()[0], f.data()[1]]));
             w.rpdo_at.push(i);
         } else if id == 0x180 + u32::from(node) {
-            let fb = Feedback::decode(&tpdo, kind, f.data()).expect("TPDO1 decodes");
+            let fb = Feedback::decode(&tpdo, &SignalMap::reference(kind), f.data())
+                .expect("TPDO1 decodes");
             w.forces.push((i, k_s * fb.spring_deflection));
         } else if id == 0x000 && f.data() == [0x02, node] && w.nmt_stop.is_none() {
             w.nmt_stop = Some(i);

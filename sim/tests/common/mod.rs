@@ -14,6 +14,7 @@ use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::pdo_map::{PdoFormat, PdoMap};
 use sea_protocol::reference_node::{DriveKind, Feedback};
 use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoRequest, SdoResponse};
+use sea_protocol::signal::SignalMap;
 use sea_protocol::sync::Sync;
 use sea_sim::{Emulator, Options, Pacing};
 
@@ -213,10 +214,14 @@ impl Rig {
     /// The TPDO1 of node `id` among `frames`, decoded.
     pub fn feedback(&self, frames: &[Frame], id: u8, kind: DriveKind) -> Option<Feedback> {
         let cob = 0x180 + u32::from(id);
-        frames
-            .iter()
-            .find(|f| f.id().raw() == cob)
-            .map(|f| Feedback::decode(&kind.tpdo(self.format), kind, f.data()).unwrap())
+        frames.iter().find(|f| f.id().raw() == cob).map(|f| {
+            Feedback::decode(
+                &kind.tpdo(self.format),
+                &SignalMap::reference(kind),
+                f.data(),
+            )
+            .unwrap()
+        })
     }
 
     /// SYNC; node `id`'s TPDO.
