@@ -58,6 +58,7 @@
 
 mod error;
 mod file;
+pub mod profile;
 mod raw;
 mod reader;
 mod source;

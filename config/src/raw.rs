@@ -42,6 +42,7 @@ pub(crate) struct RawActuator {
     pub bus: Option<String>,
     pub node_id: Option<i64>,
     pub kind: Option<String>,
+    pub profile: Option<String>,
     pub spring: Option<RawSpring>,
     pub em: Option<RawEm>,
     pub hydraulic: Option<RawHydraulic>,
@@ -246,6 +247,7 @@ fn read_actuator<'a>(r: &mut Reader<'a>, s: &mut Section<'a>) -> RawActuator {
         bus: r.string(s, "bus"),
         node_id: r.integer(s, "node_id"),
         kind: r.string(s, "kind"),
+        profile: r.string(s, "profile"),
         spring: sub(r, s, "spring", |r, s| RawSpring {
             stiffness: r.number(s, "stiffness"),
             curve: r.pairs(s, "curve", "[deflection m, force N]"),

@@ -236,6 +236,32 @@ impl<'a> Reader<'a> {
         numbers.into_iter().collect()
     }
 
+    /// An array of strings; each element's location is recorded as `key[i]`.
+    pub(crate) fn strings(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+    ) -> Option<Vec<String>> {
+        let (path, value) = self.get(section, key)?;
+        let DeValue::Array(array) = value.get_ref() else {
+            self.wrong_type(&path, "an array of strings", value.get_ref());
+            return None;
+        };
+        let mut strings = Vec::with_capacity(array.len());
+        for (i, element) in array.iter().enumerate() {
+            let element_path = format!("{path}[{i}]");
+            self.record(&element_path, element);
+            match element.get_ref() {
+                DeValue::String(s) => strings.push(Some(s.to_string())),
+                other => {
+                    self.wrong_type(&element_path, "a string", other);
+                    strings.push(None);
+                }
+            }
+        }
+        strings.into_iter().collect()
+    }
+
     /// A two-element array of numbers, e.g. `[-0.1, 0.1]`.
     pub(crate) fn pair(
         &mut self,

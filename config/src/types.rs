@@ -101,6 +101,8 @@ pub struct Actuator {
     pub bus: BusIndex,
     /// CANopen node id, 1–127, unique on its bus.
     pub node_id: u8,
+    /// Its drive's profile (`profile`; the reference node's for its kind when absent).
+    pub profile: crate::profile::Profile,
     /// The series spring (the force sensor).
     pub spring: Spring,
     /// The drive behind the spring, with its kind's parameters.

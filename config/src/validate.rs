@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use crate::RobotConfig;
 use crate::error::ConfigError;
+use crate::profile::Profile;
 use crate::raw::*;
 use crate::reader::join;
 use crate::source::SourceMap;
@@ -546,6 +547,7 @@ fn actuators(
             )
             .and_then(|k| c.choice(&p("kind"), &k, &KINDS))
             .map(kind_from_index);
+        let profile = kind.and_then(|k| drive_profile(c, &p("profile"), a.profile.as_deref(), k));
         let built = actuator_body(c, &path, a, kind, timing);
         out.push((|| {
             let (spring, drive, sensor, limits, control, timeouts, load, sim, analysis) = built?;
@@ -553,6 +555,7 @@ fn actuators(
                 name: name?,
                 bus: bus?,
                 node_id: u8::try_from(node_id?).ok()?,
+                profile: profile?,
                 spring,
                 drive,
                 sensor,
@@ -566,6 +569,61 @@ fn actuators(
         })());
     }
     out.into_iter().collect()
+}
+
+/// The actuator's drive profile: the one `written` names (a shipped profile's name, or a
+/// path to a profile file, relative to the robot file's directory), else the reference
+/// node's for its kind; its kind must be the actuator's. A profile file's own errors are
+/// reported against that file.
+fn drive_profile(
+    c: &mut Check<'_>,
+    path: &str,
+    written: Option<&str>,
+    kind: ActuatorKind,
+) -> Option<Profile> {
+    let name = written.unwrap_or(Profile::reference_name(kind));
+    let loaded = if name.ends_with(".toml") || name.contains('/') {
+        let base = std::path::Path::new(c.map.file())
+            .parent()
+            .unwrap_or(std::path::Path::new(""));
+        Profile::from_file(&base.join(name))
+    } else if let Some(shipped) = Profile::shipped(name) {
+        shipped
+    } else {
+        let known: Vec<&str> = Profile::shipped_names().collect();
+        c.error(
+            path,
+            format!(
+                "no shipped profile \"{name}\": use one of {}, or a path to a profile file \
+                 (ending in .toml, relative to this robot file)",
+                quoted_list(&known)
+            ),
+        );
+        return None;
+    };
+    let profile = match loaded {
+        Ok(p) => p,
+        Err(errors) => {
+            c.errors.extend(errors);
+            c.error(path, format!("the profile \"{name}\" has the errors above"));
+            return None;
+        }
+    };
+    if profile.kind != kind {
+        c.error(
+            path,
+            format!(
+                "the profile \"{}\" drives a {} actuator, this one is {}: choose a profile of \
+                 kind \"{}\"",
+                profile.name,
+                profile.kind.name(),
+                kind.name(),
+                kind.name()
+            ),
+        );
+        return None;
+    }
+    Some(profile)
 }
 
 fn resolve_bus(
