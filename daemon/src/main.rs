@@ -327,9 +327,11 @@ fn run<B: CanBus + Send + 'static>(
         eprintln!("sead: running DEGRADED (flags {degraded:#x}): not hard real time");
     }
     let mut announced = false;
+    let mut failures_seen = vec![0u64; names.len()];
     while !stop.is_set() && !rt.is_finished() {
         // Pacing of the status line, not synchronisation.
         std::thread::sleep(Duration::from_secs(1));
+        report_bring_up_failures(&status, names, &mut failures_seen);
         if !announced && status.is_ready() {
             announced = true;
             notify(&|n| n.ready("drives up"));
@@ -354,6 +356,21 @@ fn run<B: CanBus + Send + 'static>(
     eprintln!("sead: {}", view.line(names));
     eprintln!("sead: stopped");
     ExitCode::SUCCESS
+}
+
+/// Names each bring-up failure the RT thread recorded since the last call, in plain words
+/// (the object and the drive's abort code, or what did not answer).
+fn report_bring_up_failures(status: &LoopStatus, names: &[String], seen: &mut [u64]) {
+    for (i, (name, seen)) in names.iter().zip(seen.iter_mut()).enumerate() {
+        let (count, words) = status.bring_up_failure(i);
+        if count == *seen {
+            continue;
+        }
+        *seen = count;
+        if let Some(e) = sead::rt::drive::BringUpError::from_words(words) {
+            eprintln!("sead: actuator {name}: bring-up failed: {e}");
+        }
+    }
 }
 
 fn run_core<B: CanBus, S: SetpointSource, T: TelemetrySink>(

@@ -434,11 +434,25 @@ pub enum RtReply {
 }
 
 /// What the RT thread publishes about itself for the non-RT threads (watchdog, IPC, status).
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct LoopStatus {
     cycle: AtomicU64,
     degraded: AtomicU32,
     ready: AtomicBool,
+    /// Per actuator: how many bring-ups failed, and the last failure's two words
+    /// ([`BringUpError::to_words`](crate::rt::drive::BringUpError::to_words)).
+    bring_up_failures: [(AtomicU64, [AtomicU64; 2]); MAX_ACTUATORS],
+}
+
+impl Default for LoopStatus {
+    fn default() -> Self {
+        Self {
+            cycle: AtomicU64::new(0),
+            degraded: AtomicU32::new(0),
+            ready: AtomicBool::new(false),
+            bring_up_failures: std::array::from_fn(|_| Default::default()),
+        }
+    }
 }
 
 impl LoopStatus {
@@ -470,6 +484,32 @@ impl LoopStatus {
     /// Records that bring-up finished (RT thread).
     pub fn set_ready(&self, ready: bool) {
         self.ready.store(ready, Ordering::Release);
+    }
+
+    /// Records that actuator `index`'s bring-up failed with `words` (RT thread: three
+    /// stores, the count last, so a reader that sees the new count sees its words).
+    pub fn record_bring_up_failure(&self, index: usize, words: [u64; 2]) {
+        if let Some((count, slot)) = self.bring_up_failures.get(index) {
+            slot[0].store(words[0], Ordering::Relaxed);
+            slot[1].store(words[1], Ordering::Relaxed);
+            count.fetch_add(1, Ordering::Release);
+        }
+    }
+
+    /// How many bring-ups of actuator `index` failed, and the last failure's words.
+    pub fn bring_up_failure(&self, index: usize) -> (u64, [u64; 2]) {
+        self.bring_up_failures
+            .get(index)
+            .map_or((0, [0, 0]), |(count, slot)| {
+                let n = count.load(Ordering::Acquire);
+                (
+                    n,
+                    [
+                        slot[0].load(Ordering::Relaxed),
+                        slot[1].load(Ordering::Relaxed),
+                    ],
+                )
+            })
     }
 }
 

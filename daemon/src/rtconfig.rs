@@ -27,6 +27,7 @@
 //!   loop the lowest rate that is).
 
 use sea_bus::BusMode;
+use sea_config::profile::{PdoMapping, Profile};
 use sea_config::{self as config, ConfigError, ConfigErrors, Pacing, RobotConfig};
 use sea_control::{
     AntiWindup, Calibration, CurvePoint, DerivativeSource, Dither, ForceEstimator, ForceLaw,
@@ -37,11 +38,12 @@ use sea_control::{
 use sea_protocol::cob::NodeId;
 use sea_protocol::frame::FrameKind;
 use sea_protocol::pdo_map::{PdoFormat, PdoMap};
-use sea_protocol::reference_node::{self as rn, DriveKind};
+use sea_protocol::reference_node::DriveKind;
 use sea_protocol::sdo::ObjectAddr;
 use sea_protocol::shm::control::GainBounds;
 use sea_protocol::shm::setpoint::SetpointBounds;
 use sea_protocol::shm::{FixedName, FixedPath, MAX_ACTUATORS};
+use sea_protocol::signal::{Signal, SignalMap};
 
 use crate::budget::{self, BusTiming, CycleLoad};
 use crate::ports::{ActuatorDescription, DaemonDescription};
@@ -67,17 +69,6 @@ pub const MASTER_HEARTBEATS_PER_TIMEOUT: f64 = 4.0;
 /// through its fault reaction to *fault* (command off), and stays there until a fault reset.
 pub const ABORT_CONNECTION_FAULT: i16 = 1;
 
-/// What the daemon expects in the drive's identity object 0x1018.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Identity {
-    /// 0x1018:01.
-    pub vendor_id: u32,
-    /// 0x1018:02 (the drive kind's code).
-    pub product_code: u32,
-    /// 0x1018:03, major revision (high 16 bits) must match.
-    pub revision_major: u16,
-}
-
 /// One actuator, ready for the RT loop: every sea-control object constructed and checked.
 #[derive(Clone, Debug)]
 pub struct ActuatorPlan {
@@ -95,6 +86,8 @@ pub struct ActuatorPlan {
     pub format: PdoFormat,
     /// The frame kind its PDOs travel in.
     pub frame_kind: FrameKind,
+    /// Which of the drive's objects carries each signal (from its profile).
+    pub signals: SignalMap,
     /// TPDO1 map (drive → daemon).
     pub tpdo: PdoMap,
     /// RPDO1 map (daemon → drive).
@@ -109,8 +102,8 @@ pub struct ActuatorPlan {
     pub supervisor: Supervisor,
     /// The command limit, in the kind's unit.
     pub command_limit: f64,
-    /// What the drive's 0x1018 must say.
-    pub identity: Identity,
+    /// Its drive's profile (identity, set-up, how its maps come to be, mode of operation).
+    pub profile: Profile,
     /// Heartbeat producer time written to the drive's 0x1017, ms.
     pub heartbeat_producer_ms: u16,
     /// Consumer heartbeat timeout, s.
@@ -309,6 +302,29 @@ impl RtPlan {
                 self.buses.get(a.bus).map_or("?", |b| b.name.as_str()),
                 a.node.get(),
             );
+            let steps = crate::rt::drive::BringUp::new(a, self.master_node, self.period_s)
+                .sdo_steps()
+                .len();
+            s += &format!(
+                "    profile {:?} ({}), mode of operation {}, PDO maps {}; {steps} SDO requests at \
+                 bring-up\n",
+                a.profile.name,
+                a.profile.file(),
+                a.profile.mode,
+                match a.profile.mapping {
+                    PdoMapping::Configure => "configured over SDO and read back",
+                    PdoMapping::Fixed => "fixed (read back, not written)",
+                },
+            );
+            let node = u32::from(a.node.get());
+            s += &format!(
+                "    TPDO1 {}\n",
+                map_text(&a.tpdo, 0x180 + node, &a.signals)
+            );
+            s += &format!(
+                "    RPDO1 {}\n",
+                map_text(&a.rpdo, 0x200 + node, &a.signals)
+            );
         }
         s
     }
@@ -364,10 +380,7 @@ fn bus_plan(bus: &config::Bus, actuators: Vec<usize>, config: &RobotConfig) -> B
     let lengths: Vec<(usize, usize)> = actuators
         .iter()
         .filter_map(|&i| config.actuators().get(i))
-        .map(|a| {
-            let kind = sea_kind(a.kind());
-            (kind.tpdo(format).len(), kind.rpdo(format).len())
-        })
+        .map(|a| map_lengths(&a.profile, format))
         .collect();
     BusPlan {
         name: bus.name.clone(),
@@ -415,17 +428,17 @@ fn check_budget(
         return Ok(());
     }
     let n = plan.actuators.len();
-    let kinds: Vec<DriveKind> = plan
+    let profiles: Vec<&Profile> = plan
         .actuators
         .iter()
         .filter_map(|&i| config.actuators().get(i))
-        .map(|a| sea_kind(a.kind()))
+        .map(|a| &a.profile)
         .collect();
     let lengths = |format: PdoFormat, count: usize| -> Vec<(usize, usize)> {
-        kinds
+        profiles
             .iter()
             .take(count)
-            .map(|k| (k.tpdo(format).len(), k.rpdo(format).len()))
+            .map(|p| map_lengths(p, format))
             .collect()
     };
     let format = if plan.timing.data_bitrate.is_some() {
@@ -487,7 +500,8 @@ fn check_budget(
         Some(d) if d < 8_000_000 => Some((8_000_000, "data_bitrate = 8000000")),
         Some(_) => None,
     };
-    if let Some((data_bitrate, setting)) = faster {
+    let all_speak_fd = profiles.iter().all(|p| p.fd.is_some());
+    if let Some((data_bitrate, setting)) = faster.filter(|_| all_speak_fd) {
         let timing = BusTiming {
             bitrate: plan.timing.bitrate,
             data_bitrate: Some(data_bitrate),
@@ -526,6 +540,40 @@ fn check_budget(
     ))
 }
 
+/// One map for people: COB-ID, length, and each entry's signal, object, type and scale.
+fn map_text(map: &PdoMap, cob_id: u32, signals: &SignalMap) -> String {
+    let entries: Vec<String> = map
+        .entries()
+        .iter()
+        .map(|e| {
+            let name = signals.signal_of(e.object).map_or("?", |s| s.name());
+            let ty = format!("{}{}", if e.signed { "i" } else { "u" }, e.width.bits());
+            let scale = if e.scale == 1.0 {
+                String::new()
+            } else {
+                format!(" × {:e}", e.scale)
+            };
+            format!(
+                "{name} {:#06x}:{:02x} {ty}{scale}",
+                e.object.index, e.object.subindex
+            )
+        })
+        .collect();
+    format!(
+        "(COB-ID {cob_id:#05x}, {} bytes): {}",
+        map.len(),
+        entries.join(" | ")
+    )
+}
+
+/// The TPDO1 and RPDO1 payload lengths of a drive of `profile` on a bus of `format` (zero if
+/// it has no maps for that format: its actuator is refused with its own error).
+fn map_lengths(profile: &Profile, format: PdoFormat) -> (usize, usize) {
+    profile
+        .maps(format)
+        .map_or((0, 0), |m| (m.tpdo.len(), m.rpdo.len()))
+}
+
 /// The protocol's drive kind of a config kind.
 pub fn sea_kind(kind: config::ActuatorKind) -> DriveKind {
     match kind {
@@ -558,8 +606,25 @@ fn actuator_plan(
         return Err(vec![config.error_at(&at("bus"), "no such bus")]);
     };
     let format = pdo_format(bus);
-    let tpdo = kind.tpdo(format);
-    let rpdo = kind.rpdo(format);
+    let Some(maps) = a.profile.maps(format) else {
+        let (has, section) = match format {
+            PdoFormat::Classic => ("CAN FD", "[pdo.classic]"),
+            PdoFormat::Fd => ("classic CAN", "[pdo.fd]"),
+        };
+        return Err(vec![config.error_at(
+            &at("profile"),
+            format!(
+                "the profile \"{}\" ({}) has maps for {has} only, and bus \"{}\" is not: \
+                 add {section} to the profile, or put the actuator on a bus it speaks",
+                a.profile.name,
+                a.profile.file(),
+                bus.name
+            ),
+        )]);
+    };
+    let (tpdo, rpdo) = (maps.tpdo, maps.rpdo);
+    let signals = a.profile.signal_map();
+    let object = |s: Signal| signals.object(s).unwrap_or(ObjectAddr::new(0, 0));
     let frame_kind = match bus.fd {
         Some(fd) => FrameKind::Fd {
             brs: fd.data_bitrate > bus.bitrate,
@@ -572,7 +637,7 @@ fn actuator_plan(
 
     // The command and the deflection must be representable in the PDOs.
     let command_limit = a.limits.command;
-    if let Some((lo, hi)) = map_range(&rpdo, kind.command_object()) {
+    if let Some((lo, hi)) = map_range(&rpdo, object(Signal::Command)) {
         let max = hi.min(-lo);
         if command_limit > max {
             errors.push(config.error_at(
@@ -580,23 +645,24 @@ fn actuator_plan(
                 format!(
                     "{command_limit} {unit} cannot be sent: the RPDO carries at most ±{max} {unit} \
                      ({:#06x}); use limits.command ≤ {max}",
-                    kind.command_object().index,
+                    object(Signal::Command).index,
                     max = num(max),
                     unit = kind.command_unit(),
                 ),
             ));
         }
     }
-    let deflection_range = map_range(&tpdo, rn::SPRING_DEFLECTION);
+    let deflection_range = map_range(&tpdo, object(Signal::SpringDeflection));
     if let Some((lo, hi)) = deflection_range {
         let max = hi.min(-lo);
         if a.limits.deflection > max {
             errors.push(config.error_at(
                 &at("limits.deflection"),
                 format!(
-                    "{} m cannot be measured: the TPDO's spring deflection (0x2000) spans ±{max} m; \
+                    "{} m cannot be measured: the TPDO's spring deflection ({:#06x}) spans ±{max} m; \
                      use limits.deflection ≤ {max}",
                     a.limits.deflection,
+                    object(Signal::SpringDeflection).index,
                     max = num(max),
                 ),
             ));
@@ -759,7 +825,7 @@ fn actuator_plan(
     });
 
     // Supervisor.
-    let position_range = map_range(&tpdo, rn::POSITION_ACTUAL).unwrap_or((-1.0, 1.0));
+    let position_range = map_range(&tpdo, object(Signal::MotorPosition)).unwrap_or((-1.0, 1.0));
     let motor_position = match a.limits.position {
         Some(w) => Interval::new("motor_position", w.min, w.max),
         None => Interval::new("motor_position", position_range.0, position_range.1),
@@ -903,6 +969,7 @@ fn actuator_plan(
         kind,
         format,
         frame_kind,
+        signals,
         tpdo,
         rpdo,
         estimator: ForceEstimator::new(calibration, spring, filter),
@@ -910,11 +977,7 @@ fn actuator_plan(
         schedule,
         supervisor,
         command_limit,
-        identity: Identity {
-            vendor_id: rn::REFERENCE_VENDOR_ID,
-            product_code: u32::from(kind.raw()),
-            revision_major: (rn::REFERENCE_REVISION >> 16) as u16,
-        },
+        profile: a.profile.clone(),
         heartbeat_producer_ms,
         heartbeat_timeout: a.timeouts.heartbeat_s,
         master_heartbeat_ms,

@@ -32,7 +32,13 @@ fn identity_mismatch_fails_bring_up_with_the_flag() {
         sea_config::RobotConfig::from_file(common::example_path("sim-robot.toml")).unwrap();
     let mut h = Harness::with(
         config,
-        |plan| plan.actuators[0].identity.product_code = 99,
+        |plan| {
+            for check in &mut plan.actuators[0].profile.identity {
+                if check.object == rn::PRODUCT_CODE {
+                    check.value = 99;
+                }
+            }
+        },
         |_, _| {},
     );
     h.run_until(100, |h| {

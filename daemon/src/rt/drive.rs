@@ -2,16 +2,22 @@
 //! cycle (DESIGN.md §3):
 //!
 //! 1. NMT reset node (0x000 `81 nn`), wait for its boot-up message (0x700+n `00`);
-//! 2. SDO uploads of the identity object 0x1018 (vendor id, product code, major revision),
-//!    each compared with what the configuration expects;
+//! 2. SDO uploads of the identity objects the drive's profile names (0x1000, 0x1018:01–04),
+//!    each compared with what the profile expects;
 //! 3. SDO download of the heartbeat producer time 0x1017 (the consumer timeout / 3, ms);
 //! 4. the drive's protection against a master that goes quiet (DESIGN.md §9, issue 13):
 //!    SDO downloads of its consumer heartbeat time 0x1016:01 (sead's node id and the
 //!    consumer time), its RPDO timeout 0x1400:05 and its abort connection option 0x6007
 //!    (1: fault) — a drive that stops hearing sead's heartbeat or commands faults by itself;
-//! 5. SDO download of the mode of operation 0x6060 (10 torque, 9 velocity, −1 valve);
-//! 6. NMT start (0x000 `01 nn`), wait for the first TPDO;
-//! 7. CiA 402 to *switched on* through the RPDO's controlword (shutdown → switch on); the
+//! 5. the profile's set-up writes (rated torque, limits, vendor objects), in its order;
+//! 6. the PDO maps (issue 12, CiA 301 §7.4.8.1): for a profile whose maps sead configures,
+//!    per TPDO1 and RPDO1 the COB-ID invalidated (bit 31), the mapping count 0, each entry,
+//!    the count, transmission type 1 (every SYNC), the COB-ID valid again; for every profile
+//!    the count and each entry read back and compared, so a drive whose maps are not the
+//!    profile's never starts;
+//! 7. SDO download of the mode of operation 0x6060 (the profile's);
+//! 8. NMT start (0x000 `01 nn`), wait for the first TPDO;
+//! 9. CiA 402 to *switched on* through the RPDO's controlword (shutdown → switch on); the
 //!    drive stays there, power stage on and command zero, until a client enables the
 //!    actuator (then enable operation).
 //!
@@ -25,10 +31,12 @@
 //! retried [`MAX_ATTEMPTS`] times before bring-up fails with a typed [`BringUpError`]. No
 //! allocation, no panics: everything here is `Copy` and fixed-size.
 
+use sea_config::profile::{MAX_PROFILE_WRITES, PdoMapping};
 use sea_protocol::cia402::{ControlCommand, Controlword, DriveState};
 use sea_protocol::cob::NodeId;
 use sea_protocol::message::Message;
 use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
+use sea_protocol::pdo_map::{MAX_PDO_ENTRIES, PdoMap};
 use sea_protocol::reference_node as rn;
 use sea_protocol::sdo::{ObjectAddr, SdoData, SdoRequest, SdoResponse};
 
@@ -43,8 +51,20 @@ pub const SDO_TIMEOUT_S: f64 = 0.1;
 /// How long after NMT start the first TPDO and then *switched on* may take, s.
 pub const START_TIMEOUT_S: f64 = 0.5;
 
-/// The SDO requests of bring-up, in order.
-pub const SDO_STEPS: usize = 8;
+/// Identity objects a profile may check (0x1000, 0x1018:01–04).
+const MAX_IDENTITY_STEPS: usize = 5;
+/// The requests of one PDO's configuration: COB-ID invalid, count 0, the entries, the count,
+/// the transmission type, COB-ID valid; then the count and the entries read back.
+const MAX_PDO_STEPS: usize = 5 + 2 * MAX_PDO_ENTRIES + 1;
+/// The most SDO requests a bring-up makes: identity, the four of the drive's protection and
+/// heartbeat, the set-up writes, TPDO1 and RPDO1, the mode of operation.
+pub const MAX_SDO_STEPS: usize =
+    MAX_IDENTITY_STEPS + 4 + MAX_PROFILE_WRITES + 2 * MAX_PDO_STEPS + 1;
+
+/// A PDO's bit in its COB-ID: set, the PDO does not exist (CiA 301 §7.5.2.35).
+const COB_ID_INVALID: u32 = 1 << 31;
+/// Transmission type 1: synchronous, every SYNC (CiA 301 §7.5.2.36).
+const EVERY_SYNC: u8 = 1;
 
 /// One SDO step: read and compare, or write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -82,6 +102,83 @@ impl SdoStep {
     }
 }
 
+/// The SDO requests of a bring-up as they are planned (at start-up, off the RT path).
+struct StepList {
+    steps: [SdoStep; MAX_SDO_STEPS],
+    len: u8,
+}
+
+impl Default for StepList {
+    fn default() -> Self {
+        Self {
+            steps: [SdoStep::Write {
+                addr: ObjectAddr::new(0, 0),
+                data: SdoData::u8(0),
+            }; MAX_SDO_STEPS],
+            len: 0,
+        }
+    }
+}
+
+impl StepList {
+    /// Appends a step (the bound holds by construction: identity, set-up and maps are
+    /// bounded by the profile's validation; a step past it is not planned).
+    fn push(&mut self, step: SdoStep) {
+        if let Some(slot) = self.steps.get_mut(usize::from(self.len)) {
+            *slot = step;
+            self.len += 1;
+        }
+    }
+
+    /// One PDO: configured over SDO when `configure` (communication object `comm`, mapping
+    /// object `mapping`, its COB-ID `cob_id`), then read back either way.
+    fn pdo(&mut self, map: &PdoMap, comm: u16, mapping: u16, cob_id: u32, configure: bool) {
+        let entries = map.entries();
+        let count = entries.len() as u8;
+        if configure {
+            let cob = ObjectAddr::new(comm, 1);
+            self.push(SdoStep::Write {
+                addr: cob,
+                data: SdoData::u32(cob_id | COB_ID_INVALID),
+            });
+            self.push(SdoStep::Write {
+                addr: ObjectAddr::new(mapping, 0),
+                data: SdoData::u8(0),
+            });
+            for (sub, e) in (1u8..).zip(entries) {
+                self.push(SdoStep::Write {
+                    addr: ObjectAddr::new(mapping, sub),
+                    data: SdoData::u32(e.mapping_value()),
+                });
+            }
+            self.push(SdoStep::Write {
+                addr: ObjectAddr::new(mapping, 0),
+                data: SdoData::u8(count),
+            });
+            self.push(SdoStep::Write {
+                addr: ObjectAddr::new(comm, 2),
+                data: SdoData::u8(EVERY_SYNC),
+            });
+            self.push(SdoStep::Write {
+                addr: cob,
+                data: SdoData::u32(cob_id),
+            });
+        }
+        self.push(SdoStep::Check {
+            addr: ObjectAddr::new(mapping, 0),
+            mask: 0xFF,
+            expect: u32::from(count),
+        });
+        for (sub, e) in (1u8..).zip(entries) {
+            self.push(SdoStep::Check {
+                addr: ObjectAddr::new(mapping, sub),
+                mask: u32::MAX,
+                expect: e.mapping_value(),
+            });
+        }
+    }
+}
+
 /// Why a drive's bring-up failed (telemetry shows `BRING_UP_FAILED`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BringUpError {
@@ -90,7 +187,14 @@ pub enum BringUpError {
     /// No answer to the SDO request for this object.
     SdoTimeout(ObjectAddr),
     /// The drive aborted the SDO transfer of this object (CiA 301 abort code).
-    SdoAbort(ObjectAddr, u32),
+    SdoAbort {
+        /// The object.
+        addr: ObjectAddr,
+        /// The abort code.
+        code: u32,
+        /// The value sead was writing (`None`: it was reading).
+        written: Option<u32>,
+    },
     /// An identity object does not hold what the configuration expects.
     IdentityMismatch {
         /// The object.
@@ -104,6 +208,136 @@ pub enum BringUpError {
     NoTpdo,
     /// The drive did not reach *switched on*.
     Cia402Timeout,
+}
+
+impl BringUpError {
+    /// The error as two words for [`LoopStatus`](crate::ports::LoopStatus) (the RT thread
+    /// publishes it; a status thread names it): `kind << 56 | index << 40 | subindex << 32 |
+    /// code or expected value`, and the value read.
+    pub fn to_words(self) -> [u64; 2] {
+        let word = |kind: u64, addr: ObjectAddr, x: u32| {
+            kind << 56 | u64::from(addr.index) << 40 | u64::from(addr.subindex) << 32 | u64::from(x)
+        };
+        let none = ObjectAddr::new(0, 0);
+        match self {
+            Self::NoBootUp => [word(1, none, 0), 0],
+            Self::SdoTimeout(a) => [word(2, a, 0), 0],
+            Self::SdoAbort {
+                addr,
+                code,
+                written,
+            } => [
+                word(3, addr, code),
+                written.map_or(0, |v| 1 << 32 | u64::from(v)),
+            ],
+            Self::IdentityMismatch {
+                addr,
+                expected,
+                got,
+            } => [word(4, addr, expected), u64::from(got)],
+            Self::NoTpdo => [word(5, none, 0), 0],
+            Self::Cia402Timeout => [word(6, none, 0), 0],
+        }
+    }
+
+    /// The error [`to_words`](Self::to_words) made these words from.
+    pub fn from_words([w, got]: [u64; 2]) -> Option<Self> {
+        let addr = ObjectAddr::new((w >> 40) as u16, (w >> 32) as u8);
+        let x = w as u32;
+        Some(match w >> 56 {
+            1 => Self::NoBootUp,
+            2 => Self::SdoTimeout(addr),
+            3 => Self::SdoAbort {
+                addr,
+                code: x,
+                written: (got >> 32 == 1).then_some(got as u32),
+            },
+            4 => Self::IdentityMismatch {
+                addr,
+                expected: x,
+                got: got as u32,
+            },
+            5 => Self::NoTpdo,
+            6 => Self::Cia402Timeout,
+            _ => return None,
+        })
+    }
+}
+
+/// Whether `addr` is an entry (subindex ≥ 1) of a PDO mapping object (0x1600–0x17FF RPDOs,
+/// 0x1A00–0x1BFF TPDOs, CiA 301 §7.5.2.37).
+fn is_mapping_entry(addr: ObjectAddr) -> bool {
+    addr.subindex >= 1 && matches!(addr.index, 0x1600..=0x17FF | 0x1A00..=0x1BFF)
+}
+
+/// `TPDO1` for 0x1A00, `RPDO3` for 0x1602.
+fn pdo_name(mapping_index: u16) -> String {
+    if mapping_index >= 0x1A00 {
+        format!("TPDO{}", mapping_index - 0x1A00 + 1)
+    } else {
+        format!("RPDO{}", mapping_index - 0x1600 + 1)
+    }
+}
+
+/// For people (the daemon's status output; never on the RT thread).
+impl std::fmt::Display for BringUpError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let object = |a: &ObjectAddr| format!("{:#06x}:{:02x}", a.index, a.subindex);
+        match self {
+            Self::NoBootUp => write!(
+                f,
+                "no boot-up message within {BOOT_TIMEOUT_S} s of the NMT reset (is the drive \
+                 powered, on this bus, at this node id?)"
+            ),
+            Self::SdoTimeout(a) => write!(
+                f,
+                "no answer to the SDO request for {} ({MAX_ATTEMPTS} tries)",
+                object(a)
+            ),
+            Self::SdoAbort {
+                addr,
+                code,
+                written,
+            } => {
+                let what = match written {
+                    None => format!("the upload of {}", object(addr)),
+                    Some(v) if is_mapping_entry(*addr) => format!(
+                        "mapping object {} ({} bits) into {} ({} ← {v:#010x})",
+                        object(&ObjectAddr::new((v >> 16) as u16, (v >> 8) as u8)),
+                        v & 0xFF,
+                        pdo_name(addr.index),
+                        object(addr)
+                    ),
+                    Some(v) => format!("the download of {v:#x} to {}", object(addr)),
+                };
+                write!(
+                    f,
+                    "the drive refused {what}: SDO abort {code:#010x}, {}",
+                    sea_protocol::sdo::SdoAbortCode::from_raw(*code).meaning()
+                )
+            }
+            Self::IdentityMismatch {
+                addr,
+                expected,
+                got,
+            } => write!(
+                f,
+                "object {} reads {got:#010x} where the profile expects {expected:#010x} (another \
+                 drive, or another profile is needed)",
+                object(addr)
+            ),
+            Self::NoTpdo => write!(
+                f,
+                "no TPDO within {START_TIMEOUT_S} s of NMT start (check its COB-ID and \
+                 transmission type)"
+            ),
+            Self::Cia402Timeout => write!(
+                f,
+                "the drive did not reach switched on within {START_TIMEOUT_S} s (its statusword \
+                 says why: a fault, or no power stage)"
+            ),
+        }
+    }
 }
 
 /// Where a drive's bring-up is.
@@ -169,7 +403,8 @@ pub struct BringUp {
     attempts: u8,
     /// Whether this bring-up ends with the drive switched on.
     switch_on: bool,
-    steps: [SdoStep; SDO_STEPS],
+    steps: [SdoStep; MAX_SDO_STEPS],
+    step_count: u8,
     boot_timeout: u32,
     sdo_timeout: u32,
     start_timeout: u32,
@@ -202,7 +437,46 @@ impl BringUp {
     /// The bring-up of `plan`'s drive at loop period `period` (s), whose consumer heartbeat
     /// watches `master` (sead's node id).
     pub fn new(plan: &ActuatorPlan, master: NodeId, period: f64) -> Self {
-        let id = plan.identity;
+        let mut plan_steps = StepList::default();
+        for check in &plan.profile.identity {
+            plan_steps.push(SdoStep::Check {
+                addr: check.object,
+                mask: check.mask,
+                expect: check.value,
+            });
+        }
+        plan_steps.push(SdoStep::Write {
+            addr: rn::HEARTBEAT_TIME,
+            data: SdoData::u16(plan.heartbeat_producer_ms),
+        });
+        plan_steps.push(SdoStep::Write {
+            addr: rn::CONSUMER_HEARTBEAT_TIME,
+            data: SdoData::u32(
+                (u32::from(master.get()) << 16) | u32::from(plan.master_heartbeat_ms),
+            ),
+        });
+        plan_steps.push(SdoStep::Write {
+            addr: rn::RPDO1_EVENT_TIMER,
+            data: SdoData::u16(plan.rpdo_timeout_ms),
+        });
+        plan_steps.push(SdoStep::Write {
+            addr: rn::ABORT_CONNECTION_OPTION,
+            data: SdoData::i16(ABORT_CONNECTION_FAULT),
+        });
+        for write in &plan.profile.setup {
+            plan_steps.push(SdoStep::Write {
+                addr: write.object,
+                data: write.data,
+            });
+        }
+        let configure = plan.profile.mapping == PdoMapping::Configure;
+        let node = u32::from(plan.node.get());
+        plan_steps.pdo(&plan.tpdo, 0x1800, 0x1A00, 0x180 + node, configure);
+        plan_steps.pdo(&plan.rpdo, 0x1400, 0x1600, 0x200 + node, configure);
+        plan_steps.push(SdoStep::Write {
+            addr: rn::MODES_OF_OPERATION,
+            data: SdoData::i8(plan.profile.mode),
+        });
         Self {
             node: plan.node,
             phase: Phase::Idle,
@@ -210,49 +484,19 @@ impl BringUp {
             waited: 0,
             attempts: 0,
             switch_on: true,
-            steps: [
-                SdoStep::Check {
-                    addr: rn::VENDOR_ID,
-                    mask: u32::MAX,
-                    expect: id.vendor_id,
-                },
-                SdoStep::Check {
-                    addr: rn::PRODUCT_CODE,
-                    mask: u32::MAX,
-                    expect: id.product_code,
-                },
-                SdoStep::Check {
-                    addr: rn::REVISION,
-                    mask: 0xFFFF_0000,
-                    expect: u32::from(id.revision_major) << 16,
-                },
-                SdoStep::Write {
-                    addr: rn::HEARTBEAT_TIME,
-                    data: SdoData::u16(plan.heartbeat_producer_ms),
-                },
-                SdoStep::Write {
-                    addr: rn::CONSUMER_HEARTBEAT_TIME,
-                    data: SdoData::u32(
-                        (u32::from(master.get()) << 16) | u32::from(plan.master_heartbeat_ms),
-                    ),
-                },
-                SdoStep::Write {
-                    addr: rn::RPDO1_EVENT_TIMER,
-                    data: SdoData::u16(plan.rpdo_timeout_ms),
-                },
-                SdoStep::Write {
-                    addr: rn::ABORT_CONNECTION_OPTION,
-                    data: SdoData::i16(ABORT_CONNECTION_FAULT),
-                },
-                SdoStep::Write {
-                    addr: rn::MODES_OF_OPERATION,
-                    data: SdoData::i8(plan.kind.mode().raw()),
-                },
-            ],
+            steps: plan_steps.steps,
+            step_count: plan_steps.len,
             boot_timeout: cycles(BOOT_TIMEOUT_S, period),
             sdo_timeout: cycles(SDO_TIMEOUT_S, period),
             start_timeout: cycles(START_TIMEOUT_S, period),
         }
+    }
+
+    /// The SDO requests of this bring-up, in order (what `sead --check` prints).
+    pub fn sdo_steps(&self) -> &[SdoStep] {
+        self.steps
+            .get(..usize::from(self.step_count))
+            .unwrap_or(&[])
     }
 
     /// Where bring-up is.
@@ -365,7 +609,7 @@ impl BringUp {
     }
 
     fn next_sdo(&mut self, i: u8) -> Phase {
-        if usize::from(i) + 1 < SDO_STEPS {
+        if i + 1 < self.step_count {
             Phase::Sdo(i + 1)
         } else {
             Phase::Start
@@ -396,7 +640,14 @@ impl BringUp {
                 let addr = step.addr();
                 match (step, seen.sdo) {
                     (_, Some(SdoResponse::Abort { addr: a, code })) if a == addr => {
-                        self.fail(BringUpError::SdoAbort(addr, code.raw()))
+                        self.fail(BringUpError::SdoAbort {
+                            addr,
+                            code: code.raw(),
+                            written: match step {
+                                SdoStep::Write { data, .. } => Some(data.to_u32()),
+                                SdoStep::Check { .. } => None,
+                            },
+                        })
                     }
                     (
                         SdoStep::Check { mask, expect, .. },

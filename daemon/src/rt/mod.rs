@@ -43,7 +43,7 @@ use sea_protocol::message::{Message, decode, encode};
 use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::pdo::Pdo;
 use sea_protocol::pdo_map::PdoMap;
-use sea_protocol::reference_node::{Command, DriveKind, Feedback};
+use sea_protocol::reference_node::{Command, Feedback};
 use sea_protocol::shm::MAX_ACTUATORS;
 use sea_protocol::shm::control::{ControlResult, Gains};
 use sea_protocol::shm::setpoint::{
@@ -53,6 +53,7 @@ use sea_protocol::shm::telemetry::{
     ActuatorState, ActuatorTelemetry, BringUpPhase, BusHealth, DRIVE_STATE_UNKNOWN, FaultFlags,
     TelemetryFrame,
 };
+use sea_protocol::signal::SignalMap;
 use sea_protocol::sync::Sync;
 
 use crate::ports::{
@@ -61,7 +62,7 @@ use crate::ports::{
 };
 use crate::rtconfig::RtPlan;
 
-use drive::{BringUp, Event, Observed, Phase, ready_controlword};
+use drive::{BringUp, BringUpError, Event, Observed, Phase, ready_controlword};
 
 /// Consecutive cycles a bus must look bus-off (nothing received, and the controller reported
 /// bus-off or the SYNC could not be queued) before it counts as bus-off: one full transmit
@@ -246,7 +247,10 @@ struct ActuatorRt {
     node: NodeId,
     /// Index of its bus.
     bus: usize,
-    kind: DriveKind,
+    /// Which of the drive's objects carries each signal (its profile).
+    signals: SignalMap,
+    /// A bring-up failure of this cycle, for the status the non-RT threads report.
+    failed: Option<BringUpError>,
     frame_kind: FrameKind,
     tpdo: PdoMap,
     rpdo: PdoMap,
@@ -386,7 +390,8 @@ impl ActuatorRt {
         Self {
             node: plan.node,
             bus: plan.bus,
-            kind: plan.kind,
+            signals: plan.signals,
+            failed: None,
             frame_kind: plan.frame_kind,
             tpdo: plan.tpdo,
             rpdo: plan.rpdo,
@@ -525,7 +530,7 @@ impl ActuatorRt {
             }
             Message::SdoResponse { response, .. } => self.observed.sdo = Some(response),
             Message::Pdo(ref pdo) if pdo.channel() == PdoChannel::tpdo(PdoNumber::One) => {
-                match Feedback::decode(&self.tpdo, self.kind, pdo.payload().as_bytes()) {
+                match Feedback::decode(&self.tpdo, &self.signals, pdo.payload().as_bytes()) {
                     Ok(fb) => {
                         self.feedback = Some(fb);
                         self.last_feedback = Some(fb);
@@ -941,6 +946,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         let now = self.now_s;
         let period = self.period_s;
         let stage = self.stage;
+        let status = &self.ports.status;
         for b in &mut self.buses {
             let was_ok = carries_frames(b.health);
             let bus_ok = carries_frames(b.judge());
@@ -959,6 +965,9 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     a.start_recovery(false);
                 }
                 let send = Self::actuator_cycle(a, now, period, stage, bus_ok);
+                if let Some(e) = a.failed.take() {
+                    status.record_bring_up_failure(usize::from(i), e.to_words());
+                }
                 for message in send.iter().flatten() {
                     let result = b.bus.send(&encode(message));
                     if result.is_err() {
@@ -1023,11 +1032,15 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     // Only fails if the supervisor left BringingUp: nothing to do then.
                     let _ = a.supervisor.bring_up_complete();
                 }
-                Some(Event::Failed(_)) if a.recovery_attempts_left > 0 => {
+                Some(Event::Failed(e)) if a.recovery_attempts_left > 0 => {
+                    a.failed = Some(e);
                     a.recovery_attempts_left -= 1;
                     a.retry_at = Some(now + RECOVERY_RETRY_S);
                 }
-                Some(Event::Failed(_)) => a.supervisor.report(FaultKind::BringUpFailed),
+                Some(Event::Failed(e)) => {
+                    a.failed = Some(e);
+                    a.supervisor.report(FaultKind::BringUpFailed);
+                }
                 Some(Event::Configured) | None => {}
             }
         }
@@ -1134,7 +1147,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 controlword: cw,
                 command,
             }
-            .encode(&a.rpdo, a.kind);
+            .encode(&a.rpdo, &a.signals);
             out[1] = payload
                 .ok()
                 .and_then(|p| {

@@ -39,34 +39,82 @@ pub fn controlwords(frames: &[Frame]) -> Vec<u16> {
         .collect()
 }
 
+/// One SDO download to node 1 and its confirmation, as CiA 301 §7.2.4.3.3 encodes them
+/// (expedited, size indicated: 0x2F one byte, 0x2B two, 0x23 four).
+fn download(index: u16, sub: u8, value: &[u8]) -> [(u32, Vec<u8>); 2] {
+    let command = match value.len() {
+        1 => 0x2F,
+        2 => 0x2B,
+        _ => 0x23,
+    };
+    let [i0, i1] = index.to_le_bytes();
+    let mut data = value.to_vec();
+    data.resize(4, 0);
+    [
+        (0x601, [vec![command, i0, i1, sub], data].concat()),
+        (0x581, vec![0x60, i0, i1, sub, 0, 0, 0, 0]),
+    ]
+}
+
+/// One SDO upload from node 1 and its expedited answer holding `value`.
+fn upload(index: u16, sub: u8, value: &[u8]) -> [(u32, Vec<u8>); 2] {
+    let command = match value.len() {
+        1 => 0x4F,
+        2 => 0x4B,
+        _ => 0x43,
+    };
+    let [i0, i1] = index.to_le_bytes();
+    let mut data = value.to_vec();
+    data.resize(4, 0);
+    [
+        (0x601, vec![0x40, i0, i1, sub, 0, 0, 0, 0]),
+        (0x581, [vec![command, i0, i1, sub], data].concat()),
+    ]
+}
+
+/// The configuration of one PDO of node 1 over SDO (CiA 301 §7.4.8.1: COB-ID invalid, no
+/// entries, the entries, their count, transmission type 1, COB-ID valid), then the count and
+/// every entry read back; `mappings` are the entries as CiA 301 writes them (index << 16 |
+/// subindex << 8 | bits), spelled out by the caller.
+fn pdo_configuration(comm: u16, cob_id: u32, mappings: &[u32]) -> Vec<(u32, Vec<u8>)> {
+    let map = comm + 0x200;
+    let mut out = Vec::new();
+    out.extend(download(comm, 1, &(cob_id | 1 << 31).to_le_bytes()));
+    out.extend(download(map, 0, &[0]));
+    for (sub, m) in (1u8..).zip(mappings) {
+        out.extend(download(map, sub, &m.to_le_bytes()));
+    }
+    out.extend(download(map, 0, &[mappings.len() as u8]));
+    out.extend(download(comm, 2, &[1]));
+    out.extend(download(comm, 1, &cob_id.to_le_bytes()));
+    out.extend(upload(map, 0, &[mappings.len() as u8]));
+    for (sub, m) in (1u8..).zip(mappings) {
+        out.extend(upload(map, sub, &m.to_le_bytes()));
+    }
+    out
+}
+
 /// Asserts node 1's bring-up conversation on `bus`: NMT reset, boot-up, the identity
-/// uploads (product code `product`), heartbeat producer `heartbeat_ms`, mode of operation
-/// `mode`, NMT start; then CiA 402 through the RPDO to switched on, and no enable operation.
+/// uploads (product code `product`), heartbeat producer `heartbeat_ms`, the drive's watchdogs
+/// of sead, TPDO1 and RPDO1 mapped as `tpdo` and `rpdo` say, mode of operation `mode`, NMT
+/// start; then CiA 402 through the RPDO to switched on, and no enable operation.
 fn assert_bring_up_conversation<B: CanBus>(
     h: &Harness<B>,
     bus: usize,
     product: rn::DriveKind,
     heartbeat_ms: u8,
     mode: i8,
+    (tpdo, rpdo): (&[u32], &[u32]),
 ) {
     let name = &h.bus_names[bus];
     let vendor = rn::REFERENCE_VENDOR_ID.to_le_bytes();
     let product = u32::from(product.raw()).to_le_bytes();
-    let expected: Vec<(u32, Vec<u8>)> = vec![
-        (0x000, vec![0x81, 0x01]),                         // NMT reset node 1
-        (0x701, vec![0x00]),                               // boot-up
-        (0x601, vec![0x40, 0x18, 0x10, 0x01, 0, 0, 0, 0]), // upload 0x1018:1
-        (
-            0x581,
-            [vec![0x43, 0x18, 0x10, 0x01], vendor.to_vec()].concat(),
-        ),
-        (0x601, vec![0x40, 0x18, 0x10, 0x02, 0, 0, 0, 0]), // upload 0x1018:2
-        (
-            0x581,
-            [vec![0x43, 0x18, 0x10, 0x02], product.to_vec()].concat(),
-        ),
-        (0x601, vec![0x40, 0x18, 0x10, 0x03, 0, 0, 0, 0]), // upload 0x1018:3
+    let mut expected: Vec<(u32, Vec<u8>)> = vec![
+        (0x000, vec![0x81, 0x01]), // NMT reset node 1
+        (0x701, vec![0x00]),       // boot-up
     ];
+    expected.extend(upload(0x1018, 1, &vendor));
+    expected.extend(upload(0x1018, 2, &product));
     let seen = conversation(h, bus);
     // The emulator's own boot-up at power-on comes first; the daemon's reset follows.
     let start = seen
@@ -75,28 +123,34 @@ fn assert_bring_up_conversation<B: CanBus>(
         .unwrap_or_else(|| panic!("{name}: an NMT reset on the wire"));
     assert_eq!(seen[start..start + expected.len()], expected[..], "{name}");
     let rest = &seen[start + expected.len()..];
-    // Revision answer, then heartbeat producer (0x1017), the drive's watchdogs of sead
-    // (0x1016:01 = node 127 << 16 | 100 ms, 0x1400:05 = 100 ms, 0x6007 = 1 fault), mode of
-    // operation (0x6060), each downloaded and confirmed.
-    assert_eq!(rest[0].0, 0x581, "{name}");
-    assert_eq!(rest[0].1[..4], [0x43, 0x18, 0x10, 0x03], "{name}");
-    let downloads: [(u8, [u8; 3], [u8; 4]); 5] = [
-        (0x2B, [0x17, 0x10, 0x00], [heartbeat_ms, 0, 0, 0]),
-        (0x23, [0x16, 0x10, 0x01], [100, 0, 127, 0]),
-        (0x2B, [0x00, 0x14, 0x05], [100, 0, 0, 0]),
-        (0x2B, [0x07, 0x60, 0x00], [1, 0, 0, 0]),
-        (0x2F, [0x60, 0x60, 0x00], [mode as u8, 0, 0, 0]),
-    ];
-    for (k, (command, addr, value)) in downloads.into_iter().enumerate() {
-        let request = [vec![command], addr.to_vec(), value.to_vec()].concat();
-        assert_eq!(rest[1 + 2 * k], (0x601, request), "{name}: download {k}");
-        let confirm = [vec![0x60], addr.to_vec(), vec![0; 4]].concat();
-        assert_eq!(rest[2 + 2 * k], (0x581, confirm), "{name}: download {k}");
+    // The revision (its serial-free major part is checked: any minor answers).
+    assert_eq!(
+        rest[0],
+        (0x601, vec![0x40, 0x18, 0x10, 0x03, 0, 0, 0, 0]),
+        "{name}"
+    );
+    assert_eq!(rest[1].0, 0x581, "{name}");
+    assert_eq!(rest[1].1[..4], [0x43, 0x18, 0x10, 0x03], "{name}");
+    // Heartbeat producer (0x1017), the drive's watchdogs of sead (0x1016:01 = node 127 << 16
+    // | 100 ms, 0x1400:05 = 100 ms, 0x6007 = 1 fault), the PDO maps, the mode of operation
+    // (0x6060), each confirmed.
+    let mut then: Vec<(u32, Vec<u8>)> = Vec::new();
+    then.extend(download(0x1017, 0, &[heartbeat_ms, 0]));
+    then.extend(download(0x1016, 1, &[100, 0, 127, 0]));
+    then.extend(download(0x1400, 5, &[100, 0]));
+    then.extend(download(0x6007, 0, &[1, 0]));
+    then.extend(pdo_configuration(0x1800, 0x181, tpdo));
+    then.extend(pdo_configuration(0x1400, 0x201, rpdo));
+    then.extend(download(0x6060, 0, &[mode as u8]));
+    then.push((0x000, vec![0x01, 0x01])); // NMT start node 1
+    let got = &rest[2..(2 + then.len()).min(rest.len())];
+    for (k, (want, got)) in then.iter().zip(got).enumerate() {
+        assert_eq!(got, want, "{name}: frame {k} after the identity");
     }
     assert_eq!(
-        rest[11],
-        (0x000, vec![0x01, 0x01]),
-        "{name}: NMT start node 1"
+        got.len(),
+        then.len(),
+        "{name}: the conversation ended early"
     );
     // Then CiA 402 through the RPDO: shutdown (0x0006), switch on (0x0007), and no enable
     // operation (0x000F) until a client enables.
@@ -112,13 +166,35 @@ fn assert_bring_up_conversation<B: CanBus>(
 /// node 1 each): NMT, SDO identity/heartbeat/mode, CiA 402 to switched on, on both buses.
 pub fn bring_up_on_the_wire<B: CanBus>(mut h: Harness<B>) {
     let cycles = h.bring_up();
-    // Reset + 8 SDO round trips + start + TPDO + 2 controlword transitions: a handful of
-    // cycles in lockstep (each answer arrives in the next cycle).
-    assert!(cycles < 20, "bring-up took {cycles} cycles");
+    // Reset + one SDO round trip per cycle (the FD drive's: 3 identity, 4 watchdogs, 23 for
+    // its 8-entry TPDO1, 9 for RPDO1, the mode) + start + TPDO + 2 controlword transitions,
+    // in lockstep (each answer arrives in the next cycle).
+    assert!(
+        cycles <= 3 + 4 + 23 + 9 + 1 + 6,
+        "bring-up took {cycles} cycles"
+    );
     // Heartbeat producer 33 ms (the 0.1 s consumer timeout / 3); modes 10 (cyclic
-    // synchronous torque) and −1 (the valve's manufacturer mode).
-    assert_bring_up_conversation(&h, 0, rn::DriveKind::EmTorque, 33, 10);
-    assert_bring_up_conversation(&h, 1, rn::DriveKind::HydraulicValve, 33, -1);
+    // synchronous torque) and −1 (the valve's manufacturer mode); the maps of
+    // protocol/README.md, entry by entry.
+    let em_classic: (&[u32], &[u32]) = (
+        &[0x6041_0010, 0x2000_0010, 0x6064_0020],
+        &[0x6040_0010, 0x6071_0010],
+    );
+    let hydraulic_fd: (&[u32], &[u32]) = (
+        &[
+            0x6041_0010,
+            0x2000_0010,
+            0x6064_0020,
+            0x606C_0020,
+            0x2001_0020,
+            0x2002_0020,
+            0x2101_0010,
+            0x603F_0010,
+        ],
+        &[0x6040_0010, 0x2100_0010],
+    );
+    assert_bring_up_conversation(&h, 0, rn::DriveKind::EmTorque, 33, 10, em_classic);
+    assert_bring_up_conversation(&h, 1, rn::DriveKind::HydraulicValve, 33, -1, hydraulic_fd);
     // The classic bus carries classic frames only; the FD bus's PDOs are CAN FD frames.
     assert!(h.frames_since(0, 0).iter().all(|f| !f.is_fd()));
     let fd_pdos = h.frames_since(1, 0);

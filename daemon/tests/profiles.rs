@@ -1,0 +1,192 @@
+//! Issue 12, drive profiles as data: the RT core brings a drive up from the profile its robot
+//! file names — its PDO maps configured over SDO and read back, the loop running on those
+//! maps — and a drive that refuses part of the profile fails bring-up naming the object and
+//! the abort code, against the emulator in-process and lockstep.
+
+mod common;
+
+use std::path::PathBuf;
+
+use common::{CLIENT, Harness};
+use sea_config::RobotConfig;
+use sea_protocol::cia402::{DriveState, Statusword};
+use sea_protocol::frame::Frame;
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
+use sea_protocol::shm::telemetry::FaultFlags;
+use sead::rt::drive::{BringUpError, Phase};
+
+const EM_PROFILE: &str = include_str!("../../profiles/sea-reference-em.toml");
+const CLASSIC_TPDO: &str = r#"tpdo1 = ["statusword", "spring_deflection", "motor_position"]"#;
+
+/// A scratch directory of this test process.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sead-profiles-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// examples/sim-robot.toml with its EM actuator on the profile `profile` (written to a file
+/// of its own, named by absolute path).
+fn robot_with_em_profile(name: &str, profile: &str) -> RobotConfig {
+    let dir = scratch(name);
+    let path = dir.join("drive.toml");
+    std::fs::write(&path, profile).unwrap();
+    let robot = std::fs::read_to_string(common::example_path("sim-robot.toml")).unwrap();
+    let robot = robot.replacen(
+        "kind = \"em\"\n",
+        &format!("kind = \"em\"\nprofile = \"{}\"\n", path.display()),
+        1,
+    );
+    assert!(
+        robot.contains("profile = "),
+        "the example has an EM actuator"
+    );
+    RobotConfig::parse(&robot, &dir.join("robot.toml").display().to_string())
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The SDO downloads to node 1 on `frames`: (index, subindex, value).
+fn downloads(frames: &[Frame]) -> Vec<(u16, u8, u32)> {
+    frames
+        .iter()
+        .filter(|f| f.id().raw() == 0x601 && f.data()[0] & 0xE0 == 0x20)
+        .map(|f| {
+            let d = f.data();
+            (
+                u16::from_le_bytes([d[1], d[2]]),
+                d[3],
+                u32::from_le_bytes([d[4], d[5], d[6], d[7]]),
+            )
+        })
+        .collect()
+}
+
+/// A profile whose TPDO1 puts the deflection first: sead maps it so over SDO, the drive sends
+/// it so (read here byte by byte, CiA 301's layout, not through sead's decoder), and the
+/// force loop closes on it.
+#[test]
+fn a_profile_s_own_map_is_configured_over_sdo_and_the_loop_runs_on_it() {
+    let reordered = EM_PROFILE.replace(
+        CLASSIC_TPDO,
+        r#"tpdo1 = ["spring_deflection", "statusword", "motor_position"]"#,
+    );
+    assert_ne!(reordered, EM_PROFILE);
+    let mut h = Harness::new(robot_with_em_profile("reordered", &reordered));
+    h.bring_up();
+    let written = downloads(&h.frames_since(0, 0));
+    // TPDO1 invalidated, emptied, the two entries in their new order, the third, the count,
+    // every SYNC, valid again (0x1A00:n = index << 16 | subindex << 8 | bits).
+    let tpdo: Vec<(u16, u8, u32)> = written
+        .iter()
+        .copied()
+        .filter(|&(i, _, _)| i == 0x1800 || i == 0x1A00)
+        .collect();
+    assert_eq!(
+        tpdo,
+        [
+            (0x1800, 1, 0x8000_0181),
+            (0x1A00, 0, 0),
+            (0x1A00, 1, 0x2000_0010),
+            (0x1A00, 2, 0x6041_0010),
+            (0x1A00, 3, 0x6064_0020),
+            (0x1A00, 0, 3),
+            (0x1800, 2, 1),
+            (0x1800, 1, 0x181),
+        ]
+    );
+    h.enable(0);
+    let from = h.cycles;
+    for _ in 0..300 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(100.0))]);
+        h.cycle();
+    }
+    // The drive's TPDOs now carry the statusword in bytes 2–3.
+    let last = h
+        .frames_since(0, from)
+        .into_iter()
+        .rfind(|f| f.id().raw() == 0x181)
+        .expect("TPDO1s");
+    let status = Statusword::new(u16::from_le_bytes([last.data()[2], last.data()[3]]));
+    assert_eq!(status.state(), Ok(DriveState::OperationEnabled));
+    let t = h.tele(0);
+    assert_eq!(t.drive_state(), Some(DriveState::OperationEnabled));
+    // 300 ms at 30 Hz closed-loop bandwidth: settled; within 5 % (the PD loop on a fixed
+    // load has no integrator, and the feedforward carries most of F_d).
+    assert!(
+        (t.measured_force - 100.0).abs() < 5.0,
+        "measured {} N",
+        t.measured_force
+    );
+    assert!(h.faults(0).is_empty(), "{:?}", h.faults(0));
+}
+
+/// A profile that maps an object the drive cannot map: the drive's abort fails bring-up,
+/// which names the mapping entry, the object and the abort code in CiA 301's words; the
+/// drive is never started.
+#[test]
+fn a_refused_mapping_fails_bring_up_naming_the_object_and_the_abort_code() {
+    let unmappable = EM_PROFILE.replace(
+        "[signal.motor_position]\nobject = 0x6064",
+        "[signal.motor_position]\nobject = 0x2FFF",
+    );
+    assert_ne!(unmappable, EM_PROFILE);
+    let mut h = Harness::new(robot_with_em_profile("unmappable", &unmappable));
+    h.run_until(200, |h| {
+        matches!(h.core.bring_up_phase(0), Some(Phase::Failed(_)))
+    });
+    let Some(Phase::Failed(e)) = h.core.bring_up_phase(0) else {
+        panic!("bring-up did not fail: {:?}", h.core.bring_up_phase(0));
+    };
+    assert_eq!(
+        e,
+        BringUpError::SdoAbort {
+            addr: sea_protocol::sdo::ObjectAddr::new(0x1A00, 3),
+            code: 0x0604_0041,
+            written: Some(0x2FFF_0020),
+        }
+    );
+    assert_eq!(
+        e.to_string(),
+        "the drive refused mapping object 0x2fff:00 (32 bits) into TPDO1 (0x1a00:03 ← \
+         0x2fff0020): SDO abort 0x06040041, object cannot be mapped to the PDO"
+    );
+    // What the status output reads is the same error.
+    assert_eq!(BringUpError::from_words(e.to_words()), Some(e));
+    assert!(h.faults(0).contains(FaultFlags::BRING_UP_FAILED));
+    assert!(
+        h.frames_since(0, 0)
+            .iter()
+            .all(|f| f.id().raw() != 0x000 || f.data() != [0x01, 0x01]),
+        "never started"
+    );
+}
+
+/// Every bring-up error survives the status words the RT thread publishes.
+#[test]
+fn bring_up_errors_cross_the_status_words_unchanged() {
+    let a = sea_protocol::sdo::ObjectAddr::new(0x6060, 0);
+    for e in [
+        BringUpError::NoBootUp,
+        BringUpError::SdoTimeout(a),
+        BringUpError::SdoAbort {
+            addr: a,
+            code: 0x0609_0030,
+            written: Some(0xFFFF_FFFF),
+        },
+        BringUpError::SdoAbort {
+            addr: a,
+            code: 0x0602_0000,
+            written: None,
+        },
+        BringUpError::IdentityMismatch {
+            addr: a,
+            expected: 0xDEAD_BEEF,
+            got: 0,
+        },
+        BringUpError::NoTpdo,
+        BringUpError::Cia402Timeout,
+    ] {
+        assert_eq!(BringUpError::from_words(e.to_words()), Some(e), "{e}");
+    }
+    assert_eq!(BringUpError::from_words([0, 0]), None);
+}
