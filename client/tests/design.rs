@@ -463,7 +463,7 @@ fn an_unreadable_file_and_a_bad_freq_are_errors() {
     let dir = scratch("bad-args");
     let o = sea(&["design", "/nonexistent/robot.toml"]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("/nonexistent/robot.toml: cannot read the robot file"));
+    assert!(stderr(&o).contains("/nonexistent/robot.toml: cannot read it"));
     let o = sea(&[
         "design",
         example("em-prototype.toml").to_str().unwrap(),

@@ -32,7 +32,7 @@ const EXPECTED: &str = "give the path of a robot description: a regular TOML fil
 /// Reads the robot file at `path`, named `file` in errors.
 pub(crate) fn read(path: &Path, file: &str) -> Result<String, ConfigError> {
     let error = |message: String| ConfigError::new(file, None, "", message);
-    let cannot_read = |e: std::io::Error| error(format!("cannot read the robot file: {e}"));
+    let cannot_read = |e: std::io::Error| error(format!("cannot read it: {e}"));
     // The path first (following symlinks), so that a device is never opened.
     check_kind(&std::fs::metadata(path).map_err(cannot_read)?).map_err(error)?;
     let mut opened = match open_checked(path) {

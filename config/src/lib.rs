@@ -56,6 +56,7 @@
 //! );
 //! ```
 
+pub mod eds;
 mod error;
 mod file;
 pub mod profile;
@@ -261,7 +262,7 @@ mod tests {
         let e = RobotConfig::from_file("/nonexistent/robot.toml").unwrap_err();
         let text = e.to_string();
         assert!(
-            text.starts_with("/nonexistent/robot.toml: cannot read the robot file: "),
+            text.starts_with("/nonexistent/robot.toml: cannot read it: "),
             "{text}"
         );
     }

@@ -37,6 +37,7 @@ use sea_protocol::pdo_map::{MAX_PDO_ENTRIES, PdoEntry, PdoFormat, PdoMap, Width}
 use sea_protocol::sdo::{ObjectAddr, SdoData};
 use sea_protocol::signal::{Direction, Signal, SignalMap};
 
+use crate::eds::Eds;
 use crate::error::{ConfigError, ConfigErrors};
 use crate::reader::{Reader, Section};
 use crate::source::SourceMap;
@@ -139,6 +140,8 @@ pub struct Profile {
     pub fd: Option<PdoPair>,
     /// The SDO downloads of its set-up, in order.
     pub setup: Vec<SetupWrite>,
+    /// The drive's EDS it was checked against (`[profile] eds`, relative to the profile).
+    pub eds: Option<std::path::PathBuf>,
     source: SourceMap,
 }
 
@@ -189,7 +192,25 @@ impl Profile {
         let raw = read(&mut reader, &mut root);
         reader.finish(root);
         let (map, mut errors) = reader.into_parts();
-        let validated = validate(raw, &map, &mut errors);
+        let eds = raw.eds.clone();
+        let mut validated = validate(raw, &map, &mut errors);
+        if let (Some(p), Some(eds)) = (&mut validated, eds) {
+            let path = Path::new(file).parent().unwrap_or(Path::new("")).join(&eds);
+            match crate::file::read(&path, &path.display().to_string()) {
+                Ok(text) => match Eds::parse(&text) {
+                    Ok(dictionary) => check_against_eds(p, &dictionary, &path, &map, &mut errors),
+                    Err(e) => errors.push(map.error(
+                        "profile.eds",
+                        format!("{} is not an EDS file: {e}", path.display()),
+                    )),
+                },
+                Err(e) => errors.push(map.error(
+                    "profile.eds",
+                    format!("the EDS {}: {}", path.display(), e.message()),
+                )),
+            }
+            p.eds = Some(path);
+        }
         match validated {
             Some(mut p) if errors.is_empty() => {
                 p.source = map;
@@ -250,6 +271,7 @@ struct RawProfile {
     kind: Option<String>,
     mode: Option<i64>,
     mapping: Option<String>,
+    eds: Option<String>,
     identity: Vec<(&'static str, ObjectAddr, Option<i64>, Option<i64>)>,
     signals: Vec<(Signal, RawSignal)>,
     maps: Vec<RawMaps>,
@@ -298,6 +320,7 @@ fn read<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawProfile {
         kind: None,
         mode: None,
         mapping: None,
+        eds: None,
         identity: Vec::new(),
         signals: Vec::new(),
         maps: Vec::new(),
@@ -309,6 +332,7 @@ fn read<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawProfile {
         raw.kind = r.string(&mut s, "kind");
         raw.mode = r.integer(&mut s, "mode");
         raw.mapping = r.string(&mut s, "pdo_mapping");
+        raw.eds = r.string(&mut s, "eds");
         r.finish_child(s, root);
     }
     if let Some(mut s) = r.section(root, "identity") {
@@ -682,8 +706,109 @@ fn validate(raw: RawProfile, map: &SourceMap, errors: &mut Vec<ConfigError>) -> 
         classic,
         fd,
         setup,
+        eds: None,
         source: SourceMap::default(),
     })
+}
+
+/// Checks every object the profile reads, maps or writes against the drive's EDS: it exists,
+/// has the profile's type, may be mapped if a PDO carries it, and may be read (signals from
+/// the drive) or written (signals to it, set-up writes).
+fn check_against_eds(
+    p: &Profile,
+    eds: &Eds,
+    file: &Path,
+    map: &SourceMap,
+    errors: &mut Vec<ConfigError>,
+) {
+    let name = |a: ObjectAddr| format!("{:#06x}:{:02x}", a.index, a.subindex);
+    let mapped: Vec<ObjectAddr> = [p.classic, p.fd]
+        .iter()
+        .flatten()
+        .flat_map(|m| {
+            m.tpdo
+                .entries()
+                .iter()
+                .chain(m.rpdo.entries())
+                .map(|e| e.object)
+        })
+        .collect();
+    for b in &p.bindings {
+        let path = format!("signal.{}", b.signal.name());
+        let Some(o) = eds.object(b.object) else {
+            errors.push(map.error(
+                &format!("{path}.object"),
+                format!(
+                    "{} is not in the drive's EDS ({}): the drive has no such object; check \
+                     index and subindex against its manual",
+                    name(b.object),
+                    file.display()
+                ),
+            ));
+            continue;
+        };
+        if o.width() != Some((b.width, b.signed)) {
+            errors.push(map.error(
+                &format!("{path}.type"),
+                format!(
+                    "the EDS types {} \"{}\" as DataType {:#06x}, not {}{}",
+                    name(b.object),
+                    o.name,
+                    o.data_type,
+                    if b.signed { "i" } else { "u" },
+                    b.width.bits()
+                ),
+            ));
+        }
+        if mapped.contains(&b.object) && !o.pdo_mapping {
+            errors.push(map.error(
+                &format!("{path}.object"),
+                format!(
+                    "{} \"{}\" cannot be mapped into a PDO (PDOMapping=0 in the EDS)",
+                    name(b.object),
+                    o.name
+                ),
+            ));
+        }
+        let (ok, needs) = match b.signal.direction() {
+            Direction::FromDrive => (o.readable(), "read"),
+            Direction::ToDrive => (o.writable(), "written"),
+        };
+        if !ok {
+            errors.push(map.error(
+                &format!("{path}.object"),
+                format!(
+                    "{} \"{}\" is {} in the EDS: it cannot be {needs}",
+                    name(b.object),
+                    o.name,
+                    o.access
+                ),
+            ));
+        }
+    }
+    for (i, w) in p.setup.iter().enumerate() {
+        let path = format!("setup[{i}].object");
+        match eds.object(w.object) {
+            None => errors.push(map.error(
+                &path,
+                format!(
+                    "{} is not in the drive's EDS ({})",
+                    name(w.object),
+                    file.display()
+                ),
+            )),
+            Some(o) if !o.writable() => errors.push(map.error(
+                &path,
+                format!(
+                    "{} \"{}\" is {} in the EDS: it cannot be written",
+                    name(w.object),
+                    o.name,
+                    o.access
+                ),
+            )),
+            Some(_) => {}
+        }
+    }
 }
 
 /// `value` as the little-endian bytes of its type, if it fits.

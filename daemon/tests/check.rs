@@ -50,3 +50,79 @@ fn a_bad_file_gives_its_errors_and_exits_2() {
         "{stderr}"
     );
 }
+
+/// Issue 12: a profile checked against its drive's EDS (`[profile] eds`): an object the
+/// profile maps that the EDS does not have stops `sead --check` with exit 2, naming the
+/// profile file, the line and field, and the object.
+#[test]
+fn a_profile_mapping_an_object_its_eds_lacks_exits_2_naming_file_line_field_and_object() {
+    let dir = std::env::temp_dir().join(format!("sead-check-eds-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    // The reference EM drive's objects as an EDS would list them (CiA 306), but for the load
+    // position 0x2001.
+    let mut eds = String::from("[FileInfo]\nFileName=drive.eds\n");
+    for (index, data_type, access) in [
+        ("6041", "0x0006", "ro"),
+        ("2000", "0x0003", "ro"),
+        ("6064", "0x0004", "ro"),
+        ("606C", "0x0004", "ro"),
+        ("2002", "0x0004", "ro"),
+        ("603F", "0x0006", "ro"),
+        ("6077", "0x0003", "ro"),
+        ("6040", "0x0006", "rww"),
+        ("6071", "0x0003", "rww"),
+    ] {
+        eds += &format!(
+            "\n[{index}]\nParameterName=object {index}\nObjectType=0x7\nDataType={data_type}\n\
+             AccessType={access}\nPDOMapping=1\n"
+        );
+    }
+    std::fs::write(dir.join("drive.eds"), eds).expect("write the EDS");
+    let profile = include_str!("../../profiles/sea-reference-em.toml").replacen(
+        "pdo_mapping = \"configure\"",
+        "pdo_mapping = \"configure\"\neds = \"drive.eds\"",
+        1,
+    );
+    let line = profile
+        .lines()
+        .position(|l| l == "object = 0x2001")
+        .expect("the load position's object")
+        + 1;
+    std::fs::write(dir.join("drive.toml"), &profile).expect("write the profile");
+    let robot = std::fs::read_to_string(example("sim-robot.toml"))
+        .expect("example")
+        .replacen(
+            "kind = \"em\"\n",
+            "kind = \"em\"\nprofile = \"drive.toml\"\n",
+            1,
+        );
+    std::fs::write(dir.join("robot.toml"), robot).expect("write the robot file");
+    let out = sead_check(&dir.join("robot.toml").to_string_lossy());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let want = format!(
+        "{}:{line}:10: signal.load_position.object: 0x2001:00 is not in the drive's EDS ({}): \
+         the drive has no such object",
+        dir.join("drive.toml").display(),
+        dir.join("drive.eds").display()
+    );
+    assert!(stderr.contains(&want), "want {want}\ngot {stderr}");
+    // Exactly that object: every other one the profile names is in the EDS, typed alike.
+    assert_eq!(
+        stderr.matches("is not in the drive's EDS").count(),
+        1,
+        "{stderr}"
+    );
+    assert!(!stderr.contains("DataType"), "{stderr}");
+    // Put back, the same files pass.
+    let fixed = std::fs::read_to_string(dir.join("drive.eds")).expect("EDS")
+        + "\n[2001]\nParameterName=load position\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n";
+    std::fs::write(dir.join("drive.eds"), fixed).expect("write the EDS");
+    let out = sead_check(&dir.join("robot.toml").to_string_lossy());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

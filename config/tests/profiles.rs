@@ -1,0 +1,94 @@
+//! Issue 12: an actuator's `profile` key — a shipped profile by name, a profile file by path
+//! (relative to the robot file), or the reference node's for its kind when absent — and the
+//! errors a wrong one gets, at the robot file's line and, for the profile's own faults, at
+//! the profile file's.
+
+use sea_config::RobotConfig;
+use sea_config::profile::{PdoMapping, Profile};
+
+const ROBOT: &str = include_str!("../../examples/sim-robot.toml");
+
+fn with_em_profile(value: &str, file: &str) -> Result<RobotConfig, Vec<String>> {
+    let text = ROBOT.replacen(
+        "kind = \"em\"\n",
+        &format!("kind = \"em\"\nprofile = \"{value}\"\n"),
+        1,
+    );
+    assert_ne!(text, ROBOT);
+    RobotConfig::parse(&text, file).map_err(|e| e.into_iter().map(|e| e.to_string()).collect())
+}
+
+/// The line of the inserted `profile` key: right after the EM actuator's `kind`.
+fn profile_line() -> usize {
+    ROBOT.lines().position(|l| l == "kind = \"em\"").unwrap() + 2
+}
+
+#[test]
+fn without_the_key_an_actuator_gets_its_kind_s_reference_profile() {
+    let config = RobotConfig::parse(ROBOT, "robot.toml").unwrap();
+    let names: Vec<&str> = config
+        .actuators()
+        .iter()
+        .map(|a| a.profile.name.as_str())
+        .collect();
+    assert_eq!(names, ["sea-reference-em", "sea-reference-hydraulic"]);
+    assert_eq!(config.actuators()[0].profile.mapping, PdoMapping::Configure);
+    let shipped: Vec<&str> = Profile::shipped_names().collect();
+    for name in &shipped {
+        assert!(Profile::shipped(name).unwrap().is_ok(), "{name}");
+    }
+}
+
+#[test]
+fn an_unknown_name_lists_the_shipped_ones() {
+    let errors = with_em_profile("maxon-epos4", "robot.toml").unwrap_err();
+    assert_eq!(
+        errors,
+        [format!(
+            "robot.toml:{}:11: actuator[0].profile: no shipped profile \"maxon-epos4\": use one \
+             of \"sea-reference-em\", \"sea-reference-velocity\", \"sea-reference-hydraulic\", \
+             or a path to a profile file (ending in .toml, relative to this robot file)",
+            profile_line()
+        )]
+    );
+}
+
+#[test]
+fn a_profile_of_another_kind_is_refused() {
+    let errors = with_em_profile("sea-reference-velocity", "robot.toml").unwrap_err();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(
+        errors[0].ends_with(
+            "actuator[0].profile: the profile \"sea-reference-velocity\" drives a \
+             velocity_source actuator, this one is em: choose a profile of kind \"em\""
+        ),
+        "{errors:?}"
+    );
+}
+
+#[test]
+fn a_profile_file_s_own_errors_name_that_file_and_the_robot_file_names_the_key() {
+    let dir = std::env::temp_dir().join(format!("sea-config-profiles-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad =
+        include_str!("../../profiles/sea-reference-em.toml").replacen("mode = 10", "mode = 200", 1);
+    std::fs::write(dir.join("drive.toml"), &bad).unwrap();
+    let robot = dir.join("robot.toml").display().to_string();
+    let errors = with_em_profile("drive.toml", &robot).unwrap_err();
+    let line = bad.lines().position(|l| l == "mode = 200").unwrap() + 1;
+    assert_eq!(
+        errors,
+        [
+            format!(
+                "{}:{line}:8: profile.mode: must be a mode of operation (0x6060, INTEGER8, not \
+                 0): 10 cyclic synchronous torque, 9 velocity, or a vendor mode −128…−1; got 200",
+                dir.join("drive.toml").display()
+            ),
+            format!(
+                "{robot}:{}:11: actuator[0].profile: the profile \"drive.toml\" has the errors above",
+                profile_line()
+            ),
+        ]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
