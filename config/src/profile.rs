@@ -73,6 +73,28 @@ pub enum PdoMapping {
     Fixed,
 }
 
+/// A timing object of the drive that sead writes from the robot file's rate and sync window
+/// (the profile says which the drive has; CiA 301 §7.5.2.6–7, CiA 402 §6.3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimingObject {
+    /// 0x1006 communication cycle period, µs (UNSIGNED32).
+    CyclePeriod,
+    /// 0x1007 synchronous window length, µs (UNSIGNED32).
+    SyncWindow,
+    /// 0x60C2 interpolation time period: value (sub 1, UNSIGNED8) × 10^index s (sub 2,
+    /// INTEGER8); the period cyclic synchronous modes interpolate over.
+    InterpolationPeriod,
+}
+
+impl TimingObject {
+    /// Every timing object, with its profile name.
+    pub const ALL: [(Self, &'static str); 3] = [
+        (Self::CyclePeriod, "cycle_period"),
+        (Self::SyncWindow, "sync_window"),
+        (Self::InterpolationPeriod, "interpolation_period"),
+    ];
+}
+
 /// One identity check: `(object & mask) == value` at bring-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct IdentityCheck {
@@ -140,6 +162,8 @@ pub struct Profile {
     pub fd: Option<PdoPair>,
     /// The SDO downloads of its set-up, in order.
     pub setup: Vec<SetupWrite>,
+    /// The timing objects sead writes from the robot's rate (`[profile] timing`).
+    pub timing: Vec<TimingObject>,
     /// The drive's EDS it was checked against (`[profile] eds`, relative to the profile).
     pub eds: Option<std::path::PathBuf>,
     source: SourceMap,
@@ -272,6 +296,7 @@ struct RawProfile {
     mode: Option<i64>,
     mapping: Option<String>,
     eds: Option<String>,
+    timing: Option<Vec<String>>,
     identity: Vec<(&'static str, ObjectAddr, Option<i64>, Option<i64>)>,
     signals: Vec<(Signal, RawSignal)>,
     maps: Vec<RawMaps>,
@@ -321,6 +346,7 @@ fn read<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawProfile {
         mode: None,
         mapping: None,
         eds: None,
+        timing: None,
         identity: Vec::new(),
         signals: Vec::new(),
         maps: Vec::new(),
@@ -333,6 +359,7 @@ fn read<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawProfile {
         raw.mode = r.integer(&mut s, "mode");
         raw.mapping = r.string(&mut s, "pdo_mapping");
         raw.eds = r.string(&mut s, "eds");
+        raw.timing = r.strings(&mut s, "timing");
         r.finish_child(s, root);
     }
     if let Some(mut s) = r.section(root, "identity") {
@@ -525,6 +552,24 @@ fn validate(raw: RawProfile, map: &SourceMap, errors: &mut Vec<ConfigError>) -> 
         }
     };
 
+    let mut timing = Vec::new();
+    for (i, name) in raw.timing.iter().flatten().enumerate() {
+        match TimingObject::ALL.iter().find(|(_, n)| n == name) {
+            Some((t, _)) if !timing.contains(t) => timing.push(*t),
+            Some(_) => errors.push(map.error(
+                &format!("profile.timing[{i}]"),
+                format!("\"{name}\" is listed twice"),
+            )),
+            None => errors.push(map.error(
+                &format!("profile.timing[{i}]"),
+                format!(
+                    "\"{name}\" is not a timing object sead writes: \"cycle_period\" (0x1006), \
+                     \"sync_window\" (0x1007) or \"interpolation_period\" (0x60C2)"
+                ),
+            )),
+        }
+    }
+
     let mut identity = Vec::new();
     for (key, object, value, mask) in &raw.identity {
         let path = format!("identity.{key}");
@@ -706,6 +751,7 @@ fn validate(raw: RawProfile, map: &SourceMap, errors: &mut Vec<ConfigError>) -> 
         classic,
         fd,
         setup,
+        timing,
         eds: None,
         source: SourceMap::default(),
     })

@@ -27,7 +27,7 @@
 //!   loop the lowest rate that is).
 
 use sea_bus::BusMode;
-use sea_config::profile::{PdoMapping, Profile};
+use sea_config::profile::{PdoMapping, Profile, SetupWrite, TimingObject};
 use sea_config::{self as config, ConfigError, ConfigErrors, Pacing, RobotConfig};
 use sea_control::{
     AntiWindup, Calibration, CurvePoint, DerivativeSource, Dither, ForceEstimator, ForceLaw,
@@ -39,7 +39,7 @@ use sea_protocol::cob::NodeId;
 use sea_protocol::frame::FrameKind;
 use sea_protocol::pdo_map::{PdoFormat, PdoMap};
 use sea_protocol::reference_node::DriveKind;
-use sea_protocol::sdo::ObjectAddr;
+use sea_protocol::sdo::{ObjectAddr, SdoData};
 use sea_protocol::shm::control::GainBounds;
 use sea_protocol::shm::setpoint::SetpointBounds;
 use sea_protocol::shm::{FixedName, FixedPath, MAX_ACTUATORS};
@@ -104,6 +104,8 @@ pub struct ActuatorPlan {
     pub command_limit: f64,
     /// Its drive's profile (identity, set-up, how its maps come to be, mode of operation).
     pub profile: Profile,
+    /// The writes of the timing objects the profile names, from the rate and sync window.
+    pub timing_writes: Vec<SetupWrite>,
     /// Heartbeat producer time written to the drive's 0x1017, ms.
     pub heartbeat_producer_ms: u16,
     /// Consumer heartbeat timeout, s.
@@ -566,6 +568,56 @@ fn map_text(map: &PdoMap, cob_id: u32, signals: &SignalMap) -> String {
     )
 }
 
+/// The SDO writes of the timing objects `profile` names, for loop period `period_s` and sync
+/// window `window_s`; an error says which period the drive's object cannot express.
+fn timing_writes(
+    profile: &Profile,
+    period_s: f64,
+    window_s: f64,
+) -> Result<Vec<SetupWrite>, String> {
+    let us = |s: f64| (s * 1e6).round() as u32;
+    let mut out = Vec::new();
+    for t in &profile.timing {
+        match t {
+            TimingObject::CyclePeriod => out.push(SetupWrite {
+                object: ObjectAddr::new(0x1006, 0),
+                data: SdoData::u32(us(period_s)),
+            }),
+            TimingObject::SyncWindow => out.push(SetupWrite {
+                object: ObjectAddr::new(0x1007, 0),
+                data: SdoData::u32(us(window_s)),
+            }),
+            TimingObject::InterpolationPeriod => {
+                // value × 10^index s, value 1–255: the coarsest exact unit (1 ms, 100 µs …).
+                let exact = (-6i8..=0).rev().find_map(|index| {
+                    let value = period_s / 10f64.powi(i32::from(index));
+                    let whole = value.round();
+                    ((1.0..=255.0).contains(&whole) && (value - whole).abs() < 1e-6)
+                        .then_some((whole as u8, index))
+                });
+                let Some((value, index)) = exact else {
+                    return Err(format!(
+                        "the profile \"{}\" sets the drive's interpolation period 0x60C2, which \
+                         cannot express {:.1} µs exactly (value 1–255 × 10^index s): choose a rate \
+                         whose period is a whole number of µs below 255 of some power of ten",
+                        profile.name,
+                        period_s * 1e6
+                    ));
+                };
+                out.push(SetupWrite {
+                    object: ObjectAddr::new(0x60C2, 1),
+                    data: SdoData::u8(value),
+                });
+                out.push(SetupWrite {
+                    object: ObjectAddr::new(0x60C2, 2),
+                    data: SdoData::i8(index),
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The TPDO1 and RPDO1 payload lengths of a drive of `profile` on a bus of `format` (zero if
 /// it has no maps for that format: its actuator is refused with its own error).
 fn map_lengths(profile: &Profile, format: PdoFormat) -> (usize, usize) {
@@ -601,6 +653,10 @@ fn actuator_plan(
     let at = |field: &str| format!("actuator[{i}].{field}");
     let rt = config.rt();
     let period = rt.period_s;
+    let timing_writes = match timing_writes(&a.profile, period, rt.sync_window_s) {
+        Ok(w) => w,
+        Err(message) => return Err(vec![config.error_at(&at("profile"), message)]),
+    };
     let kind = sea_kind(a.kind());
     let Some(bus) = config.bus(a.bus) else {
         return Err(vec![config.error_at(&at("bus"), "no such bus")]);
@@ -978,6 +1034,7 @@ fn actuator_plan(
         supervisor,
         command_limit,
         profile: a.profile.clone(),
+        timing_writes,
         heartbeat_producer_ms,
         heartbeat_timeout: a.timeouts.heartbeat_s,
         master_heartbeat_ms,
@@ -991,6 +1048,33 @@ fn actuator_plan(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_interpolation_period_is_the_coarsest_exact_unit() {
+        let mut profile = sea_config::profile::Profile::shipped("sea-reference-em")
+            .unwrap()
+            .unwrap();
+        profile.timing = vec![TimingObject::InterpolationPeriod, TimingObject::SyncWindow];
+        let values = |period: f64| -> Result<Vec<(u16, u8, u32)>, String> {
+            timing_writes(&profile, period, 0.0005).map(|w| {
+                w.iter()
+                    .map(|w| (w.object.index, w.object.subindex, w.data.to_u32()))
+                    .collect()
+            })
+        };
+        // 1 kHz: 1 × 10^-3 s; 2.5 kHz: 4 × 10^-4 s (the index as INTEGER8's byte); window µs.
+        assert_eq!(
+            values(0.001),
+            Ok(vec![(0x60C2, 1, 1), (0x60C2, 2, 0xFD), (0x1007, 0, 500)])
+        );
+        assert_eq!(
+            values(0.0004),
+            Ok(vec![(0x60C2, 1, 4), (0x60C2, 2, 0xFC), (0x1007, 0, 500)])
+        );
+        // 3 kHz is 333.3 µs: no value × 10^index.
+        let e = values(1.0 / 3000.0).unwrap_err();
+        assert!(e.contains("cannot express 333.3 µs"), "{e}");
+    }
 
     fn example(name: &str) -> RobotConfig {
         let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));

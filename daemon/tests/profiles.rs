@@ -190,3 +190,57 @@ fn bring_up_errors_cross_the_status_words_unchanged() {
     }
     assert_eq!(BringUpError::from_words([0, 0]), None);
 }
+
+/// A profile naming the drive's cycle period gets 0x1006 written from the robot's rate
+/// (1000 Hz: 1000 µs), after its set-up writes and before the maps.
+#[test]
+fn the_timing_objects_a_profile_names_are_written_from_the_rate() {
+    let timed = EM_PROFILE.replacen(
+        "pdo_mapping = \"configure\"",
+        "pdo_mapping = \"configure\"\ntiming = [\"cycle_period\"]",
+        1,
+    );
+    let mut h = Harness::new(robot_with_em_profile("timed", &timed));
+    h.bring_up();
+    let written = downloads(&h.frames_since(0, 0));
+    let at = |key: (u16, u8)| written.iter().position(|&(i, s, _)| (i, s) == key);
+    let cycle = at((0x1006, 0)).expect("0x1006 written");
+    assert_eq!(written[cycle].2, 1000);
+    assert!(cycle > at((0x6007, 0)).unwrap() && cycle < at((0x1800, 1)).unwrap());
+}
+
+/// A drive whose maps are fixed: sead writes no mapping object, reads the maps back, and runs
+/// when they are the profile's; when they are not (here the profile expects the deflection
+/// first), bring-up fails at the first entry that differs, and the drive is never started.
+#[test]
+fn fixed_maps_are_read_back_and_a_drive_whose_maps_differ_is_refused() {
+    let fixed = EM_PROFILE.replacen("pdo_mapping = \"configure\"", "pdo_mapping = \"fixed\"", 1);
+    let mut h = Harness::new(robot_with_em_profile("fixed", &fixed));
+    h.bring_up();
+    let written = downloads(&h.frames_since(0, 0));
+    assert!(
+        written
+            .iter()
+            .all(|&(i, _, _)| !matches!(i, 0x1600 | 0x1A00 | 0x1800)),
+        "no mapping written: {written:x?}"
+    );
+    assert_eq!(h.core.bring_up_phase(0), Some(Phase::Up));
+
+    let other = fixed.replace(
+        CLASSIC_TPDO,
+        r#"tpdo1 = ["spring_deflection", "statusword", "motor_position"]"#,
+    );
+    let mut h = Harness::new(robot_with_em_profile("fixed-other", &other));
+    h.run_until(200, |h| {
+        matches!(h.core.bring_up_phase(0), Some(Phase::Failed(_)))
+    });
+    assert_eq!(
+        h.core.bring_up_phase(0),
+        Some(Phase::Failed(BringUpError::IdentityMismatch {
+            addr: sea_protocol::sdo::ObjectAddr::new(0x1A00, 1),
+            expected: 0x2000_0010,
+            got: 0x6041_0010,
+        }))
+    );
+    assert!(h.faults(0).contains(FaultFlags::BRING_UP_FAILED));
+}

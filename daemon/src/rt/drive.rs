@@ -9,7 +9,9 @@
 //!    SDO downloads of its consumer heartbeat time 0x1016:01 (sead's node id and the
 //!    consumer time), its RPDO timeout 0x1400:05 and its abort connection option 0x6007
 //!    (1: fault) — a drive that stops hearing sead's heartbeat or commands faults by itself;
-//! 5. the profile's set-up writes (rated torque, limits, vendor objects), in its order;
+//! 5. the profile's set-up writes (rated torque, limits, vendor objects), in its order, and
+//!    the timing objects it names from the robot's rate (0x1006 cycle period, 0x1007 sync
+//!    window, 0x60C2 interpolation period);
 //! 6. the PDO maps (issue 12, CiA 301 §7.4.8.1): for a profile whose maps sead configures,
 //!    per TPDO1 and RPDO1 the COB-ID invalidated (bit 31), the mapping count 0, each entry,
 //!    the count, transmission type 1 (every SYNC), the COB-ID valid again; for every profile
@@ -195,7 +197,7 @@ pub enum BringUpError {
         /// The value sead was writing (`None`: it was reading).
         written: Option<u32>,
     },
-    /// An identity object does not hold what the configuration expects.
+    /// An object read back (identity, PDO maps) does not hold what the profile expects.
     IdentityMismatch {
         /// The object.
         addr: ObjectAddr,
@@ -463,7 +465,7 @@ impl BringUp {
             addr: rn::ABORT_CONNECTION_OPTION,
             data: SdoData::i16(ABORT_CONNECTION_FAULT),
         });
-        for write in &plan.profile.setup {
+        for write in plan.profile.setup.iter().chain(&plan.timing_writes) {
             plan_steps.push(SdoStep::Write {
                 addr: write.object,
                 data: write.data,
