@@ -105,15 +105,15 @@ impl<'a> Reader<'a> {
     /// Reports a TOML syntax error at byte `offset`, unless one was already reported on
     /// that line (the parser's recovery tends to cascade within a line).
     pub(crate) fn syntax_error(&mut self, offset: Option<usize>, message: &str) {
-        let location = offset.map(|o| self.lines.locate(o));
-        if let Some(at) = location
-            && !self.syntax_lines.insert(at.line)
-        {
+        // An error the parser gives no place (its recursion limit) is the whole file's: at
+        // its start, so that every error of a file that was read has a location.
+        let at = self.lines.locate(offset.unwrap_or(0));
+        if !self.syntax_lines.insert(at.line) {
             return;
         }
         self.errors.push(ConfigError::new(
             self.map.file(),
-            location,
+            Some(at),
             "",
             format!("TOML syntax: {message}"),
         ));

@@ -92,3 +92,19 @@ fn a_profile_file_s_own_errors_name_that_file_and_the_robot_file_names_the_key()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Found by the `profile` fuzz target: TOML nested past the parser's recursion limit is a
+/// syntax error without a place; it is reported at the file's start, like every error of a
+/// file that was read (robot files share the reader).
+#[test]
+fn nesting_past_the_parser_s_limit_is_an_error_at_the_file_s_start() {
+    let deep = format!("a = {}1{}\n", "[".repeat(200), "]".repeat(200));
+    for errors in [
+        Profile::parse(&deep, "p.toml").unwrap_err(),
+        RobotConfig::parse(&deep, "r.toml").unwrap_err(),
+    ] {
+        let first = errors.errors().first().unwrap();
+        assert_eq!(first.location().map(|l| (l.line, l.column)), Some((1, 1)), "{first}");
+        assert!(first.message().contains("TOML syntax"), "{first}");
+    }
+}
