@@ -93,12 +93,13 @@ fn a_profile_file_s_own_errors_name_that_file_and_the_robot_file_names_the_key()
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Found by the `profile` fuzz target: TOML nested past the parser's recursion limit is a
-/// syntax error without a place; it is reported at the file's start, like every error of a
-/// file that was read (robot files share the reader).
+/// Found by the `profile` fuzz target: a table header with a run of dots (empty keys, as
+/// one slip of a key repeated could make) sends the TOML parser past its recursion limit, an
+/// error it gives no place; it is reported at the file's start, like every error of a file
+/// that was read (robot files share the reader).
 #[test]
-fn nesting_past_the_parser_s_limit_is_an_error_at_the_file_s_start() {
-    let deep = format!("a = {}1{}\n", "[".repeat(200), "]".repeat(200));
+fn a_header_past_the_parser_s_recursion_limit_is_an_error_at_the_file_s_start() {
+    let deep = format!("x = 1\n[sign{}al.command]\nobject = 1\n", ".".repeat(120));
     for errors in [
         Profile::parse(&deep, "p.toml").unwrap_err(),
         RobotConfig::parse(&deep, "r.toml").unwrap_err(),
