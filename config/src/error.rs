@@ -33,6 +33,23 @@ pub struct ConfigError {
     stopped_reading: bool,
 }
 
+/// A message with its control characters escaped (`\n` as the two characters `\\n`, an
+/// escape sequence as `\\u{1b}`): a value echoed from a file can neither break the
+/// one-error-per-line form nor drive the terminal that shows it.
+fn escape_controls(message: &str) -> String {
+    message
+        .chars()
+        .flat_map(|c| {
+            let escaped: Vec<char> = if c.is_control() {
+                c.escape_default().collect()
+            } else {
+                vec![c]
+            };
+            escaped
+        })
+        .collect()
+}
+
 impl ConfigError {
     /// An error about the field `path` (e.g. `actuator[0].control.kp`) of `file`, at `location`.
     ///
@@ -48,7 +65,7 @@ impl ConfigError {
             file: file.into(),
             location,
             path: path.into(),
-            message: message.into(),
+            message: escape_controls(&message.into()),
             stopped_reading: false,
         }
     }

@@ -85,8 +85,10 @@ fn a_profile_file_s_own_errors_name_that_file_and_the_robot_file_names_the_key()
                 dir.join("drive.toml").display()
             ),
             format!(
-                "{robot}:{}:11: actuator[0].profile: the profile \"drive.toml\" has the errors above",
-                profile_line()
+                "{robot}:{}:11: actuator[0].profile: the profile \"drive.toml\" is not valid: \
+                 its errors are listed under {}",
+                profile_line(),
+                dir.join("drive.toml").display()
             ),
         ]
     );
@@ -105,7 +107,25 @@ fn a_header_past_the_parser_s_recursion_limit_is_an_error_at_the_file_s_start() 
         RobotConfig::parse(&deep, "r.toml").unwrap_err(),
     ] {
         let first = errors.errors().first().unwrap();
-        assert_eq!(first.location().map(|l| (l.line, l.column)), Some((1, 1)), "{first}");
+        assert_eq!(
+            first.location().map(|l| (l.line, l.column)),
+            Some((1, 1)),
+            "{first}"
+        );
         assert!(first.message().contains("TOML syntax"), "{first}");
     }
+}
+
+/// Found by `fuzz.rs`'s edited examples: a value echoed in a message keeps its control
+/// characters escaped, so a name holding a newline (or a terminal escape) cannot break the
+/// one-error-per-line form or drive the terminal showing it.
+#[test]
+fn echoed_values_have_their_control_characters_escaped() {
+    let text = ROBOT.replacen("name = \"em\"", "name = \"\\nem\\u001b[2J\"", 1);
+    assert_ne!(text, ROBOT);
+    let errors = RobotConfig::parse(&text, "r.toml").unwrap_err();
+    let shown = errors.to_string();
+    assert_eq!(shown.lines().count(), errors.errors().len(), "{shown}");
+    assert!(shown.contains(r#"got "\nem\u{1b}[2J""#), "{shown}");
+    assert!(!shown.contains('\u{1b}'));
 }
