@@ -24,6 +24,7 @@
 //! # … motor_position, controlword, command …
 //! [pdo.classic]
 //! tpdo1 = ["statusword", "spring_deflection", "motor_position"]
+//! tpdo2 = ["motor_velocity"]  # TPDO2–4: signals one frame cannot carry
 //! rpdo1 = ["controlword", "command"]
 //! [[setup]]
 //! object = 0x6076
@@ -121,13 +122,25 @@ pub struct SignalBinding {
     pub scale: f64,
 }
 
-/// The TPDO1 and RPDO1 maps of one bus format.
+/// TPDOs a profile may use (CiA 301's four default ones).
+pub const MAX_TPDOS: usize = 4;
+
+/// The PDO maps of one bus format.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PdoPair {
-    /// Drive → sead.
-    pub tpdo: PdoMap,
-    /// sead → drive.
+pub struct PdoMaps {
+    /// Drive → sead: TPDO1 (always), TPDO2–4 when one frame cannot carry every signal.
+    pub tpdos: [Option<PdoMap>; MAX_TPDOS],
+    /// sead → drive: RPDO1 (controlword and command fit one frame on every bus).
     pub rpdo: PdoMap,
+}
+
+impl PdoMaps {
+    /// The TPDOs used, with their number (1–4).
+    pub fn tpdos(&self) -> impl Iterator<Item = (u8, &PdoMap)> {
+        (1u8..)
+            .zip(&self.tpdos)
+            .filter_map(|(n, m)| m.as_ref().map(|m| (n, m)))
+    }
 }
 
 /// One SDO download of the drive's set-up.
@@ -157,9 +170,9 @@ pub struct Profile {
     /// Which object carries each signal.
     pub bindings: Vec<SignalBinding>,
     /// The maps on a classic bus, if the drive speaks classic CAN.
-    pub classic: Option<PdoPair>,
+    pub classic: Option<PdoMaps>,
     /// The maps on a CAN FD bus, if the drive speaks CAN FD.
-    pub fd: Option<PdoPair>,
+    pub fd: Option<PdoMaps>,
     /// The SDO downloads of its set-up, in order.
     pub setup: Vec<SetupWrite>,
     /// The timing objects sead writes from the robot's rate (`[profile] timing`).
@@ -267,7 +280,7 @@ impl Profile {
     }
 
     /// Its maps for a bus of `format`, if it speaks that format.
-    pub fn maps(&self, format: PdoFormat) -> Option<PdoPair> {
+    pub fn maps(&self, format: PdoFormat) -> Option<PdoMaps> {
         match format {
             PdoFormat::Classic => self.classic,
             PdoFormat::Fd => self.fd,
@@ -306,7 +319,7 @@ struct RawProfile {
 /// One `[pdo.<format>]` table: the signal names of its TPDO1 and RPDO1.
 struct RawMaps {
     format: PdoFormat,
-    tpdo: Option<Vec<String>>,
+    tpdos: [Option<Vec<String>>; MAX_TPDOS],
     rpdo: Option<Vec<String>>,
 }
 
@@ -387,9 +400,13 @@ fn read<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawProfile {
     if let Some(mut s) = r.section(root, "pdo") {
         for (format, key) in [(PdoFormat::Classic, "classic"), (PdoFormat::Fd, "fd")] {
             if let Some(mut m) = r.section(&mut s, key) {
-                let tpdo = r.strings(&mut m, "tpdo1");
+                let tpdos = ["tpdo1", "tpdo2", "tpdo3", "tpdo4"].map(|k| r.strings(&mut m, k));
                 let rpdo = r.strings(&mut m, "rpdo1");
-                raw.maps.push(RawMaps { format, tpdo, rpdo });
+                raw.maps.push(RawMaps {
+                    format,
+                    tpdos,
+                    rpdo,
+                });
                 r.finish_child(m, &mut s);
             }
         }
@@ -676,20 +693,67 @@ fn validate(raw: RawProfile, map: &SourceMap, errors: &mut Vec<ConfigError>) -> 
 
     let mut classic = None;
     let mut fd = None;
-    for RawMaps { format, tpdo, rpdo } in &raw.maps {
+    for RawMaps {
+        format,
+        tpdos,
+        rpdo,
+    } in &raw.maps
+    {
         let key = match format {
             PdoFormat::Classic => "classic",
             PdoFormat::Fd => "fd",
         };
-        let t = pdo(
-            map,
-            errors,
-            &bindings,
-            *format,
-            &format!("pdo.{key}.tpdo1"),
-            tpdo.as_deref(),
-            Direction::FromDrive,
-        );
+        let mut t = [None; MAX_TPDOS];
+        let mut ok = true;
+        for (n, names) in tpdos.iter().enumerate() {
+            let path = format!("pdo.{key}.tpdo{}", n + 1);
+            if n > 0 && names.is_none() {
+                continue;
+            }
+            t[n] = pdo(
+                map,
+                errors,
+                &bindings,
+                *format,
+                &path,
+                names.as_deref(),
+                Direction::FromDrive,
+            );
+            ok &= t[n].is_some();
+        }
+        // Every signal the loop needs from the drive in some TPDO, none in two.
+        let carried: Vec<(usize, &String)> = tpdos
+            .iter()
+            .enumerate()
+            .flat_map(|(n, names)| names.iter().flatten().map(move |s| (n, s)))
+            .collect();
+        for s in Signal::ALL {
+            if s.required()
+                && s.direction() == Direction::FromDrive
+                && !carried.iter().any(|(_, n)| *n == s.name())
+            {
+                errors.push(map.error(
+                    &format!("pdo.{key}.tpdo1"),
+                    format!(
+                        "no TPDO carries {} (the loop needs it every cycle)",
+                        s.name()
+                    ),
+                ));
+                ok = false;
+            }
+        }
+        for (k, (n, name)) in carried.iter().enumerate() {
+            if let Some((m, _)) = carried[..k].iter().find(|(_, other)| other == name) {
+                errors.push(map.error(
+                    &format!("pdo.{key}.tpdo{}", n + 1),
+                    format!(
+                        "{name} is carried by tpdo{} already: one TPDO per signal",
+                        m + 1
+                    ),
+                ));
+                ok = false;
+            }
+        }
         let r = pdo(
             map,
             errors,
@@ -699,11 +763,11 @@ fn validate(raw: RawProfile, map: &SourceMap, errors: &mut Vec<ConfigError>) -> 
             rpdo.as_deref(),
             Direction::ToDrive,
         );
-        if let (Some(tpdo), Some(rpdo)) = (t, r) {
-            let pair = Some(PdoPair { tpdo, rpdo });
+        if let (true, Some(rpdo)) = (ok, r) {
+            let maps = Some(PdoMaps { tpdos: t, rpdo });
             match format {
-                PdoFormat::Classic => classic = pair,
-                PdoFormat::Fd => fd = pair,
+                PdoFormat::Classic => classic = maps,
+                PdoFormat::Fd => fd = maps,
             }
         }
     }
@@ -772,11 +836,11 @@ fn check_against_eds(
         .iter()
         .flatten()
         .flat_map(|m| {
-            m.tpdo
-                .entries()
-                .iter()
+            m.tpdos()
+                .flat_map(|(_, t)| t.entries())
                 .chain(m.rpdo.entries())
                 .map(|e| e.object)
+                .collect::<Vec<_>>()
         })
         .collect();
     for b in &p.bindings {
@@ -935,7 +999,11 @@ fn pdo(
         offset += b.width.bytes();
     }
     for s in Signal::ALL {
-        if s.required() && s.direction() == direction && !names.iter().any(|n| n == s.name()) {
+        if direction == Direction::ToDrive
+            && s.required()
+            && s.direction() == direction
+            && !names.iter().any(|n| n == s.name())
+        {
             errors.push(map.error(
                 path,
                 format!("must carry {} (the loop needs it every cycle)", s.name()),
@@ -1005,7 +1073,11 @@ mod tests {
             assert_eq!(p.mode, drive.mode().raw());
             for format in [PdoFormat::Classic, PdoFormat::Fd] {
                 let maps = p.maps(format).expect("both formats");
-                assert_eq!(maps.tpdo, drive.tpdo(format), "{kind:?} {format:?} tpdo");
+                assert_eq!(
+                    maps.tpdos,
+                    [Some(drive.tpdo(format)), None, None, None],
+                    "{kind:?} {format:?} tpdo"
+                );
                 assert_eq!(maps.rpdo, drive.rpdo(format), "{kind:?} {format:?} rpdo");
             }
             let signals = p.signal_map();

@@ -582,13 +582,14 @@ fn drive_profile(
     kind: ActuatorKind,
 ) -> Option<Profile> {
     let name = written.unwrap_or(Profile::reference_name(kind));
-    let loaded = if name.ends_with(".toml") || name.contains('/') {
+    let (loaded, file) = if name.ends_with(".toml") || name.contains('/') {
         let base = std::path::Path::new(c.map.file())
             .parent()
             .unwrap_or(std::path::Path::new(""));
-        Profile::from_file(&base.join(name))
+        let path = base.join(name);
+        (Profile::from_file(&path), path.display().to_string())
     } else if let Some(shipped) = Profile::shipped(name) {
-        shipped
+        (shipped, format!("profiles/{name}.toml"))
     } else {
         let known: Vec<&str> = Profile::shipped_names().collect();
         c.error(
@@ -605,7 +606,10 @@ fn drive_profile(
         Ok(p) => p,
         Err(errors) => {
             c.errors.extend(errors);
-            c.error(path, format!("the profile \"{name}\" has the errors above"));
+            c.error(
+                path,
+                format!("the profile \"{name}\" is not valid: its errors are listed under {file}"),
+            );
             return None;
         }
     };

@@ -106,22 +106,46 @@ pub struct CycleLoad {
     pub frames: usize,
 }
 
-/// The load of a cycle with the given (TPDO length, RPDO length) per node, in the cycles that
-/// also carry sead's heartbeat (one classic frame of one byte, sent after the RPDOs).
-pub fn cycle_load(timing: &BusTiming, pdo_lengths: &[(usize, usize)]) -> CycleLoad {
+/// The PDO payload lengths of one drive's cycle: its TPDOs (one, or up to four when one frame
+/// cannot carry every signal) and its RPDO.
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub struct DrivePdos {
+    /// Each TPDO's payload length, bytes.
+    pub tpdos: Vec<usize>,
+    /// The RPDO's payload length, bytes.
+    pub rpdo: usize,
+}
+
+impl DrivePdos {
+    /// One TPDO of `tpdo` bytes and an RPDO of `rpdo` bytes.
+    pub fn single(tpdo: usize, rpdo: usize) -> Self {
+        Self {
+            tpdos: vec![tpdo],
+            rpdo,
+        }
+    }
+}
+
+/// The load of a cycle with the given drives' PDOs, in the cycles that also carry sead's
+/// heartbeat (one classic frame of one byte, sent after the RPDOs).
+pub fn cycle_load(timing: &BusTiming, drives: &[DrivePdos]) -> CycleLoad {
     let sync = timing.sync_time();
     let mut tpdos = BusTime::ZERO;
     let mut rpdos = BusTime::ZERO;
-    for &(t, r) in pdo_lengths {
-        tpdos = tpdos.plus(timing.pdo_time(t));
-        rpdos = rpdos.plus(timing.pdo_time(r));
+    let mut frames = 2;
+    for d in drives {
+        for &t in &d.tpdos {
+            tpdos = tpdos.plus(timing.pdo_time(t));
+        }
+        rpdos = rpdos.plus(timing.pdo_time(d.rpdo));
+        frames += d.tpdos.len() + 1;
     }
     let window = sync.plus(tpdos);
     let heartbeat = classic_frame_time(1, timing.bitrate);
     CycleLoad {
         window,
         cycle: window.plus(rpdos).plus(heartbeat),
-        frames: 2 + 2 * pdo_lengths.len(),
+        frames,
     }
 }
 
@@ -139,8 +163,8 @@ pub fn classic_frames_per_second(bitrate: u32) -> f64 {
 mod tests {
     use super::*;
 
-    fn uniform(n: usize, lengths: (usize, usize)) -> Vec<(usize, usize)> {
-        std::iter::repeat_n(lengths, n).collect()
+    fn uniform(n: usize, (tpdo, rpdo): (usize, usize)) -> Vec<DrivePdos> {
+        std::iter::repeat_n(DrivePdos::single(tpdo, rpdo), n).collect()
     }
 
     fn us(s: f64) -> f64 {

@@ -27,7 +27,7 @@
 //!   loop the lowest rate that is).
 
 use sea_bus::BusMode;
-use sea_config::profile::{PdoMapping, Profile, SetupWrite, TimingObject};
+use sea_config::profile::{MAX_TPDOS, PdoMapping, Profile, SetupWrite, TimingObject};
 use sea_config::{self as config, ConfigError, ConfigErrors, Pacing, RobotConfig};
 use sea_control::{
     AntiWindup, Calibration, CurvePoint, DerivativeSource, Dither, ForceEstimator, ForceLaw,
@@ -88,8 +88,8 @@ pub struct ActuatorPlan {
     pub frame_kind: FrameKind,
     /// Which of the drive's objects carries each signal (from its profile).
     pub signals: SignalMap,
-    /// TPDO1 map (drive → daemon).
-    pub tpdo: PdoMap,
+    /// TPDO1–4 maps (drive → daemon; TPDO1 always).
+    pub tpdos: [Option<PdoMap>; MAX_TPDOS],
     /// RPDO1 map (daemon → drive).
     pub rpdo: PdoMap,
     /// Deflection → force.
@@ -319,10 +319,15 @@ impl RtPlan {
                 },
             );
             let node = u32::from(a.node.get());
-            s += &format!(
-                "    TPDO1 {}\n",
-                map_text(&a.tpdo, 0x180 + node, &a.signals)
-            );
+            for (n, t) in (0u32..).zip(&a.tpdos) {
+                if let Some(t) = t {
+                    s += &format!(
+                        "    TPDO{} {}\n",
+                        n + 1,
+                        map_text(t, 0x180 + 0x100 * n + node, &a.signals)
+                    );
+                }
+            }
             s += &format!(
                 "    RPDO1 {}\n",
                 map_text(&a.rpdo, 0x200 + node, &a.signals)
@@ -379,7 +384,7 @@ fn bus_plan(bus: &config::Bus, actuators: Vec<usize>, config: &RobotConfig) -> B
         data_bitrate: bus.fd.map(|fd| fd.data_bitrate),
     };
     let format = pdo_format(bus);
-    let lengths: Vec<(usize, usize)> = actuators
+    let lengths: Vec<budget::DrivePdos> = actuators
         .iter()
         .filter_map(|&i| config.actuators().get(i))
         .map(|a| map_lengths(&a.profile, format))
@@ -436,7 +441,7 @@ fn check_budget(
         .filter_map(|&i| config.actuators().get(i))
         .map(|a| &a.profile)
         .collect();
-    let lengths = |format: PdoFormat, count: usize| -> Vec<(usize, usize)> {
+    let lengths = |format: PdoFormat, count: usize| -> Vec<budget::DrivePdos> {
         profiles
             .iter()
             .take(count)
@@ -618,12 +623,15 @@ fn timing_writes(
     Ok(out)
 }
 
-/// The TPDO1 and RPDO1 payload lengths of a drive of `profile` on a bus of `format` (zero if
-/// it has no maps for that format: its actuator is refused with its own error).
-fn map_lengths(profile: &Profile, format: PdoFormat) -> (usize, usize) {
+/// The PDO payload lengths of a drive of `profile` on a bus of `format` (none if it has no
+/// maps for that format: its actuator is refused with its own error).
+fn map_lengths(profile: &Profile, format: PdoFormat) -> budget::DrivePdos {
     profile
         .maps(format)
-        .map_or((0, 0), |m| (m.tpdo.len(), m.rpdo.len()))
+        .map_or_else(budget::DrivePdos::default, |m| budget::DrivePdos {
+            tpdos: m.tpdos().map(|(_, t)| t.len()).collect(),
+            rpdo: m.rpdo.len(),
+        })
 }
 
 /// The protocol's drive kind of a config kind.
@@ -633,6 +641,11 @@ pub fn sea_kind(kind: config::ActuatorKind) -> DriveKind {
         config::ActuatorKind::VelocitySource => DriveKind::VelocitySource,
         config::ActuatorKind::Hydraulic => DriveKind::HydraulicValve,
     }
+}
+
+/// The SI range `object` can carry in whichever of `maps` carries it.
+fn map_range_of(maps: &[Option<PdoMap>], object: ObjectAddr) -> Option<(f64, f64)> {
+    maps.iter().flatten().find_map(|m| map_range(m, object))
 }
 
 /// The SI range an object of `map` can carry, if mapped.
@@ -678,7 +691,7 @@ fn actuator_plan(
             ),
         )]);
     };
-    let (tpdo, rpdo) = (maps.tpdo, maps.rpdo);
+    let (tpdos, rpdo) = (maps.tpdos, maps.rpdo);
     let signals = a.profile.signal_map();
     let object = |s: Signal| signals.object(s).unwrap_or(ObjectAddr::new(0, 0));
     let frame_kind = match bus.fd {
@@ -708,7 +721,7 @@ fn actuator_plan(
             ));
         }
     }
-    let deflection_range = map_range(&tpdo, object(Signal::SpringDeflection));
+    let deflection_range = map_range_of(&tpdos, object(Signal::SpringDeflection));
     if let Some((lo, hi)) = deflection_range {
         let max = hi.min(-lo);
         if a.limits.deflection > max {
@@ -881,7 +894,7 @@ fn actuator_plan(
     });
 
     // Supervisor.
-    let position_range = map_range(&tpdo, object(Signal::MotorPosition)).unwrap_or((-1.0, 1.0));
+    let position_range = map_range_of(&tpdos, object(Signal::MotorPosition)).unwrap_or((-1.0, 1.0));
     let motor_position = match a.limits.position {
         Some(w) => Interval::new("motor_position", w.min, w.max),
         None => Interval::new("motor_position", position_range.0, position_range.1),
@@ -1026,7 +1039,7 @@ fn actuator_plan(
         format,
         frame_kind,
         signals,
-        tpdo,
+        tpdos,
         rpdo,
         estimator: ForceEstimator::new(calibration, spring, filter),
         law,
@@ -1090,7 +1103,7 @@ mod tests {
         let em = &plan.actuators[0];
         assert_eq!(em.kind, DriveKind::EmTorque);
         assert_eq!(em.format, PdoFormat::Classic);
-        assert_eq!(em.tpdo.len(), 8);
+        assert_eq!(em.tpdos[0].map(|t| t.len()), Some(8));
         // Default heartbeat timeout 0.1 s → producer 33 ms.
         assert_eq!(em.heartbeat_producer_ms, 33);
         assert!(em.feedforward);
@@ -1098,7 +1111,7 @@ mod tests {
         let hydro = &plan.actuators[1];
         assert_eq!(hydro.format, PdoFormat::Fd);
         assert_eq!(hydro.frame_kind, FrameKind::Fd { brs: true });
-        assert_eq!(hydro.tpdo.len(), 24);
+        assert_eq!(hydro.tpdos[0].map(|t| t.len()), Some(24));
         assert_eq!(plan.buses[1].mode, BusMode::Fd);
         assert_eq!(plan.description().actuators[1].name.as_str(), Ok("hydro"));
         let summary = plan.summary();

@@ -244,3 +244,59 @@ fn fixed_maps_are_read_back_and_a_drive_whose_maps_differ_is_refused() {
     );
     assert!(h.faults(0).contains(FaultFlags::BRING_UP_FAILED));
 }
+
+/// More signals than one classic frame carries: the profile splits them over TPDO1 and
+/// TPDO2; sead maps both over SDO, waits for both every cycle and assembles the feedback
+/// from the two (read here from TPDO2's bytes by hand), and the loop runs.
+#[test]
+fn signals_one_frame_cannot_carry_travel_in_tpdo2() {
+    let split = EM_PROFILE.replacen(
+        "rpdo1 = [\"controlword\", \"command\"]",
+        "tpdo2 = [\"motor_velocity\", \"load_position\"]\nrpdo1 = [\"controlword\", \"command\"]",
+        1,
+    );
+    assert_ne!(split, EM_PROFILE);
+    let mut h = Harness::new(robot_with_em_profile("tpdo2", &split));
+    h.bring_up();
+    let written = downloads(&h.frames_since(0, 0));
+    let tpdo2: Vec<(u16, u8, u32)> = written
+        .iter()
+        .copied()
+        .filter(|&(i, _, _)| i == 0x1801 || i == 0x1A01)
+        .collect();
+    assert_eq!(
+        tpdo2,
+        [
+            (0x1801, 1, 0x8000_0281),
+            (0x1A01, 0, 0),
+            (0x1A01, 1, 0x606C_0020),
+            (0x1A01, 2, 0x2001_0020),
+            (0x1A01, 0, 2),
+            (0x1801, 2, 1),
+            (0x1801, 1, 0x281),
+        ]
+    );
+    h.enable(0);
+    let from = h.cycles;
+    for _ in 0..300 {
+        h.send_setpoints(CLIENT, &[(0, ActuatorSetpoint::force(100.0))]);
+        h.cycle();
+    }
+    let frames = h.frames_since(0, from);
+    let count = |id: u32| frames.iter().filter(|f| f.id().raw() == id).count();
+    assert_eq!(count(0x181), 300, "TPDO1 every cycle");
+    assert_eq!(count(0x281), 300, "TPDO2 every cycle");
+    // Telemetry's motor velocity is TPDO2's first four bytes × 1 µm/s.
+    let last = frames.iter().rfind(|f| f.id().raw() == 0x281).unwrap();
+    let d = last.data();
+    let velocity = f64::from(i32::from_le_bytes([d[0], d[1], d[2], d[3]])) * 1e-6;
+    let t = h.tele(0);
+    assert_eq!(t.motor_velocity, velocity);
+    assert!(
+        (t.measured_force - 100.0).abs() < 5.0,
+        "{} N",
+        t.measured_force
+    );
+    assert_eq!(t.missed_frames, 0, "no cycle without both TPDOs");
+    assert!(h.faults(0).is_empty(), "{:?}", h.faults(0));
+}

@@ -40,8 +40,9 @@ fuzz_target!(|data: &[u8]| {
                     assert!(p.binding(s).is_some(), "{s:?} unbound");
                 }
             }
-            for pair in [p.classic, p.fd].into_iter().flatten() {
-                for map in [pair.tpdo, pair.rpdo] {
+            for maps in [p.classic, p.fd].into_iter().flatten() {
+                assert!(maps.tpdos[0].is_some(), "TPDO1 always");
+                for map in maps.tpdos().map(|(_, m)| *m).chain([maps.rpdo]) {
                     assert!(map.entries().iter().all(|e| e.end() <= map.len()));
                 }
             }

@@ -391,6 +391,73 @@ pub enum CyclicEncodeError {
     UnknownObject(ObjectAddr),
 }
 
+/// One cycle's feedback gathered from the TPDOs that carry it (one, or up to four when one
+/// frame cannot carry every signal): each payload adds its signals, then
+/// [`feedback`](Self::feedback) needs statusword, deflection and motor position among them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FeedbackParts {
+    /// Per signal ([`Signal::ALL`]'s order): SI value, or the raw integer of a word.
+    values: [Option<f64>; Signal::ALL.len()],
+}
+
+impl FeedbackParts {
+    /// Adds the signals of a TPDO payload decoded through `map` (an entry whose object is no
+    /// signal of `signals` is skipped); nothing is added if the payload does not fit.
+    pub fn add(
+        &mut self,
+        map: &PdoMap,
+        signals: &SignalMap,
+        data: &[u8],
+    ) -> Result<(), CyclicDecodeError> {
+        let v = map.decode(data).map_err(CyclicDecodeError::Pdo)?;
+        for e in map.entries() {
+            let Some(s) = signals.signal_of(e.object) else {
+                continue;
+            };
+            let value = if s.is_word() {
+                v.raw_of(map, e.object).map(|r| r as f64)
+            } else {
+                v.si_of(map, e.object)
+            };
+            if let Some(slot) = Signal::ALL
+                .iter()
+                .position(|&t| t == s)
+                .and_then(|k| self.values.get_mut(k))
+            {
+                *slot = value;
+            }
+        }
+        Ok(())
+    }
+
+    fn get(&self, s: Signal) -> Option<f64> {
+        Signal::ALL
+            .iter()
+            .position(|&t| t == s)
+            .and_then(|k| self.values.get(k).copied().flatten())
+    }
+
+    /// The feedback, if the parts carry the signals the loop needs (else the object of the
+    /// first missing one, as `signals` names it).
+    pub fn feedback(&self, signals: &SignalMap) -> Result<Feedback, CyclicDecodeError> {
+        let need = |s: Signal| {
+            self.get(s).ok_or(CyclicDecodeError::MissingObject(
+                signals.object(s).unwrap_or(ObjectAddr::new(0, 0)),
+            ))
+        };
+        Ok(Feedback {
+            statusword: Statusword::new(need(Signal::Statusword)? as u16),
+            spring_deflection: need(Signal::SpringDeflection)?,
+            motor_position: need(Signal::MotorPosition)?,
+            motor_velocity: self.get(Signal::MotorVelocity),
+            load_position: self.get(Signal::LoadPosition),
+            load_velocity: self.get(Signal::LoadVelocity),
+            effort: self.get(Signal::Effort),
+            error_code: self.get(Signal::ErrorCode).map(|c| c as u16),
+        })
+    }
+}
+
 impl Feedback {
     /// Decodes a TPDO payload through `map`, finding each signal by the object `signals`
     /// says carries it (so any map that carries at least statusword, deflection and motor
@@ -400,23 +467,9 @@ impl Feedback {
         signals: &SignalMap,
         data: &[u8],
     ) -> Result<Self, CyclicDecodeError> {
-        let v = map.decode(data).map_err(CyclicDecodeError::Pdo)?;
-        let object = |s: Signal| signals.object(s).unwrap_or(ObjectAddr::new(0, 0));
-        let si = |s: Signal| v.si_of(map, object(s));
-        let need = |s: Signal| si(s).ok_or(CyclicDecodeError::MissingObject(object(s)));
-        let status = v
-            .raw_of(map, object(Signal::Statusword))
-            .ok_or(CyclicDecodeError::MissingObject(object(Signal::Statusword)))?;
-        Ok(Self {
-            statusword: Statusword::new(status as u16),
-            spring_deflection: need(Signal::SpringDeflection)?,
-            motor_position: need(Signal::MotorPosition)?,
-            motor_velocity: si(Signal::MotorVelocity),
-            load_position: si(Signal::LoadPosition),
-            load_velocity: si(Signal::LoadVelocity),
-            effort: si(Signal::Effort),
-            error_code: v.raw_of(map, object(Signal::ErrorCode)).map(|c| c as u16),
-        })
+        let mut parts = FeedbackParts::default();
+        parts.add(map, signals, data)?;
+        parts.feedback(signals)
     }
 
     /// This feedback's value of `signal` (the drive side); `None` for a command signal.
@@ -593,7 +646,9 @@ use DataType::{
 /// The object dictionary of the reference node (all kinds; objects a kind does not use,
 /// such as 0x2100 on an EM drive, answer SDO abort 0x0602_0000 on the other kinds — see
 /// [`has_object`]). PDO mapping objects 0x1600/0x1A00 hold the default maps of the bus
-/// format ([`DriveKind::rpdo`], [`DriveKind::tpdo`]); RPDO/TPDO 2–4 are not implemented.
+/// format ([`DriveKind::rpdo`], [`DriveKind::tpdo`]); TPDO2 (0x1801/0x1A01) is there,
+/// invalid and empty until a master maps it (for signals one frame cannot carry); RPDO2–4
+/// and TPDO3–4 are not implemented.
 pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
     obj(
         0x1000,
@@ -857,6 +912,114 @@ pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
         Rw,
         false,
         Value::PerKind,
+    ),
+    obj(
+        0x1801,
+        0,
+        "TPDO2 comm: highest subindex",
+        U8,
+        Const,
+        false,
+        Value::Fixed(2),
+    ),
+    obj(
+        0x1801,
+        1,
+        "TPDO2 COB-ID (invalid until configured)",
+        U32,
+        Rw,
+        false,
+        Value::NodeIdPlus(0x8000_0280),
+    ),
+    obj(
+        0x1801,
+        2,
+        "TPDO2 transmission type",
+        U8,
+        Rw,
+        false,
+        Value::Fixed(1),
+    ),
+    obj(
+        0x1A01,
+        0,
+        "TPDO2 mapping: number of entries",
+        U8,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        1,
+        "TPDO2 mapping entry 1",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        2,
+        "TPDO2 mapping entry 2",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        3,
+        "TPDO2 mapping entry 3",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        4,
+        "TPDO2 mapping entry 4",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        5,
+        "TPDO2 mapping entry 5",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        6,
+        "TPDO2 mapping entry 6",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        7,
+        "TPDO2 mapping entry 7",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        8,
+        "TPDO2 mapping entry 8",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
     ),
     obj(
         0x2000,

@@ -221,7 +221,8 @@ pub struct Node {
     target: f64,
     applied: f64,
     limit_active: bool,
-    tpdo_map: Option<PdoMap>,
+    /// TPDO1 and TPDO2 (0x1A00, 0x1A01).
+    tpdo_maps: [Option<PdoMap>; 2],
     rpdo_map: Option<PdoMap>,
     syncs: u64,
     sim: Option<Simulator>,
@@ -297,7 +298,7 @@ impl Node {
             target: 0.0,
             applied: 0.0,
             limit_active: false,
-            tpdo_map: Some(s.kind.tpdo(s.format)),
+            tpdo_maps: [Some(s.kind.tpdo(s.format)), None],
             rpdo_map: Some(s.kind.rpdo(s.format)),
             syncs: 0,
             sim: s.sim,
@@ -791,15 +792,24 @@ impl Node {
     }
 
     fn send_tpdo(&mut self, now: f64, out: &mut Vec<Frame>) {
-        let Some(map) = self.tpdo_map else {
+        for (n, number) in [PdoNumber::One, PdoNumber::Two].into_iter().enumerate() {
+            self.send_one_tpdo(n, number, now, out);
+        }
+    }
+
+    /// TPDO `number` (slot `n` of the maps, communication object 0x1800 + n), if valid and due
+    /// this SYNC.
+    fn send_one_tpdo(&mut self, n: usize, number: PdoNumber, now: f64, out: &mut Vec<Frame>) {
+        let Some(map) = self.tpdo_maps.get(n).copied().flatten() else {
             return;
         };
+        let comm = 0x1800 + n as u16;
         let every = self
             .stored
-            .get(ObjectAddr::new(0x1800, 2))
+            .get(ObjectAddr::new(comm, 2))
             .unwrap_or(1)
             .max(1) as u64;
-        if self.stored.get(ObjectAddr::new(0x1800, 1)).unwrap_or(0) & (1 << 31) != 0
+        if self.stored.get(ObjectAddr::new(comm, 1)).unwrap_or(0) & (1 << 31) != 0
             || !(self.syncs - 1).is_multiple_of(every)
         {
             return;
@@ -816,7 +826,7 @@ impl Node {
         }
         let brs = true;
         let Ok(pdo) = map.encode_pdo(
-            PdoChannel::tpdo(PdoNumber::One),
+            PdoChannel::tpdo(number),
             self.id,
             brs,
             &values[..map.entries().len()],
@@ -1126,7 +1136,7 @@ impl Node {
         }
         let value = od::value_of(info.data_type, data)?;
         match addr.index {
-            0x1600 | 0x1A00 => return self.write_mapping(addr, value),
+            0x1600 | 0x1A00 | 0x1A01 => return self.write_mapping(addr, value),
             _ => self.check_value(addr, value)?,
         }
         match addr {
@@ -1212,17 +1222,22 @@ impl Node {
                 }
             }
             od::INJECT_FAULT => range(1, i64::from(u16::MAX)),
-            _ if addr == ObjectAddr::new(0x1400, 1) || addr == ObjectAddr::new(0x1800, 1) => {
+            _ if addr == ObjectAddr::new(0x1400, 1)
+                || addr == ObjectAddr::new(0x1800, 1)
+                || addr == ObjectAddr::new(0x1801, 1) =>
+            {
                 // Only the valid bit (31) may change: the COB-ID is the predefined one.
                 let default = self.defaults.get(addr).unwrap_or(0);
-                if value & 0x7FFF_FFFF == default {
+                if value & 0x7FFF_FFFF == default & 0x7FFF_FFFF {
                     Ok(())
                 } else {
                     Err(SdoAbortCode::InvalidValue)
                 }
             }
             _ if addr == ObjectAddr::new(0x1400, 2) => range(0, 240),
-            _ if addr == ObjectAddr::new(0x1800, 2) => range(1, 240),
+            _ if addr == ObjectAddr::new(0x1800, 2) || addr == ObjectAddr::new(0x1801, 2) => {
+                range(1, 240)
+            }
             _ => Ok(()),
         }
     }
@@ -1251,10 +1266,13 @@ impl Node {
             } else {
                 Some(od::build_map(self.kind, self.format, &mappings, receive)?)
             };
-            if receive {
-                self.rpdo_map = map;
-            } else {
-                self.tpdo_map = map;
+            match addr.index {
+                0x1600 => self.rpdo_map = map,
+                index => {
+                    if let Some(slot) = self.tpdo_maps.get_mut(usize::from(index - 0x1A00)) {
+                        *slot = map;
+                    }
+                }
             }
             self.stored.set(count_addr, value);
             return Ok(());
@@ -1281,7 +1299,10 @@ impl Node {
             }
         };
         self.rpdo_map = build(&self.stored, 0x1600, true);
-        self.tpdo_map = build(&self.stored, 0x1A00, false);
+        self.tpdo_maps = [
+            build(&self.stored, 0x1A00, false),
+            build(&self.stored, 0x1A01, false),
+        ];
     }
 }
 

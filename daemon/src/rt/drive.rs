@@ -13,10 +13,10 @@
 //!    the timing objects it names from the robot's rate (0x1006 cycle period, 0x1007 sync
 //!    window, 0x60C2 interpolation period);
 //! 6. the PDO maps (issue 12, CiA 301 §7.4.8.1): for a profile whose maps sead configures,
-//!    per TPDO1 and RPDO1 the COB-ID invalidated (bit 31), the mapping count 0, each entry,
-//!    the count, transmission type 1 (every SYNC), the COB-ID valid again; for every profile
-//!    the count and each entry read back and compared, so a drive whose maps are not the
-//!    profile's never starts;
+//!    per TPDO (1–4, as the profile uses them) and RPDO1 the COB-ID invalidated (bit 31),
+//!    the mapping count 0, each entry, the count, transmission type 1 (every SYNC), the
+//!    COB-ID valid again; for every profile the count and each entry read back and compared,
+//!    so a drive whose maps are not the profile's never starts;
 //! 7. SDO download of the mode of operation 0x6060 (the profile's);
 //! 8. NMT start (0x000 `01 nn`), wait for the first TPDO;
 //! 9. CiA 402 to *switched on* through the RPDO's controlword (shutdown → switch on); the
@@ -33,7 +33,7 @@
 //! retried [`MAX_ATTEMPTS`] times before bring-up fails with a typed [`BringUpError`]. No
 //! allocation, no panics: everything here is `Copy` and fixed-size.
 
-use sea_config::profile::{MAX_PROFILE_WRITES, PdoMapping};
+use sea_config::profile::{MAX_PROFILE_WRITES, MAX_TPDOS, PdoMapping};
 use sea_protocol::cia402::{ControlCommand, Controlword, DriveState};
 use sea_protocol::cob::NodeId;
 use sea_protocol::message::Message;
@@ -58,10 +58,19 @@ const MAX_IDENTITY_STEPS: usize = 5;
 /// The requests of one PDO's configuration: COB-ID invalid, count 0, the entries, the count,
 /// the transmission type, COB-ID valid; then the count and the entries read back.
 const MAX_PDO_STEPS: usize = 5 + 2 * MAX_PDO_ENTRIES + 1;
+/// Timing objects' writes: 0x1006, 0x1007, 0x60C2:01 and :02.
+const MAX_TIMING_STEPS: usize = 4;
 /// The most SDO requests a bring-up makes: identity, the four of the drive's protection and
-/// heartbeat, the set-up writes, TPDO1 and RPDO1, the mode of operation.
-pub const MAX_SDO_STEPS: usize =
-    MAX_IDENTITY_STEPS + 4 + MAX_PROFILE_WRITES + 2 * MAX_PDO_STEPS + 1;
+/// heartbeat, the set-up and timing writes, TPDO1–4 and RPDO1, the mode of operation.
+pub const MAX_SDO_STEPS: usize = MAX_IDENTITY_STEPS
+    + 4
+    + MAX_PROFILE_WRITES
+    + MAX_TIMING_STEPS
+    + (MAX_TPDOS + 1) * MAX_PDO_STEPS
+    + 1;
+
+// Steps are counted in a u8 ([`Phase::Sdo`]).
+const _: () = assert!(MAX_SDO_STEPS <= u8::MAX as usize);
 
 /// A PDO's bit in its COB-ID: set, the PDO does not exist (CiA 301 §7.5.2.35).
 const COB_ID_INVALID: u32 = 1 << 31;
@@ -473,7 +482,12 @@ impl BringUp {
         }
         let configure = plan.profile.mapping == PdoMapping::Configure;
         let node = u32::from(plan.node.get());
-        plan_steps.pdo(&plan.tpdo, 0x1800, 0x1A00, 0x180 + node, configure);
+        for (n, tpdo) in (0u16..).zip(&plan.tpdos) {
+            if let Some(tpdo) = tpdo {
+                let cob_id = 0x180 + 0x100 * u32::from(n) + node;
+                plan_steps.pdo(tpdo, 0x1800 + n, 0x1A00 + n, cob_id, configure);
+            }
+        }
         plan_steps.pdo(&plan.rpdo, 0x1400, 0x1600, 0x200 + node, configure);
         plan_steps.push(SdoStep::Write {
             addr: rn::MODES_OF_OPERATION,

@@ -31,19 +31,20 @@ use std::time::{Duration, Instant};
 
 use sea_bus::{BusError, BusState, CanBus};
 use sea_config::Pacing;
+use sea_config::profile::MAX_TPDOS;
 use sea_control::{
     CycleInput, Directive, FaultKind, FaultSet, ForceEstimator, ForceLaw, GainSchedule, LawInput,
     LawKind, PGains, PdGains, PiGains, SensorReading, State, Supervisor, load_position,
 };
 use sea_protocol::cia402::{ControlCommand, Controlword, DriveState, Goal, next_step};
-use sea_protocol::cob::{NodeId, PdoChannel, PdoNumber};
+use sea_protocol::cob::{NodeId, PdoChannel, PdoDirection, PdoNumber};
 use sea_protocol::frame::FrameKind;
 use sea_protocol::heartbeat::NmtState;
 use sea_protocol::message::{Message, decode, encode};
 use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::pdo::Pdo;
 use sea_protocol::pdo_map::PdoMap;
-use sea_protocol::reference_node::{Command, Feedback};
+use sea_protocol::reference_node::{Command, Feedback, FeedbackParts};
 use sea_protocol::shm::MAX_ACTUATORS;
 use sea_protocol::shm::control::{ControlResult, Gains};
 use sea_protocol::shm::setpoint::{
@@ -252,7 +253,13 @@ struct ActuatorRt {
     /// A bring-up failure of this cycle, for the status the non-RT threads report.
     failed: Option<BringUpError>,
     frame_kind: FrameKind,
-    tpdo: PdoMap,
+    /// TPDO1–4 maps (TPDO1 always).
+    tpdos: [Option<PdoMap>; MAX_TPDOS],
+    /// Which TPDOs the drive sends each cycle (bit n − 1 for TPDOn).
+    tpdo_mask: u8,
+    /// This cycle's TPDOs so far: their signals, and which arrived.
+    parts: FeedbackParts,
+    tpdos_arrived: u8,
     rpdo: PdoMap,
     estimator: ForceEstimator,
     law: ForceLaw,
@@ -393,7 +400,13 @@ impl ActuatorRt {
             signals: plan.signals,
             failed: None,
             frame_kind: plan.frame_kind,
-            tpdo: plan.tpdo,
+            tpdos: plan.tpdos,
+            tpdo_mask: (0u8..)
+                .zip(&plan.tpdos)
+                .filter(|(_, t)| t.is_some())
+                .fold(0, |m, (n, _)| m | 1 << n),
+            parts: FeedbackParts::default(),
+            tpdos_arrived: 0,
             rpdo: plan.rpdo,
             estimator: plan.estimator,
             law: plan.law,
@@ -501,12 +514,22 @@ impl ActuatorRt {
     /// outstanding bring-up request (so lockstep bring-up advances with the drive, not with
     /// the wall clock; in realtime both wait within the sync window only).
     fn awaited(&self) -> usize {
-        usize::from(self.expects_tpdo()) + usize::from(self.bring_up.awaits_answer())
+        let tpdos = if self.expects_tpdo() {
+            self.tpdo_mask.count_ones() as usize
+        } else {
+            0
+        };
+        tpdos + usize::from(self.bring_up.awaits_answer())
     }
 
     /// Of [`awaited`](Self::awaited), how many have arrived.
     fn arrived(&self) -> usize {
-        usize::from(self.expects_tpdo() && self.feedback.is_some())
+        let tpdos = if self.expects_tpdo() {
+            (self.tpdos_arrived & self.tpdo_mask).count_ones() as usize
+        } else {
+            0
+        };
+        tpdos
             + usize::from(
                 self.bring_up.awaits_answer()
                     && (self.observed.booted || self.observed.sdo.is_some()),
@@ -529,8 +552,24 @@ impl ActuatorRt {
                 }
             }
             Message::SdoResponse { response, .. } => self.observed.sdo = Some(response),
-            Message::Pdo(ref pdo) if pdo.channel() == PdoChannel::tpdo(PdoNumber::One) => {
-                match Feedback::decode(&self.tpdo, &self.signals, pdo.payload().as_bytes()) {
+            Message::Pdo(ref pdo) if pdo.channel().direction == PdoDirection::Transmit => {
+                let n = pdo.channel().number.get() - 1;
+                let Some(map) = self.tpdos.get(usize::from(n)).copied().flatten() else {
+                    // A TPDO the profile does not use: not ours to judge.
+                    return;
+                };
+                let added = self
+                    .parts
+                    .add(&map, &self.signals, pdo.payload().as_bytes());
+                if added.is_err() {
+                    self.rejected_frames = self.rejected_frames.saturating_add(1);
+                    return;
+                }
+                self.tpdos_arrived |= 1 << n;
+                if self.tpdos_arrived & self.tpdo_mask != self.tpdo_mask {
+                    return;
+                }
+                match self.parts.feedback(&self.signals) {
                     Ok(fb) => {
                         self.feedback = Some(fb);
                         self.last_feedback = Some(fb);
@@ -541,7 +580,7 @@ impl ActuatorRt {
                     Err(_) => self.rejected_frames = self.rejected_frames.saturating_add(1),
                 }
             }
-            // Other PDOs of this node (RPDOs of another master, TPDO2–4) and requests.
+            // Other PDOs of this node (RPDOs of another master) and requests.
             _ => {}
         }
     }
@@ -549,6 +588,8 @@ impl ActuatorRt {
     fn clear_cycle_inputs(&mut self) {
         self.observed = Observed::default();
         self.feedback = None;
+        self.parts = FeedbackParts::default();
+        self.tpdos_arrived = 0;
         self.emcy = None;
     }
 
