@@ -228,6 +228,18 @@ impl Site {
     }
 }
 
+/// Files removed when it is dropped (what an attacker process planted outside the test's
+/// own directories).
+struct RemovedOnDrop(Vec<PathBuf>);
+
+impl Drop for RemovedOnDrop {
+    fn drop(&mut self) {
+        for p in &self.0 {
+            let _ = fs::remove_file(p);
+        }
+    }
+}
+
 impl Drop for Site {
     fn drop(&mut self) {
         let _ = fs::remove_dir_all(&self.dir);
@@ -578,6 +590,15 @@ fn finding_5_an_outsider_can_neither_read_write_create_nor_delete_and_cannot_blo
         "every attack was tried and refused: {lines:#?}"
     );
     let planted: Vec<&String> = lines.iter().filter(|l| l.starts_with("PLANTED")).collect();
+    // Removed when the test ends, passed or not: left behind, they would belong to whichever
+    // test account gets the outsider's uid next and read as that account's leak.
+    let _planted = RemovedOnDrop(
+        planted
+            .iter()
+            .filter_map(|l| l.strip_prefix("PLANTED "))
+            .map(PathBuf::from)
+            .collect(),
+    );
     assert!(
         planted.len() > 5,
         "the outsider pre-created the old /dev/shm names: {lines:#?}"
