@@ -33,6 +33,7 @@ pub mod pdo;
 pub mod pdo_map;
 pub mod reference_node;
 pub mod sdo;
+pub mod sdo_segmented;
 pub mod shm;
 pub mod sync;
 

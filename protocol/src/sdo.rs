@@ -2,8 +2,10 @@
 //! server → client on 0x580 + node. Byte 0 is the command specifier, bytes 1–2 the object
 //! index (LE), byte 3 the subindex, bytes 4–7 data (LE) or the abort code.
 //!
-//! Only expedited transfers (≤ 4 data bytes) are supported; a segmented or block transfer
-//! decodes to [`SdoError::Segmented`] or [`SdoError::UnsupportedCommand`].
+//! These decoders take expedited transfers (≤ 4 data bytes) only: a segmented initiate decodes
+//! to [`SdoError::Segmented`], a segment or block frame to [`SdoError::UnsupportedCommand`].
+//! Segmented transfers (values longer than 4 bytes: strings, 0x1008 device name) are
+//! [`crate::sdo_segmented`]'s frames and client and server state machines.
 
 /// An object dictionary address.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -311,7 +313,7 @@ const SCS_UPLOAD: u8 = 2;
 const SCS_DOWNLOAD: u8 = 3;
 const CS_ABORT_SPECIFIER: u8 = 4;
 
-fn split(data: &[u8]) -> Result<(u8, ObjectAddr, [u8; 4]), SdoError> {
+pub(crate) fn split(data: &[u8]) -> Result<(u8, ObjectAddr, [u8; 4]), SdoError> {
     let &[cmd, i0, i1, sub, d0, d1, d2, d3] = data else {
         return Err(SdoError::WrongLength { len: data.len() });
     };
@@ -322,7 +324,7 @@ fn split(data: &[u8]) -> Result<(u8, ObjectAddr, [u8; 4]), SdoError> {
     ))
 }
 
-fn frame(cmd: u8, addr: ObjectAddr, data: [u8; 4]) -> [u8; SDO_LEN] {
+pub(crate) fn frame(cmd: u8, addr: ObjectAddr, data: [u8; 4]) -> [u8; SDO_LEN] {
     let i = addr.index.to_le_bytes();
     [
         cmd,
@@ -338,7 +340,7 @@ fn frame(cmd: u8, addr: ObjectAddr, data: [u8; 4]) -> [u8; SDO_LEN] {
 
 /// Decodes expedited data from an initiate frame's command byte (bits 3–2 = n, bit 1 = e,
 /// bit 0 = s) and its data bytes. Bytes that carry no data must be zero.
-fn expedited_data(cmd: u8, data: [u8; 4]) -> Result<SdoData, SdoError> {
+pub(crate) fn expedited_data(cmd: u8, data: [u8; 4]) -> Result<SdoData, SdoError> {
     let expedited = cmd & 0x02 != 0;
     let size_indicated = cmd & 0x01 != 0;
     if !expedited {
@@ -360,14 +362,18 @@ fn expedited_data(cmd: u8, data: [u8; 4]) -> Result<SdoData, SdoError> {
     SdoData::new(used).ok_or(SdoError::ReservedBitsSet { command: cmd })
 }
 
-fn abort(cmd: u8, addr: ObjectAddr, data: [u8; 4]) -> Result<(ObjectAddr, SdoAbortCode), SdoError> {
+pub(crate) fn abort(
+    cmd: u8,
+    addr: ObjectAddr,
+    data: [u8; 4],
+) -> Result<(ObjectAddr, SdoAbortCode), SdoError> {
     if cmd != CS_ABORT {
         return Err(SdoError::ReservedBitsSet { command: cmd });
     }
     Ok((addr, SdoAbortCode::from_raw(u32::from_le_bytes(data))))
 }
 
-fn expedited_command(specifier: u8, data: &SdoData) -> u8 {
+pub(crate) fn expedited_command(specifier: u8, data: &SdoData) -> u8 {
     // n = number of bytes in 4..8 that do not contain data; e = 1; s = 1.
     let n = (4 - data.len() as u8) & 0x3;
     (specifier << 5) | (n << 2) | 0x03
