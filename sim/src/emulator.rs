@@ -17,9 +17,10 @@ use sea_model::plant::{LoadInput, Outputs};
 use sea_model::sim::{SimError, Simulator};
 use sea_protocol::cob::{Cob, NodeId, PdoChannel, PdoNumber};
 use sea_protocol::frame::{CanId, Frame};
-use sea_protocol::message::{DecodeError, Message, decode};
+use sea_protocol::message::{Message, decode};
 use sea_protocol::pdo_map::PdoFormat;
 use sea_protocol::reference_node::{self as rn, DriveKind};
+use sea_protocol::sdo_segmented;
 
 use crate::fault::{FaultKind, FaultSpec};
 use crate::from_config::{NodeModel, node_model};
@@ -159,7 +160,8 @@ pub struct Counters {
     /// Frames received.
     pub received: u64,
     /// Received frames that are not valid CANopen or not supported (ignored, as a drive
-    /// ignores them, except SDO requests the server does not take: answered with an abort).
+    /// ignores them, except SDO requests the server does not take: answered with an abort;
+    /// a segmented SDO frame is valid).
     pub undecodable: u64,
     /// Frames sent.
     pub sent: u64,
@@ -589,6 +591,19 @@ impl<B: CanBus> Emulator<B> {
     fn process(&mut self, frame: &Frame) {
         self.counters.received += 1;
         let clock = self.drive_time();
+        // An SDO request (0x600 + node, classic) goes as it is to the addressed node's SDO
+        // server, which speaks expedited and segmented transfers and aborts the rest.
+        if let Ok(Cob::SdoRx(id)) = Cob::from_id(frame.id())
+            && !frame.is_fd()
+        {
+            if sdo_segmented::Request::decode(frame.data()).is_err() {
+                self.counters.undecodable += 1;
+            }
+            if let Some(node) = self.nodes.iter_mut().find(|n| n.id() == id) {
+                node.sdo_request(frame.data(), clock, &mut self.out);
+            }
+            return;
+        }
         match decode(frame) {
             Ok(Message::Sync(_)) => self.sync(),
             Ok(message) => {
@@ -596,16 +611,7 @@ impl<B: CanBus> Emulator<B> {
                     node.handle(&message, clock, &mut self.out);
                 }
             }
-            Err(error) => {
-                self.counters.undecodable += 1;
-                // An SDO request (0x600 + node) the server does not take is aborted.
-                if let DecodeError::Sdo { node: id, error } = error
-                    && Cob::from_id(frame.id()) == Ok(Cob::SdoRx(id))
-                    && let Some(node) = self.nodes.iter_mut().find(|n| n.id() == id)
-                {
-                    node.refuse_sdo(frame.data(), error, clock, &mut self.out);
-                }
-            }
+            Err(_) => self.counters.undecodable += 1,
         }
     }
 

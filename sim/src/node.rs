@@ -37,7 +37,7 @@ use sea_model::sim::Simulator;
 use sea_protocol::cia402::{
     ControlCommand, Controlword, DriveState, OperationMode, Statusword, drive_transition,
 };
-use sea_protocol::cob::{NodeId, PdoChannel, PdoNumber};
+use sea_protocol::cob::{Cob, NodeId, PdoChannel, PdoNumber};
 use sea_protocol::emcy::{self, Emcy, ErrorClass, ErrorRegister};
 use sea_protocol::frame::Frame;
 use sea_protocol::heartbeat::NmtState;
@@ -46,7 +46,8 @@ use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier};
 use sea_protocol::pdo::Pdo;
 use sea_protocol::pdo_map::{MAX_PDO_ENTRIES, PdoFormat, PdoMap};
 use sea_protocol::reference_node::{self as rn, DriveKind};
-use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoError, SdoRequest, SdoResponse};
+use sea_protocol::sdo::{ObjectAddr, SdoAbortCode};
+use sea_protocol::sdo_segmented::{CAPACITY, ObjectAccess, Server};
 
 use crate::from_config::Sine;
 use crate::od::{self, Access, Overrides, Stored};
@@ -255,6 +256,8 @@ pub struct Node {
     /// The node was stalled at the last call: it resumes at the next one.
     was_stalled: bool,
     pub(crate) faults: ActiveFaults,
+    /// The SDO server (its transfer in progress, if any).
+    sdo_server: Server,
     held: VecDeque<(f64, Frame)>,
     counters: NodeCounters,
     now: f64,
@@ -321,6 +324,7 @@ impl Node {
             booting_until: None,
             was_stalled: false,
             faults: ActiveFaults::default(),
+            sdo_server: Server::new(),
             held: VecDeque::new(),
             counters: NodeCounters::default(),
             now: 0.0,
@@ -392,6 +396,8 @@ impl Node {
             self.state = drive_transition(self.state, self.controlword, self.controlword, false);
         }
         self.rebuild_maps();
+        // A transfer in progress does not survive a reset.
+        self.sdo_server = Server::new();
         self.master_heartbeat.disarm();
         self.rpdo_deadline.disarm();
         out.push(encode(&Message::Heartbeat {
@@ -664,17 +670,6 @@ impl Node {
         }
         match *message {
             Message::Nmt(cmd) => self.nmt_command(cmd, out),
-            Message::SdoRequest { node, request } if node == self.id => {
-                if matches!(self.nmt, NmtState::PreOperational | NmtState::Operational)
-                    && let Some(response) = self.sdo(request, out)
-                {
-                    self.counters.sdo_requests += 1;
-                    out.push(encode(&Message::SdoResponse {
-                        node: self.id,
-                        response,
-                    }));
-                }
-            }
             Message::Pdo(ref pdo)
                 if pdo.node() == self.id && pdo.channel() == PdoChannel::rpdo(PdoNumber::One) =>
             {
@@ -691,45 +686,30 @@ impl Node {
         }
     }
 
-    /// An SDO request to this node that the decoder refused, received at drive clock
-    /// `clock`: a segmented or block transfer, a segment without a transfer, an undefined or
-    /// malformed command. Answered with an abort, never with silence (CiA 301: the server
-    /// aborts what it cannot serve; the codes are those CANopenNode answers without
-    /// segmented and block transfer): a segmented download initiate the object's own abort
-    /// (unknown object or subindex, read-only) or else 0x0601_0000 (unsupported access: this
-    /// server transfers expedited only); anything else 0x0504_0001 (command specifier not
-    /// valid). Frames of the wrong length are not SDO requests, and an abort from the client
-    /// is never answered.
-    pub(crate) fn refuse_sdo(
-        &mut self,
-        data: &[u8],
-        error: SdoError,
-        clock: f64,
-        out: &mut Vec<Frame>,
-    ) {
+    /// An SDO request to this node (the payload of a classic frame on 0x600 + node), received
+    /// at drive clock `clock`, answered by the node's SDO server
+    /// ([`sea_protocol::sdo_segmented::Server`]: expedited and segmented transfers) in
+    /// pre-operational and operational. What it cannot serve is answered with an abort, never
+    /// with silence, as a real drive does: block transfer, a segment outside a transfer or an
+    /// undefined command 0x0504_0001, a toggle bit not alternated 0x0503_0000, segments that
+    /// do not add up to the size announced 0x0607_0010, and the object's own aborts (unknown
+    /// object or subindex, read-only, length). Frames of the wrong length are not SDO
+    /// requests, and an abort from the client is never answered.
+    pub(crate) fn sdo_request(&mut self, data: &[u8], clock: f64, out: &mut Vec<Frame>) {
         if !self.arrive(clock, out)
             || !matches!(self.nmt, NmtState::PreOperational | NmtState::Operational)
         {
             return;
         }
-        let addr = request_multiplexer(data);
-        let code = match error {
-            SdoError::WrongLength { .. } => return,
-            SdoError::ReservedBitsSet { command } if command >> 5 == 4 => return,
-            SdoError::Segmented { .. } => match od::lookup(self.kind, self.format, addr) {
-                Err(code) => code,
-                Ok(info) if info.access == Access::ReadOnly => SdoAbortCode::ReadOnly,
-                Ok(_) => SdoAbortCode::UnsupportedAccess,
-            },
-            SdoError::UnsupportedCommand { .. } | SdoError::ReservedBitsSet { .. } => {
-                SdoAbortCode::InvalidCommand
-            }
-        };
-        self.counters.sdo_requests += 1;
-        out.push(encode(&Message::SdoResponse {
-            node: self.id,
-            response: SdoResponse::Abort { addr, code },
-        }));
+        let mut server = std::mem::take(&mut self.sdo_server);
+        let response = server.on_request(data, &mut Dictionary { node: self, out });
+        self.sdo_server = server;
+        if let Some(response) = response
+            && let Ok(frame) = Frame::classic(Cob::SdoTx(self.id).id(), &response)
+        {
+            self.counters.sdo_requests += 1;
+            out.push(frame);
+        }
     }
 
     fn rpdo(&mut self, pdo: &Pdo, out: &mut Vec<Frame>) {
@@ -1086,21 +1066,6 @@ impl Node {
 
     // ----- SDO server ----------------------------------------------------------------------
 
-    /// The answer to an SDO request (`None` for a client's abort, which is not answered).
-    fn sdo(&mut self, request: SdoRequest, out: &mut Vec<Frame>) -> Option<SdoResponse> {
-        let addr = request.addr();
-        let result = match request {
-            SdoRequest::Upload { addr } => self
-                .upload(addr)
-                .map(|data| SdoResponse::Upload { addr, data }),
-            SdoRequest::Download { addr, data } => self
-                .download(addr, &data, out)
-                .map(|()| SdoResponse::Download { addr }),
-            SdoRequest::Abort { .. } => return None,
-        };
-        Some(result.unwrap_or_else(|code| SdoResponse::Abort { addr, code }))
-    }
-
     fn upload(&self, addr: ObjectAddr) -> Result<sea_protocol::sdo::SdoData, SdoAbortCode> {
         let info = od::lookup(self.kind, self.format, addr)?;
         if info.access == Access::WriteOnly {
@@ -1117,7 +1082,7 @@ impl Node {
     fn download(
         &mut self,
         addr: ObjectAddr,
-        data: &sea_protocol::sdo::SdoData,
+        data: &[u8],
         out: &mut Vec<Frame>,
     ) -> Result<(), SdoAbortCode> {
         let info = od::lookup(self.kind, self.format, addr)?;
@@ -1293,23 +1258,51 @@ pub(crate) fn earliest(a: Option<f64>, b: Option<f64>) -> Option<f64> {
     }
 }
 
-/// The multiplexer (index, subindex) an abort of the refused SDO request `data` names: bytes
-/// 1–3 of an initiate (download, upload, block upload or download initiate), else 0000:00
-/// (a segment, a block sub-command or an undefined command names no object).
-fn request_multiplexer(data: &[u8]) -> ObjectAddr {
-    let &[cmd, i0, i1, sub, ..] = data else {
-        return ObjectAddr::new(0, 0);
-    };
-    let initiate = match cmd >> 5 {
-        1 | 2 => true,
-        5 => cmd & 0x03 == 0,
-        6 => cmd & 0x01 == 0,
-        _ => false,
-    };
-    if initiate {
-        ObjectAddr::new(u16::from_le_bytes([i0, i1]), sub)
-    } else {
-        ObjectAddr::new(0, 0)
+/// The node's object dictionary as its SDO server sees it: the typed objects of
+/// [`od::lookup`] and the string objects of [`od::string_objects`].
+struct Dictionary<'a> {
+    node: &'a mut Node,
+    out: &'a mut Vec<Frame>,
+}
+
+impl ObjectAccess for Dictionary<'_> {
+    fn read(&mut self, addr: ObjectAddr, buf: &mut [u8; CAPACITY]) -> Result<usize, SdoAbortCode> {
+        let string = od::string_value(self.node.kind, addr);
+        let data;
+        let bytes = match string.as_deref() {
+            Some(s) => s.as_bytes(),
+            None => {
+                data = self.node.upload(addr)?;
+                data.as_bytes()
+            }
+        };
+        let dst = buf
+            .get_mut(..bytes.len())
+            .ok_or(SdoAbortCode::OutOfMemory)?;
+        dst.copy_from_slice(bytes);
+        Ok(bytes.len())
+    }
+
+    fn check_download(
+        &mut self,
+        addr: ObjectAddr,
+        size: Option<usize>,
+    ) -> Result<(), SdoAbortCode> {
+        if od::string_value(self.node.kind, addr).is_some() {
+            return Err(SdoAbortCode::ReadOnly);
+        }
+        let info = od::lookup(self.node.kind, self.node.format, addr)?;
+        if info.access == Access::ReadOnly {
+            return Err(SdoAbortCode::ReadOnly);
+        }
+        size.map_or(Ok(()), |len| od::check_length(info.data_type, len))
+    }
+
+    fn write(&mut self, addr: ObjectAddr, data: &[u8]) -> Result<(), SdoAbortCode> {
+        if od::string_value(self.node.kind, addr).is_some() {
+            return Err(SdoAbortCode::ReadOnly);
+        }
+        self.node.download(addr, data, self.out)
     }
 }
 

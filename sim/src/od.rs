@@ -18,6 +18,53 @@ use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData};
 /// read-of-write-only abort (`0x0601_0001`) can be exercised.
 pub const INJECT_FAULT: ObjectAddr = ObjectAddr::new(0x2F00, 0);
 
+/// 0x1008 manufacturer device name (VISIBLE_STRING, constant): the shipped profile the
+/// node emulates (`profiles/sea-reference-<kind>.toml`).
+pub const DEVICE_NAME: ObjectAddr = ObjectAddr::new(0x1008, 0);
+/// 0x1009 manufacturer hardware version (VISIBLE_STRING, constant).
+pub const HARDWARE_VERSION: ObjectAddr = ObjectAddr::new(0x1009, 0);
+/// 0x100A manufacturer software version (VISIBLE_STRING, constant): sea-sim's version.
+pub const SOFTWARE_VERSION: ObjectAddr = ObjectAddr::new(0x100A, 0);
+
+/// The name of a kind in file names and 0x1008: `sea-reference-<kind>`.
+pub fn kind_slug(kind: DriveKind) -> &'static str {
+    match kind {
+        DriveKind::EmTorque => "em-torque",
+        DriveKind::VelocitySource => "velocity-source",
+        DriveKind::HydraulicValve => "hydraulic-valve",
+    }
+}
+
+/// The string objects of a node of `kind`: (address, name, value). Longer than four bytes,
+/// so an SDO upload of each is a segmented transfer.
+pub fn string_objects(kind: DriveKind) -> [(ObjectAddr, &'static str, String); 3] {
+    [
+        (
+            DEVICE_NAME,
+            "manufacturer device name",
+            format!("sea-reference-{}", kind_slug(kind)),
+        ),
+        (
+            HARDWARE_VERSION,
+            "manufacturer hardware version",
+            "sea-sim emulated drive".to_string(),
+        ),
+        (
+            SOFTWARE_VERSION,
+            "manufacturer software version",
+            format!("sea-sim {}", env!("CARGO_PKG_VERSION")),
+        ),
+    ]
+}
+
+/// The value of string object `addr` on a node of `kind`, if it is one.
+pub(crate) fn string_value(kind: DriveKind, addr: ObjectAddr) -> Option<String> {
+    string_objects(kind)
+        .into_iter()
+        .find(|(a, _, _)| *a == addr)
+        .map(|(_, _, v)| v)
+}
+
 /// Access rights as the SDO server enforces them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Access {
@@ -82,17 +129,28 @@ pub(crate) fn size(data_type: DataType) -> usize {
     data_type.width().0.bytes()
 }
 
-/// The value of a download, sign-extended for INTEGERn, or the length abort:
-/// `0x0607_0012` (too long) or `0x0607_0013` (too short).
-pub(crate) fn value_of(data_type: DataType, data: &SdoData) -> Result<i64, SdoAbortCode> {
+/// Whether `len` bytes are a value of `data_type`, or the length abort: `0x0607_0012` (too
+/// long) or `0x0607_0013` (too short).
+pub(crate) fn check_length(data_type: DataType, len: usize) -> Result<(), SdoAbortCode> {
     let want = size(data_type);
-    if data.len() > want {
+    if len > want {
         return Err(SdoAbortCode::LengthTooHigh);
     }
-    if data.len() < want {
+    if len < want {
         return Err(SdoAbortCode::LengthTooLow);
     }
-    let u = data.to_u32();
+    Ok(())
+}
+
+/// The value of a download (little-endian bytes, expedited or segmented), sign-extended for
+/// INTEGERn, or the length abort of [`check_length`].
+pub(crate) fn value_of(data_type: DataType, data: &[u8]) -> Result<i64, SdoAbortCode> {
+    check_length(data_type, data.len())?;
+    let mut le = [0u8; 4];
+    for (dst, src) in le.iter_mut().zip(data) {
+        *dst = *src;
+    }
+    let u = u32::from_le_bytes(le);
     Ok(match data_type {
         DataType::Integer8 => i64::from(u as u8 as i8),
         DataType::Integer16 => i64::from(u as u16 as i16),
@@ -306,14 +364,20 @@ mod tests {
     #[test]
     fn lengths_and_signs() {
         let i8t = DataType::Integer8;
-        assert_eq!(value_of(i8t, &SdoData::u8(0xFF)), Ok(-1));
+        assert_eq!(value_of(i8t, &[0xFF]), Ok(-1));
+        assert_eq!(value_of(i8t, &[1, 0]), Err(SdoAbortCode::LengthTooHigh));
         assert_eq!(
-            value_of(i8t, &SdoData::u16(1)),
-            Err(SdoAbortCode::LengthTooHigh)
+            value_of(DataType::Unsigned32, &[1, 0]),
+            Err(SdoAbortCode::LengthTooLow)
         );
         assert_eq!(
-            value_of(DataType::Unsigned32, &SdoData::u16(1)),
-            Err(SdoAbortCode::LengthTooLow)
+            value_of(DataType::Integer32, &[0xFE, 0xFF, 0xFF, 0xFF]),
+            Ok(-2)
+        );
+        // A segmented download of 5 bytes to a 4-byte object.
+        assert_eq!(
+            value_of(DataType::Unsigned32, &[1, 2, 3, 4, 5]),
+            Err(SdoAbortCode::LengthTooHigh)
         );
         assert_eq!(data_of(DataType::Integer16, -2).as_bytes(), &[0xFE, 0xFF]);
         assert_eq!(

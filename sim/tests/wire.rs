@@ -11,6 +11,7 @@ use sea_protocol::message::{Message, decode};
 use sea_protocol::nmt::NmtCommandSpecifier as Nmt;
 use sea_protocol::reference_node::{self as rn, DriveKind, Feedback};
 use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoResponse};
+use sea_protocol::sdo_segmented::{Client, TransferError};
 use sea_sim::{DriveClock, FaultKind, FaultSpec, Options, Pacing};
 
 const EM: DriveKind = DriveKind::EmTorque;
@@ -245,15 +246,18 @@ fn finding_12_segmented_and_block_sdo_requests_are_aborted_not_ignored() {
     let mut rig = Rig::lockstep(&robot(false, PDO_SENSOR));
     rig.boot();
     let request = |rig: &mut Rig, data: [u8; 8]| rig.exchange(frame(0x601, &data));
-    // A segmented download of 0x1017 (size indicated, 2 bytes): the server transfers
-    // expedited only, 0x0601_0000 unsupported access, on the wire byte for byte.
+    // A segmented download of 0x1017 (size indicated, 2 bytes) is served now (issue 12
+    // item 3), on the wire byte for byte: initiate accepted, one segment of 2 bytes (t = 0,
+    // n = 5, c = 1) confirmed with t = 0.
     assert_eq!(
         request(&mut rig, [0x21, 0x17, 0x10, 0x00, 0x02, 0, 0, 0]),
-        vec![frame(
-            0x581,
-            &[0x80, 0x17, 0x10, 0x00, 0x00, 0x00, 0x01, 0x06]
-        )]
+        vec![frame(0x581, &[0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0])]
     );
+    assert_eq!(
+        request(&mut rig, [0x0B, 0xC8, 0x00, 0, 0, 0, 0, 0]),
+        vec![frame(0x581, &[0x20, 0, 0, 0, 0, 0, 0, 0])]
+    );
+    assert_eq!(value(rig.read(1, 0x1017, 0)), 200);
     use SdoAbortCode as A;
     let aborted = |frames: Vec<sea_protocol::frame::Frame>| -> SdoResponse {
         assert_eq!(frames.len(), 1, "one answer: {frames:?}");
@@ -263,8 +267,8 @@ fn finding_12_segmented_and_block_sdo_requests_are_aborted_not_ignored() {
         }
     };
     for (data, expected) in [
-        // Segmented download initiates: the object's own abort first (unknown index,
-        // unknown subindex, read-only), unsupported access otherwise; without a size too.
+        // Segmented download initiates: the object's own abort (unknown index, unknown
+        // subindex, read-only, the read-only string 0x1008, a size that is not the object's).
         (
             [0x21, 0x34, 0x12, 0x00, 4, 0, 0, 0],
             abort(0x1234, 0, A::ObjectDoesNotExist),
@@ -278,8 +282,12 @@ fn finding_12_segmented_and_block_sdo_requests_are_aborted_not_ignored() {
             abort(0x1000, 0, A::ReadOnly),
         ),
         (
-            [0x20, 0x60, 0x60, 0x00, 0, 0, 0, 0],
-            abort(0x6060, 0, A::UnsupportedAccess),
+            [0x21, 0x08, 0x10, 0x00, 4, 0, 0, 0],
+            abort(0x1008, 0, A::ReadOnly),
+        ),
+        (
+            [0x21, 0x60, 0x60, 0x00, 5, 0, 0, 0],
+            abort(0x6060, 0, A::LengthTooHigh),
         ),
         // A download segment and an upload segment request with no transfer under way:
         // command specifier not valid (0x0504_0001), naming no object.
@@ -325,8 +333,120 @@ fn finding_12_segmented_and_block_sdo_requests_are_aborted_not_ignored() {
     assert!(request(&mut rig, [0x21, 0x17, 0x10, 0x00, 2, 0, 0, 0]).is_empty());
     // The expedited transfers still work, and the answers are counted.
     rig.nmt(Nmt::EnterPreOperational, 1);
-    assert_eq!(value(rig.read(1, 0x1017, 0)), 100);
-    assert_eq!(rig.emulator.node(1).unwrap().counters().sdo_requests, 12);
+    assert_eq!(value(rig.read(1, 0x1017, 0)), 200);
+    assert_eq!(rig.emulator.node(1).unwrap().counters().sdo_requests, 15);
+}
+
+#[test]
+fn identity_strings_are_segmented_uploads() {
+    let mut rig = Rig::lockstep(&robot(false, PDO_SENSOR));
+    rig.boot();
+    let mut client = Client::new();
+    for (id, slug) in [
+        (1, "em-torque"),
+        (2, "velocity-source"),
+        (3, "hydraulic-valve"),
+    ] {
+        for (index, expected) in [
+            (0x1008, format!("sea-reference-{slug}")),
+            (0x1009, "sea-sim emulated drive".to_string()),
+            (0x100A, format!("sea-sim {}", env!("CARGO_PKG_VERSION"))),
+        ] {
+            let addr = ObjectAddr::new(index, 0);
+            let first = client.start_upload(addr);
+            let (result, frames) = rig.transfer(id, &mut client, first);
+            assert_eq!(result, Ok(()), "node {id} {index:04X}");
+            assert_eq!(
+                std::str::from_utf8(client.data()).unwrap(),
+                expected,
+                "node {id} {index:04X}"
+            );
+            // Segmented: the initiate, then one request per 7 bytes.
+            assert_eq!(frames, 1 + expected.len().div_ceil(7));
+        }
+    }
+    // The first response of 0x1008 on the wire: segmented, size indicated (23 bytes).
+    assert_eq!(
+        rig.exchange(frame(0x601, &[0x40, 0x08, 0x10, 0, 0, 0, 0, 0])),
+        vec![frame(0x581, &[0x41, 0x08, 0x10, 0x00, 23, 0, 0, 0])]
+    );
+    // The strings are read-only, written expedited or segmented.
+    for data in [&b"ab"[..], &b"a new name"[..]] {
+        let first = client
+            .start_download(ObjectAddr::new(0x1008, 0), data)
+            .unwrap();
+        assert_eq!(
+            rig.transfer(1, &mut client, first).0,
+            Err(TransferError::Aborted(SdoAbortCode::ReadOnly))
+        );
+    }
+}
+
+#[test]
+fn segmented_downloads_with_the_aborts_of_a_real_drive() {
+    use SdoAbortCode as A;
+    let mut rig = Rig::lockstep(&robot(false, PDO_SENSOR));
+    rig.boot();
+    // A segmented download of a parameter: 0x1006 (4 bytes) as one segment of 4 bytes.
+    assert_eq!(
+        rig.exchange(frame(0x601, &[0x21, 0x06, 0x10, 0x00, 4, 0, 0, 0])),
+        vec![frame(0x581, &[0x60, 0x06, 0x10, 0x00, 0, 0, 0, 0])]
+    );
+    assert_eq!(
+        rig.exchange(frame(0x601, &[0x07, 0xD0, 0x07, 0, 0, 0, 0, 0])),
+        vec![frame(0x581, &[0x20, 0, 0, 0, 0, 0, 0, 0])]
+    );
+    assert_eq!(value(rig.read(1, 0x1006, 0)), 2000);
+    // The size announced is not the segments': 0x0607_0010, and nothing is written.
+    rig.exchange(frame(0x601, &[0x21, 0x06, 0x10, 0x00, 4, 0, 0, 0]));
+    assert_eq!(
+        rig.exchange(frame(0x601, &[0x09, 0xE8, 0x03, 0x00, 0, 0, 0, 0])),
+        vec![frame(
+            0x581,
+            &[0x80, 0x06, 0x10, 0x00, 0x10, 0x00, 0x07, 0x06]
+        )]
+    );
+    // Unsized, toggle bit not alternated (the first segment with t = 1): 0x0503_0000.
+    rig.exchange(frame(0x601, &[0x20, 0x06, 0x10, 0x00, 0, 0, 0, 0]));
+    assert_eq!(
+        rig.exchange(frame(0x601, &[0x17, 0xE8, 0x03, 0, 0, 0, 0, 0])),
+        vec![frame(
+            0x581,
+            &[0x80, 0x06, 0x10, 0x00, 0x00, 0x00, 0x03, 0x05]
+        )]
+    );
+    // Unsized, more bytes than the object's: the object's length abort at the end.
+    rig.exchange(frame(0x601, &[0x20, 0x06, 0x10, 0x00, 0, 0, 0, 0]));
+    assert_eq!(
+        rig.exchange(frame(0x601, &[0x03, 1, 2, 3, 4, 5, 6, 0])),
+        vec![frame(
+            0x581,
+            &[0x80, 0x06, 0x10, 0x00, 0x12, 0x00, 0x07, 0x06]
+        )]
+    );
+    assert_eq!(value(rig.read(1, 0x1006, 0)), 2000);
+    // Through sea-protocol's client: a value longer than 4 bytes for a 4-byte object is
+    // refused at the initiate (0x0607_0012), its value checks still apply (0x0609_0031).
+    let mut client = Client::new();
+    let first = client
+        .start_download(ObjectAddr::new(0x1006, 0), &[0; 6])
+        .unwrap();
+    assert_eq!(
+        rig.transfer(1, &mut client, first),
+        (Err(TransferError::Aborted(A::LengthTooHigh)), 1)
+    );
+    assert_eq!(
+        rig.write(1, 0x1006, 0, SdoData::u32(2_000_000)),
+        abort(0x1006, 0, A::ValueTooHigh)
+    );
+    // Block download of the same object: not offered, 0x0504_0001.
+    assert_eq!(
+        rig.exchange(frame(0x601, &[0xC2, 0x06, 0x10, 0x00, 4, 0, 0, 0])),
+        vec![frame(
+            0x581,
+            &[0x80, 0x06, 0x10, 0x00, 0x01, 0x00, 0x04, 0x05]
+        )]
+    );
 }
 
 #[test]

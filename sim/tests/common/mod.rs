@@ -14,6 +14,7 @@ use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::pdo_map::{PdoFormat, PdoMap};
 use sea_protocol::reference_node::{DriveKind, Feedback};
 use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoRequest, SdoResponse};
+use sea_protocol::sdo_segmented::{CAPACITY, Client, Step, TransferError};
 use sea_protocol::sync::Sync;
 use sea_sim::{Emulator, Options, Pacing};
 
@@ -176,6 +177,30 @@ impl Rig {
                 addr: ObjectAddr::new(index, sub),
             },
         )
+    }
+
+    /// Runs a transfer of sea-protocol's SDO client (its first request `first`) against node
+    /// `id` to its end: the outcome and the request frames sent. The node answers every
+    /// request with exactly one frame on 0x580 + id; a transfer of `CAPACITY` bytes takes
+    /// at most 1 + ⌈CAPACITY / 7⌉ requests.
+    pub fn transfer(
+        &mut self,
+        id: u8,
+        client: &mut Client,
+        first: [u8; 8],
+    ) -> (Result<(), TransferError>, usize) {
+        let mut request = first;
+        for frames in 1..=CAPACITY / 7 + 2 {
+            let answer = self.exchange(frame(0x600 + u16::from(id), &request));
+            assert_eq!(answer.len(), 1, "one SDO response: {answer:?}");
+            assert_eq!(answer[0].id().raw(), 0x580 + u32::from(id));
+            match client.on_response(answer[0].data()) {
+                Ok(Step::Send(next)) => request = next,
+                Ok(Step::Done) => return (Ok(()), frames),
+                Err(e) => return (Err(e), frames),
+            }
+        }
+        panic!("the transfer did not end");
     }
 
     pub fn write(&mut self, id: u8, index: u16, sub: u8, data: SdoData) -> SdoResponse {
