@@ -27,6 +27,7 @@
 //! Every node behaves as a drive of the reference SEA node (`sea_protocol::reference_node`):
 //! see [`node`] for one SYNC's sequence and the objects, [`fault`] for what can be injected.
 
+pub mod eds;
 pub mod emulator;
 pub mod fault;
 pub mod from_config;
