@@ -1,5 +1,5 @@
 //! Writes the seed corpus of the binary-input fuzz targets (`decode`, `pdo_map`, `sdo`,
-//! `shm_frames`) under `fuzz/corpus/<target>/`, from what sead and its drives really send:
+//! `sdo_segmented`, `shm_frames`) under `fuzz/corpus/<target>/`, from what sead and its drives really send:
 //! the frames of the reference node's bring-up and cycle, its default PDO maps, the SDO
 //! transfers of the bring-up, and the shared-memory values a client and the daemon write.
 //! (`robot_file`'s seeds are the example robot files, copied: see `fuzz/README.md`.) Each
@@ -14,6 +14,7 @@ use sea_protocol::frame::{CanId, FD_LENGTHS, Frame, FrameKind};
 use sea_protocol::pdo_map::{PdoFormat, PdoMap, Width};
 use sea_protocol::reference_node::{self as node, DriveKind};
 use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoRequest, SdoResponse};
+use sea_protocol::sdo_segmented::{CAPACITY, Client, ObjectAccess, Server, Step};
 use sea_protocol::shm::control::{
     ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo,
 };
@@ -287,6 +288,61 @@ fn sdo(c: &mut Corpus) {
     );
 }
 
+/// The one string object of the segmented seeds (0x1008).
+struct Name(Vec<u8>);
+
+impl ObjectAccess for Name {
+    fn read(&mut self, _: ObjectAddr, buf: &mut [u8; CAPACITY]) -> Result<usize, SdoAbortCode> {
+        buf[..self.0.len()].copy_from_slice(&self.0);
+        Ok(self.0.len())
+    }
+
+    fn check_download(&mut self, _: ObjectAddr, _: Option<usize>) -> Result<(), SdoAbortCode> {
+        Ok(())
+    }
+
+    fn write(&mut self, _: ObjectAddr, data: &[u8]) -> Result<(), SdoAbortCode> {
+        self.0 = data.to_vec();
+        Ok(())
+    }
+}
+
+/// `sdo_segmented`'s seeds: complete transfers of sea-protocol's client against its server
+/// (an upload of the 23-byte device name, a download of 40 bytes, an empty value), as the
+/// responses the client received and as the requests the server received, each behind the
+/// target's two header bytes.
+fn sdo_segmented(c: &mut Corpus) {
+    let name = ObjectAddr::new(0x1008, 0);
+    for (label, download, len) in [
+        ("upload-device-name", false, 23u8),
+        ("download-40", true, 40),
+        ("upload-empty", false, 0),
+    ] {
+        let value: Vec<u8> = (0..len).map(|i| i.wrapping_mul(13)).collect();
+        let mut dict = Name(value.clone());
+        let mut client = Client::new();
+        let mut server = Server::new();
+        let mut request = if download {
+            client.start_download(name, &value).expect("fits")
+        } else {
+            client.start_upload(name)
+        };
+        let header = [u8::from(download), len];
+        let (mut requests, mut responses) = (header.to_vec(), header.to_vec());
+        loop {
+            requests.extend_from_slice(&request);
+            let response = server.on_request(&request, &mut dict).expect("answered");
+            responses.extend_from_slice(&response);
+            match client.on_response(&response).expect("completes") {
+                Step::Send(next) => request = next,
+                Step::Done => break,
+            }
+        }
+        c.put("sdo_segmented", &format!("{label}-requests"), &requests);
+        c.put("sdo_segmented", &format!("{label}-responses"), &responses);
+    }
+}
+
 /// `shm_frames`' header: selector, actuator count, six bounds (a prototype's limits).
 fn shm_input(sel: u8, count: u8, value: &[u8]) -> Vec<u8> {
     let mut out = vec![sel, count];
@@ -387,6 +443,7 @@ fn main() {
     frames(&mut c);
     pdo_maps(&mut c);
     sdo(&mut c);
+    sdo_segmented(&mut c);
     shm(&mut c);
     println!("wrote {} seed inputs under {}", c.written, c.root.display());
 }
