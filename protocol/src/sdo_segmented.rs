@@ -322,6 +322,20 @@ impl Response {
     }
 }
 
+/// The next segment of the value `buf[..len]` from byte `sent`: up to 7 bytes, and where it
+/// ends.
+fn segment_at(buf: &[u8; CAPACITY], sent: usize, len: usize) -> (Segment, usize) {
+    let end = (sent + SEGMENT_LEN).min(len);
+    let segment = buf
+        .get(sent..end)
+        .and_then(Segment::new)
+        .unwrap_or(Segment {
+            bytes: [0; SEGMENT_LEN],
+            len: 0,
+        });
+    (segment, end)
+}
+
 /// Why a transfer failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TransferError {
@@ -627,15 +641,7 @@ impl Client {
     }
 
     fn next_download_segment(&mut self) -> Step {
-        let end = (self.sent + SEGMENT_LEN).min(self.len);
-        let segment = self
-            .buf
-            .get(self.sent..end)
-            .and_then(Segment::new)
-            .unwrap_or(Segment {
-                bytes: [0; SEGMENT_LEN],
-                len: 0,
-            });
+        let (segment, end) = segment_at(&self.buf, self.sent, self.len);
         self.sent = end;
         Step::Send(
             Request::DownloadSegment {
@@ -824,15 +830,7 @@ impl Server {
         if toggle != self.toggle {
             return self.abort(self.addr, SdoAbortCode::ToggleBitNotAlternated);
         }
-        let end = (self.sent + SEGMENT_LEN).min(self.len);
-        let segment = self
-            .buf
-            .get(self.sent..end)
-            .and_then(Segment::new)
-            .unwrap_or(Segment {
-                bytes: [0; SEGMENT_LEN],
-                len: 0,
-            });
+        let (segment, end) = segment_at(&self.buf, self.sent, self.len);
         self.sent = end;
         let last = end == self.len;
         if last {
