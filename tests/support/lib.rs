@@ -1,7 +1,8 @@
 //! # sea-hil
 //!
-//! **Responsibility:** the hardware-in-the-loop suite of sead (one integration binary,
-//! `tests/hil/`) and what its scenarios share: finding the workspace binaries ([`bins`]),
+//! **Responsibility:** the hardware-in-the-loop suite of sead (the integration binary
+//! `tests/hil/`), the interoperability tests against python-canopen (`tests/interop/`), and
+//! what they share: finding the workspace binaries ([`bins`]),
 //! robot files ([`robot`]), the processes of a scenario ([`rig`]: `sea-sim` per bus and
 //! `sead` on vcan, a `sea-client` in the loop), a frame sniffer ([`sniff`]), the model's
 //! predictions ([`analysis`]) and the results (CSV, plots, summary; [`results`]). Every test
