@@ -129,3 +129,32 @@ fn echoed_values_have_their_control_characters_escaped() {
     assert!(shown.contains(r#"got "\nem\u{1b}[2J""#), "{shown}");
     assert!(!shown.contains('\u{1b}'));
 }
+
+/// Each shipped reference profile is checked against the EDS of the drive it describes
+/// (`profiles/*.eds`, generated from sea-sim's dictionary and read by python-canopen in
+/// sea-sim's tests): every object it reads, maps or writes exists there with its type,
+/// PDO mapping and access.
+#[test]
+fn the_shipped_profiles_agree_with_their_drives_eds() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../profiles");
+    for (profile, eds) in [
+        ("sea-reference-em", "sea-reference-em-torque.eds"),
+        (
+            "sea-reference-velocity",
+            "sea-reference-velocity-source.eds",
+        ),
+        (
+            "sea-reference-hydraulic",
+            "sea-reference-hydraulic-valve.eds",
+        ),
+    ] {
+        let path = format!("{dir}/{profile}.toml");
+        let text = std::fs::read_to_string(&path).unwrap().replacen(
+            "pdo_mapping = \"configure\"",
+            &format!("pdo_mapping = \"configure\"\neds = \"{eds}\""),
+            1,
+        );
+        let p = Profile::parse(&text, &path).unwrap_or_else(|e| panic!("{e}"));
+        assert!(p.eds.is_some(), "{profile} was checked");
+    }
+}
