@@ -14,6 +14,7 @@
 //! pdo_mapping = "configure"   # or "fixed"
 //! [identity]
 //! vendor_id = { value = 0x000000FB }
+//! device_name = "MyDrive"     # 0x1008 must begin with it (a segmented upload)
 //! [signal.statusword]
 //! object = 0x6041
 //! type = "u16"
@@ -167,6 +168,8 @@ pub struct Profile {
     pub mapping: PdoMapping,
     /// What bring-up checks of the drive's identity.
     pub identity: Vec<IdentityCheck>,
+    /// What the drive's device name 0x1008 must begin with (`[identity] device_name`).
+    pub device_name: Option<String>,
     /// Which object carries each signal.
     pub bindings: Vec<SignalBinding>,
     /// The maps on a classic bus, if the drive speaks classic CAN.
@@ -310,6 +313,7 @@ struct RawProfile {
     mapping: Option<String>,
     eds: Option<String>,
     timing: Option<Vec<String>>,
+    device_name: Option<String>,
     identity: Vec<(&'static str, ObjectAddr, Option<i64>, Option<i64>)>,
     signals: Vec<(Signal, RawSignal)>,
     maps: Vec<RawMaps>,
@@ -360,6 +364,7 @@ fn read<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawProfile {
         mapping: None,
         eds: None,
         timing: None,
+        device_name: None,
         identity: Vec::new(),
         signals: Vec::new(),
         maps: Vec::new(),
@@ -376,6 +381,7 @@ fn read<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawProfile {
         r.finish_child(s, root);
     }
     if let Some(mut s) = r.section(root, "identity") {
+        raw.device_name = r.string(&mut s, "device_name");
         for (key, object) in IDENTITY {
             if let Some(mut c) = r.section(&mut s, key) {
                 let value = r.integer(&mut c, "value");
@@ -586,6 +592,20 @@ fn validate(raw: RawProfile, map: &SourceMap, errors: &mut Vec<ConfigError>) -> 
             )),
         }
     }
+
+    let device_name = raw.device_name.clone().filter(|n| {
+        let ok = !n.is_empty() && n.len() <= 64 && n.chars().all(|c| (' '..='~').contains(&c));
+        if !ok {
+            errors.push(map.error(
+                "identity.device_name",
+                format!(
+                    "must be 1–64 printable ASCII characters (the beginning of the drive's \
+                     VISIBLE_STRING 0x1008), got {n:?}"
+                ),
+            ));
+        }
+        ok
+    });
 
     let mut identity = Vec::new();
     for (key, object, value, mask) in &raw.identity {
@@ -811,6 +831,7 @@ fn validate(raw: RawProfile, map: &SourceMap, errors: &mut Vec<ConfigError>) -> 
         mode: mode?,
         mapping: mapping?,
         identity,
+        device_name,
         bindings,
         classic,
         fd,

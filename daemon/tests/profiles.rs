@@ -185,6 +185,8 @@ fn bring_up_errors_cross_the_status_words_unchanged() {
         },
         BringUpError::NoTpdo,
         BringUpError::Cia402Timeout,
+        BringUpError::NameMismatch(a),
+        BringUpError::SdoProtocol(a, 0x0503_0000),
     ] {
         assert_eq!(BringUpError::from_words(e.to_words()), Some(e), "{e}");
     }
@@ -299,4 +301,63 @@ fn signals_one_frame_cannot_carry_travel_in_tpdo2() {
     );
     assert_eq!(t.missed_frames, 0, "no cycle without both TPDOs");
     assert!(h.faults(0).is_empty(), "{:?}", h.faults(0));
+}
+
+/// A profile naming the drive's device name: bring-up reads 0x1008 by a segmented upload
+/// (the emulator's "sea-reference-em-torque": 23 bytes, four segments), one request per
+/// cycle like the expedited ones, and goes on when the name begins with the profile's; a
+/// drive of another name is refused before anything is written to it.
+#[test]
+fn a_device_name_is_read_by_a_segmented_upload_and_checked() {
+    let named = EM_PROFILE.replacen(
+        "[identity]\n",
+        "[identity]\ndevice_name = \"sea-reference-em\"\n",
+        1,
+    );
+    assert_ne!(named, EM_PROFILE);
+    let mut h = Harness::new(robot_with_em_profile("named", &named));
+    h.bring_up();
+    assert_eq!(h.core.bring_up_phase(0), Some(Phase::Up));
+    let frames = h.frames_since(0, 0);
+    let sdo: Vec<Vec<u8>> = frames
+        .iter()
+        .filter(|f| matches!(f.id().raw(), 0x601 | 0x581))
+        .map(|f| f.data().to_vec())
+        .collect();
+    // CiA 301 §7.2.4.3.5/6: initiate upload of 0x1008, the server's size-indicated answer
+    // (0x41, 23 bytes), then segment requests with alternating toggle (0x60, 0x70, …) and
+    // segments of seven bytes, the last one with c = 1.
+    let start = sdo
+        .iter()
+        .position(|d| d[..4] == [0x40, 0x08, 0x10, 0x00])
+        .expect("the upload of 0x1008");
+    assert_eq!(sdo[start + 1][..8], [0x41, 0x08, 0x10, 0x00, 23, 0, 0, 0]);
+    let mut name = Vec::new();
+    for (k, toggle) in [0x60u8, 0x70, 0x60, 0x70].into_iter().enumerate() {
+        assert_eq!(
+            sdo[start + 2 + 2 * k],
+            [toggle, 0, 0, 0, 0, 0, 0, 0],
+            "request {k}"
+        );
+        let segment = &sdo[start + 3 + 2 * k];
+        let unused = usize::from(segment[0] >> 1 & 7);
+        name.extend_from_slice(&segment[1..8 - unused]);
+    }
+    assert_eq!(String::from_utf8(name).unwrap(), "sea-reference-em-torque");
+
+    let other = EM_PROFILE.replacen("[identity]\n", "[identity]\ndevice_name = \"EPOS4\"\n", 1);
+    let mut h = Harness::new(robot_with_em_profile("other-name", &other));
+    h.run_until(200, |h| {
+        matches!(h.core.bring_up_phase(0), Some(Phase::Failed(_)))
+    });
+    assert_eq!(
+        h.core.bring_up_phase(0),
+        Some(Phase::Failed(BringUpError::NameMismatch(
+            sea_protocol::sdo::ObjectAddr::new(0x1008, 0)
+        )))
+    );
+    assert!(
+        downloads(&h.frames_since(0, 0)).is_empty(),
+        "nothing written to a drive of another name"
+    );
 }

@@ -3,7 +3,9 @@
 //!
 //! 1. NMT reset node (0x000 `81 nn`), wait for its boot-up message (0x700+n `00`);
 //! 2. SDO uploads of the identity objects the drive's profile names (0x1000, 0x1018:01–04),
-//!    each compared with what the profile expects;
+//!    each compared with what the profile expects, and of its device name 0x1008 when the
+//!    profile names one (a segmented upload: the client of `sea_protocol::sdo_segmented`,
+//!    one frame per cycle like the expedited requests);
 //! 3. SDO download of the heartbeat producer time 0x1017 (the consumer timeout / 3, ms);
 //! 4. the drive's protection against a master that goes quiet (DESIGN.md §9, issue 13):
 //!    SDO downloads of its consumer heartbeat time 0x1016:01 (sead's node id and the
@@ -40,7 +42,8 @@ use sea_protocol::message::Message;
 use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::pdo_map::{MAX_PDO_ENTRIES, PdoMap};
 use sea_protocol::reference_node as rn;
-use sea_protocol::sdo::{ObjectAddr, SdoData, SdoRequest, SdoResponse};
+use sea_protocol::sdo::{ObjectAddr, SdoAbortCode, SdoData, SdoRequest, SdoResponse};
+use sea_protocol::sdo_segmented::{Client, Step, TransferError};
 
 use crate::rtconfig::{ABORT_CONNECTION_FAULT, ActuatorPlan};
 
@@ -63,6 +66,7 @@ const MAX_TIMING_STEPS: usize = 4;
 /// The most SDO requests a bring-up makes: identity, the four of the drive's protection and
 /// heartbeat, the set-up and timing writes, TPDO1–4 and RPDO1, the mode of operation.
 pub const MAX_SDO_STEPS: usize = MAX_IDENTITY_STEPS
+    + 1
     + 4
     + MAX_PROFILE_WRITES
     + MAX_TIMING_STEPS
@@ -96,19 +100,28 @@ pub enum SdoStep {
         /// The value.
         data: SdoData,
     },
+    /// Upload the string at `addr` (segmented when longer than four bytes) and require it
+    /// to begin with the profile's device name.
+    CheckName {
+        /// The object (0x1008, the device name).
+        addr: ObjectAddr,
+    },
 }
 
 impl SdoStep {
-    fn request(self) -> SdoRequest {
+    /// The expedited request of a check or a write (a name check's upload is started by the
+    /// segmented client).
+    fn request(self) -> Option<SdoRequest> {
         match self {
-            Self::Check { addr, .. } => SdoRequest::Upload { addr },
-            Self::Write { addr, data } => SdoRequest::Download { addr, data },
+            Self::Check { addr, .. } => Some(SdoRequest::Upload { addr }),
+            Self::Write { addr, data } => Some(SdoRequest::Download { addr, data }),
+            Self::CheckName { .. } => None,
         }
     }
 
     fn addr(self) -> ObjectAddr {
         match self {
-            Self::Check { addr, .. } | Self::Write { addr, .. } => addr,
+            Self::Check { addr, .. } | Self::Write { addr, .. } | Self::CheckName { addr } => addr,
         }
     }
 }
@@ -215,6 +228,11 @@ pub enum BringUpError {
         /// The value read (masked).
         got: u32,
     },
+    /// The string read does not begin with the profile's device name.
+    NameMismatch(ObjectAddr),
+    /// The drive's answers to a segmented upload broke the SDO protocol (CiA 301 §7.2.4.3;
+    /// sead sent the abort code of what was wrong).
+    SdoProtocol(ObjectAddr, u32),
     /// No TPDO after NMT start.
     NoTpdo,
     /// The drive did not reach *switched on*.
@@ -248,6 +266,8 @@ impl BringUpError {
             } => [word(4, addr, expected), u64::from(got)],
             Self::NoTpdo => [word(5, none, 0), 0],
             Self::Cia402Timeout => [word(6, none, 0), 0],
+            Self::NameMismatch(a) => [word(7, a, 0), 0],
+            Self::SdoProtocol(a, code) => [word(8, a, code), 0],
         }
     }
 
@@ -270,6 +290,8 @@ impl BringUpError {
             },
             5 => Self::NoTpdo,
             6 => Self::Cia402Timeout,
+            7 => Self::NameMismatch(addr),
+            8 => Self::SdoProtocol(addr, x),
             _ => return None,
         })
     }
@@ -337,6 +359,19 @@ impl std::fmt::Display for BringUpError {
                  drive, or another profile is needed)",
                 object(addr)
             ),
+            Self::NameMismatch(a) => write!(
+                f,
+                "the string {} does not begin with the profile's device_name (another drive, \
+                 or another profile is needed)",
+                object(a)
+            ),
+            Self::SdoProtocol(a, code) => write!(
+                f,
+                "the drive's answers to the upload of {} broke the SDO protocol; sead aborted \
+                 it with {code:#010x}: {}",
+                object(a),
+                sea_protocol::sdo::SdoAbortCode::from_raw(*code).meaning()
+            ),
             Self::NoTpdo => write!(
                 f,
                 "no TPDO within {START_TIMEOUT_S} s of NMT start (check its COB-ID and \
@@ -378,6 +413,9 @@ pub struct Observed {
     pub booted: bool,
     /// The last SDO response that arrived.
     pub sdo: Option<SdoResponse>,
+    /// The last frame on 0x580 + node that is no expedited response (a segmented transfer's),
+    /// for a name check.
+    pub sdo_frame: Option<[u8; 8]>,
     /// The drive state of this cycle's TPDO, if one arrived.
     pub drive_state: Option<DriveState>,
 }
@@ -404,8 +442,11 @@ pub enum Event {
     Failed(BringUpError),
 }
 
+/// Longest device name a profile may expect, bytes.
+pub const MAX_DEVICE_NAME: usize = 64;
+
 /// One drive's bring-up.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct BringUp {
     node: NodeId,
     phase: Phase,
@@ -416,6 +457,13 @@ pub struct BringUp {
     switch_on: bool,
     steps: [SdoStep; MAX_SDO_STEPS],
     step_count: u8,
+    /// The segmented SDO client of name checks (allocated here, reused).
+    segmented: Client,
+    /// A segmented request to send this cycle on 0x600 + node.
+    sdo_frame: Option<[u8; 8]>,
+    /// The device name the profile expects (`name_len` bytes).
+    name: [u8; MAX_DEVICE_NAME],
+    name_len: u8,
     boot_timeout: u32,
     sdo_timeout: u32,
     start_timeout: u32,
@@ -454,6 +502,17 @@ impl BringUp {
                 addr: check.object,
                 mask: check.mask,
                 expect: check.value,
+            });
+        }
+        let mut name = [0; MAX_DEVICE_NAME];
+        let expected = plan.profile.device_name.as_deref().unwrap_or("").as_bytes();
+        let name_len = expected.len().min(MAX_DEVICE_NAME);
+        if let (Some(dst), Some(src)) = (name.get_mut(..name_len), expected.get(..name_len))
+            && name_len > 0
+        {
+            dst.copy_from_slice(src);
+            plan_steps.push(SdoStep::CheckName {
+                addr: ObjectAddr::new(0x1008, 0),
             });
         }
         plan_steps.push(SdoStep::Write {
@@ -502,6 +561,10 @@ impl BringUp {
             switch_on: true,
             steps: plan_steps.steps,
             step_count: plan_steps.len,
+            segmented: Client::new(),
+            sdo_frame: None,
+            name,
+            name_len: name_len as u8,
             boot_timeout: cycles(BOOT_TIMEOUT_S, period),
             sdo_timeout: cycles(SDO_TIMEOUT_S, period),
             start_timeout: cycles(START_TIMEOUT_S, period),
@@ -612,10 +675,18 @@ impl BringUp {
     fn send_request(&mut self) -> Action {
         let send = match self.phase {
             Phase::Reset => Some(self.nmt(NmtCommandSpecifier::ResetNode)),
-            Phase::Sdo(i) => self.steps.get(usize::from(i)).map(|s| Message::SdoRequest {
-                node: self.node,
-                request: s.request(),
-            }),
+            Phase::Sdo(i) => match self.steps.get(usize::from(i)).copied() {
+                Some(SdoStep::CheckName { addr }) => {
+                    self.sdo_frame = Some(self.segmented.start_upload(addr));
+                    None
+                }
+                step => step
+                    .and_then(SdoStep::request)
+                    .map(|request| Message::SdoRequest {
+                        node: self.node,
+                        request,
+                    }),
+            },
             Phase::Start => Some(self.nmt(NmtCommandSpecifier::Start)),
             Phase::Idle | Phase::Cia402 | Phase::Up | Phase::Failed(_) => None,
         };
@@ -629,6 +700,63 @@ impl BringUp {
             Phase::Sdo(i + 1)
         } else {
             Phase::Start
+        }
+    }
+
+    /// The segmented SDO request to send this cycle on 0x600 + node, if any (taken).
+    pub fn take_sdo_frame(&mut self) -> Option<[u8; 8]> {
+        self.sdo_frame.take()
+    }
+
+    /// Whether a name check waits for the drive's answer (its frames on 0x580 + node that
+    /// are no expedited response go to [`Observed::sdo_frame`]).
+    pub fn awaits_segmented(&self) -> bool {
+        self.sent && self.segmented.is_active()
+    }
+
+    /// A name check's cycle: feeds the drive's answer (expedited or segmented) to the
+    /// segmented client; sends its next request, compares the name when done, fails on an
+    /// abort or a broken transfer (after sending the abort), or waits.
+    fn step_name(&mut self, i: u8, addr: ObjectAddr, seen: &Observed) -> Action {
+        let answer = match (seen.sdo_frame, seen.sdo) {
+            (Some(frame), _) => Some(frame),
+            (None, Some(response)) if response.addr() == addr => Some(response.encode()),
+            _ => None,
+        };
+        let Some(answer) = answer else {
+            return self.wait(self.sdo_timeout, BringUpError::SdoTimeout(addr));
+        };
+        match self.segmented.on_response(&answer) {
+            Ok(Step::Send(request)) => {
+                self.sdo_frame = Some(request);
+                self.waited = 0;
+                Action {
+                    send: None,
+                    event: None,
+                }
+            }
+            Ok(Step::Done) => {
+                let want = self.name.get(..usize::from(self.name_len)).unwrap_or(&[]);
+                if !self.segmented.data().starts_with(want) {
+                    return self.fail(BringUpError::NameMismatch(addr));
+                }
+                let next = self.next_sdo(i);
+                self.enter(next);
+                self.send_request()
+            }
+            Err(TransferError::Aborted(code)) => self.fail(BringUpError::SdoAbort {
+                addr,
+                code: code.raw(),
+                written: None,
+            }),
+            Err(TransferError::NotActive) => {
+                self.wait(self.sdo_timeout, BringUpError::SdoTimeout(addr))
+            }
+            Err(e) => {
+                let code = e.abort_code().unwrap_or(SdoAbortCode::General);
+                self.sdo_frame = Some(self.segmented.abort(code));
+                self.fail(BringUpError::SdoProtocol(addr, code.raw()))
+            }
         }
     }
 
@@ -654,6 +782,9 @@ impl BringUp {
                     return self.fail(BringUpError::NoBootUp);
                 };
                 let addr = step.addr();
+                if let SdoStep::CheckName { .. } = step {
+                    return self.step_name(i, addr, seen);
+                }
                 match (step, seen.sdo) {
                     (_, Some(SdoResponse::Abort { addr: a, code })) if a == addr => {
                         self.fail(BringUpError::SdoAbort {
@@ -661,7 +792,7 @@ impl BringUp {
                             code: code.raw(),
                             written: match step {
                                 SdoStep::Write { data, .. } => Some(data.to_u32()),
-                                SdoStep::Check { .. } => None,
+                                SdoStep::Check { .. } | SdoStep::CheckName { .. } => None,
                             },
                         })
                     }

@@ -38,7 +38,7 @@ use sea_control::{
 };
 use sea_protocol::cia402::{ControlCommand, Controlword, DriveState, Goal, next_step};
 use sea_protocol::cob::{NodeId, PdoChannel, PdoDirection, PdoNumber};
-use sea_protocol::frame::FrameKind;
+use sea_protocol::frame::{CanId, Frame, FrameKind};
 use sea_protocol::heartbeat::NmtState;
 use sea_protocol::message::{Message, decode, encode};
 use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
@@ -226,6 +226,11 @@ impl<B: CanBus> BusRt<B> {
 }
 
 /// Whether frames flow on a bus of this health.
+/// Whether `frame` is on an SDO response COB-ID (0x581–0x5FF), classic, of 8 bytes.
+fn is_sdo_response(frame: &Frame) -> bool {
+    matches!(frame.id().raw(), 0x581..=0x5FF) && !frame.is_fd() && frame.data().len() == 8
+}
+
 fn carries_frames(health: BusHealth) -> bool {
     matches!(health, BusHealth::Ok | BusHealth::Degraded)
 }
@@ -252,6 +257,8 @@ struct ActuatorRt {
     signals: SignalMap,
     /// A bring-up failure of this cycle, for the status the non-RT threads report.
     failed: Option<BringUpError>,
+    /// A segmented SDO request of this cycle's bring-up step (0x600 + node).
+    sdo_frame: Option<[u8; 8]>,
     frame_kind: FrameKind,
     /// TPDO1–4 maps (TPDO1 always).
     tpdos: [Option<PdoMap>; MAX_TPDOS],
@@ -399,6 +406,7 @@ impl ActuatorRt {
             bus: plan.bus,
             signals: plan.signals,
             failed: None,
+            sdo_frame: None,
             frame_kind: plan.frame_kind,
             tpdos: plan.tpdos,
             tpdo_mask: (0u8..)
@@ -532,7 +540,9 @@ impl ActuatorRt {
         tpdos
             + usize::from(
                 self.bring_up.awaits_answer()
-                    && (self.observed.booted || self.observed.sdo.is_some()),
+                    && (self.observed.booted
+                        || self.observed.sdo.is_some()
+                        || self.observed.sdo_frame.is_some()),
             )
     }
 
@@ -953,6 +963,16 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                             .map(|n| b.by_node[usize::from(n.get()) & 127])
                             .and_then(|i| self.actuators.get_mut(usize::from(i)))
                         {
+                            // A segmented transfer's answer (no expedited response) for a
+                            // name check that waits for it.
+                            Some(a) if is_sdo_response(&frame) && a.bring_up.awaits_segmented() => {
+                                let before = a.arrived();
+                                let mut data = [0; 8];
+                                data.copy_from_slice(frame.data());
+                                a.observed.sdo_frame = Some(data);
+                                pending =
+                                    pending.saturating_sub(a.arrived().saturating_sub(before));
+                            }
                             Some(a) => a.rejected_frames = a.rejected_frames.saturating_add(1),
                             None => b.counters.rejected = b.counters.rejected.saturating_add(1),
                         }
@@ -1008,6 +1028,17 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 let send = Self::actuator_cycle(a, now, period, stage, bus_ok);
                 if let Some(e) = a.failed.take() {
                     status.record_bring_up_failure(usize::from(i), e.to_words());
+                }
+                if let Some(data) = a.sdo_frame.take() {
+                    let frame = CanId::standard(0x600 | u16::from(a.node.get()))
+                        .and_then(|id| Frame::classic(id, &data));
+                    if let Ok(frame) = frame {
+                        let result = b.bus.send(&frame);
+                        if result.is_err() {
+                            a.dropped_commands = a.dropped_commands.saturating_add(1);
+                        }
+                        b.note_send(result);
+                    }
                 }
                 for message in send.iter().flatten() {
                     let result = b.bus.send(&encode(message));
@@ -1067,6 +1098,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         {
             let action = a.bring_up.step(&a.observed);
             out[0] = action.send;
+            a.sdo_frame = a.bring_up.take_sdo_frame();
             match action.event {
                 Some(Event::HeartbeatConfigured) => a.heartbeat_at = Some(now),
                 Some(Event::Complete) => {
