@@ -45,7 +45,7 @@ use crate::source::SourceMap;
 use crate::types::ActuatorKind;
 
 /// The profiles shipped with sead (`profiles/<name>.toml`), built in by name.
-const SHIPPED: [(&str, &str); 3] = [
+const SHIPPED: [(&str, &str); 4] = [
     (
         "sea-reference-em",
         include_str!("../../profiles/sea-reference-em.toml"),
@@ -57,6 +57,10 @@ const SHIPPED: [(&str, &str); 3] = [
     (
         "sea-reference-hydraulic",
         include_str!("../../profiles/sea-reference-hydraulic.toml"),
+    ),
+    (
+        "generic-cia402-em",
+        include_str!("../../profiles/generic-cia402-em.toml"),
     ),
 ];
 
