@@ -13,10 +13,16 @@
 //!   python-canopen's `LocalNode` SDO server: segmented uploads and downloads of strings of
 //!   5–256 bytes, each checked on the Python side; too long and an unknown object.
 //!
+//! - `vcan_interop_sead_drives_a_python_canopen_localnode` ([`sead_drives_localnode`]): sead
+//!   configures a generic CiA 402 drive emulated by python-canopen's `LocalNode` from the
+//!   shipped profile `generic-cia402-em`, maps its PDOs over SDO, enables it and closes a
+//!   force loop on the Python side's spring-and-motor plant, then shuts it down.
+//!
 //! The scripts' venv comes from `tests/scripts/py-venv` (the host makes it before the guest
 //! boots); a missing python or venv fails the test, it is never skipped.
 
 mod py_canopen;
+mod sead_drives_localnode;
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
