@@ -47,7 +47,7 @@ fn an_unknown_name_lists_the_shipped_ones() {
         [format!(
             "robot.toml:{}:11: actuator[0].profile: no shipped profile \"maxon-epos4\": use one \
              of \"sea-reference-em\", \"sea-reference-velocity\", \"sea-reference-hydraulic\", \
-             or a path to a profile file (ending in .toml, relative to this robot file)",
+             \"generic-cia402-em\", or a path to a profile file (ending in .toml, relative to this robot file)",
             profile_line()
         )]
     );
