@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
+use sea_config::profile::Profile;
 use sea_hil::bins::workspace_bin;
 use sea_hil::rig::{Rig, START_TIMEOUT, STOP_TIMEOUT, all, claim_and_enable, drive};
 use sea_hil::robot::{self, BusDef};
@@ -534,5 +535,41 @@ fn vcan_interop_sead_drives_a_python_canopen_localnode() {
         !stopped.sead_output.contains("bring-up failed"),
         "sead's output:\n{}",
         stopped.sead_output
+    );
+}
+
+/// The shipped profile `generic-cia402-em` with `[profile] eds` naming the drive's EDS, as
+/// the file it is shipped as (so the EDS path resolves beside it).
+fn profile_against_eds(edit: impl Fn(&str) -> String) -> Result<Profile, Vec<String>> {
+    let path = crate::py_canopen::repo().join("profiles/generic-cia402-em.toml");
+    let text = std::fs::read_to_string(&path).expect("the shipped profile");
+    let text = edit(&text.replacen(
+        "\n[identity]",
+        "eds = \"../tests/interop/generic-cia402-drive.eds\"\n\n[identity]",
+        1,
+    ));
+    Profile::parse(&text, &path.to_string_lossy())
+        .map_err(|e| e.into_iter().map(|e| e.to_string()).collect())
+}
+
+/// The profile sead uses for the Python drive agrees with the drive's EDS (sea-config's EDS
+/// check: every object exists, with the profile's type, readable or writable as its
+/// direction needs, and mappable); and the check bites: a wrong type is named.
+#[test]
+fn the_generic_cia402_profile_matches_its_eds() {
+    let p = profile_against_eds(str::to_owned).unwrap_or_else(|e| panic!("{e:#?}"));
+    assert!(p.eds.is_some());
+    // Same width (the maps still fit), another type: 0x6064 is INTEGER32 in the EDS.
+    let errors = profile_against_eds(|t| {
+        t.replacen(
+            "object = 0x6064               # position actual value, increments of the motor's encoder\ntype = \"i32\"",
+            "object = 0x6064               # position actual value, increments of the motor's encoder\ntype = \"u32\"",
+            1,
+        )
+    })
+    .expect_err("0x6064 is INTEGER32 in the EDS");
+    assert!(
+        errors.len() == 1 && errors[0].contains("0x6064"),
+        "one error, naming the object: {errors:?}"
     );
 }
