@@ -12,10 +12,14 @@
 
 pub mod analysis;
 pub mod bins;
+pub mod client_proc;
+pub mod inject;
+pub mod observer;
 pub mod results;
 pub mod rig;
 pub mod robot;
 pub mod sniff;
+pub mod wire_state;
 
 use std::sync::{Mutex, MutexGuard, PoisonError};
 

@@ -160,6 +160,8 @@ pub struct Rig {
     sead: Option<Proc>,
     /// Where sead records every cycle, if it does.
     recording: Option<PathBuf>,
+    /// How often sead was started again ([`Rig::restart_sead`]).
+    restarts: u32,
 }
 
 impl Rig {
@@ -213,45 +215,58 @@ impl Rig {
             sims: Vec::new(),
             sead: None,
             recording,
+            restarts: 0,
         };
-        let sim_bin = workspace_bin("sea-sim");
-        for (i, s) in sims.iter().enumerate() {
-            let bus = rig
-                .config
-                .buses()
-                .iter()
-                .find(|b| b.name == s.bus)
-                .unwrap_or_else(|| panic!("sea-hil: no bus {:?} in the robot file", s.bus));
-            let mut cmd = Command::new(&sim_bin);
-            cmd.arg("--bus")
-                .arg(&bus.interface)
-                .arg("--config")
-                .arg(&rig.config_path)
-                .arg("--bus-name")
-                .arg(&s.bus)
-                .arg("--pacing")
-                .arg("lockstep");
-            for f in &s.faults {
-                cmd.arg("--fault").arg(f);
-            }
-            let log = rig.dir.join(format!("sea-sim-{i}.log"));
-            rig.sims
-                .push(Proc::spawn(&format!("sea-sim ({})", s.bus), cmd, log));
+        for s in sims {
+            rig.spawn_sim(s);
         }
         // Each emulator prints "sea-sim: bus …" once its socket is open: sead's bring-up
         // frames must find it listening.
-        let deadline = Instant::now() + START_TIMEOUT;
         for i in 0..rig.sims.len() {
-            while !rig.sims[i].output().contains("sea-sim: bus ") {
-                rig.sims[i].check_running();
-                assert!(
-                    Instant::now() < deadline,
-                    "sea-hil: {} did not open its interface",
-                    rig.sims[i].name
-                );
-                std::thread::sleep(POLL);
-            }
+            rig.wait_sim_open(i);
         }
+        rig.spawn_sead();
+        rig
+    }
+
+    fn spawn_sim(&mut self, s: &SimSpec) {
+        let bus = self
+            .config
+            .buses()
+            .iter()
+            .find(|b| b.name == s.bus)
+            .unwrap_or_else(|| panic!("sea-hil: no bus {:?} in the robot file", s.bus));
+        let mut cmd = Command::new(workspace_bin("sea-sim"));
+        cmd.arg("--bus")
+            .arg(&bus.interface)
+            .arg("--config")
+            .arg(&self.config_path)
+            .arg("--bus-name")
+            .arg(&s.bus)
+            .arg("--pacing")
+            .arg("lockstep");
+        for f in &s.faults {
+            cmd.arg("--fault").arg(f);
+        }
+        let log = self.dir.join(format!("sea-sim-{}.log", self.sims.len()));
+        self.sims
+            .push(Proc::spawn(&format!("sea-sim ({})", s.bus), cmd, log));
+    }
+
+    fn wait_sim_open(&mut self, i: usize) {
+        let deadline = Instant::now() + START_TIMEOUT;
+        while !self.sims[i].output().contains("sea-sim: bus ") {
+            self.sims[i].check_running();
+            assert!(
+                Instant::now() < deadline,
+                "sea-hil: {} did not open its interface",
+                self.sims[i].name
+            );
+            std::thread::sleep(POLL);
+        }
+    }
+
+    fn spawn_sead(&mut self) {
         // As root (the guest), sead would run its RT thread under SCHED_FIFO; lockstep needs
         // no real-time scheduling, and on the guest's two emulated CPUs a FIFO sead starved
         // the emulators, the client and its own status line (a run stalled for > 10 s at
@@ -269,19 +284,85 @@ impl Rig {
         } else {
             Command::new(&sead)
         };
-        if let Some(path) = &rig.recording {
+        if let Some(path) = &self.recording {
             cmd.arg("--record").arg(path);
         }
         cmd.arg("--config")
-            .arg(&rig.config_path)
+            .arg(&self.config_path)
             .arg("--lockstep")
-            .env(sea_client::connection::ROOT_ENV, rig.dir.join("ipc"))
+            .env(sea_client::connection::ROOT_ENV, self.dir.join("ipc"))
             .env(
                 sea_client::connection::PREFIX_ENV,
-                rig.options.prefix.clone().unwrap_or_default(),
+                self.options.prefix.clone().unwrap_or_default(),
             );
-        rig.sead = Some(Proc::spawn("sead", cmd, rig.dir.join("sead.log")));
-        rig
+        let log = match self.restarts {
+            0 => self.dir.join("sead.log"),
+            n => self.dir.join(format!("sead-{n}.log")),
+        };
+        self.sead = Some(Proc::spawn("sead", cmd, log));
+    }
+
+    /// Starts one more `sea-sim` (for a bus whose drives were absent at start: they power
+    /// up) and waits until it has opened its interface.
+    pub fn add_sim(&mut self, spec: &SimSpec) {
+        self.spawn_sim(spec);
+        self.wait_sim_open(self.sims.len() - 1);
+    }
+
+    /// The environment a client process needs to reach this rig's sead (`SEA_INSTANCE`,
+    /// `SEA_IPC_ROOT`, `SEA_IPC_PREFIX`, as `sea` reads them).
+    pub fn client_env(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("SEA_INSTANCE", self.config.instance().name.clone()),
+            (
+                sea_client::connection::ROOT_ENV,
+                self.dir.join("ipc").to_string_lossy().into_owned(),
+            ),
+            (
+                sea_client::connection::PREFIX_ENV,
+                self.options.prefix.clone().unwrap_or_default(),
+            ),
+        ]
+    }
+
+    /// How the rig's clients connect (root, prefix, timeout).
+    pub fn options(&self) -> &ConnectOptions {
+        &self.options
+    }
+
+    /// sead's process id, while it runs.
+    pub fn sead_pid(&self) -> Option<Pid> {
+        self.sead
+            .as_ref()
+            .map(|p| Pid::from_raw(p.child.id() as i32))
+    }
+
+    /// Sends sead `signal` (SIGSTOP, SIGCONT; [`Rig::kill_sead`] for SIGKILL).
+    pub fn signal_sead(&self, signal: Signal) {
+        let pid = self.sead_pid().expect("sead runs");
+        kill(pid, signal).expect("signal sead");
+    }
+
+    /// Kills sead with SIGKILL (no shutdown sequence: what a crash does), reaps it and
+    /// returns its output.
+    pub fn kill_sead(&mut self) -> String {
+        let mut p = self.sead.take().expect("sead runs");
+        let _ = p.child.kill();
+        let _ = p.child.wait();
+        p.output()
+    }
+
+    /// Starts sead again (after [`Rig::kill_sead`]) with the same robot file, IPC root and
+    /// prefix; its output goes to a new log.
+    pub fn restart_sead(&mut self) {
+        assert!(self.sead.is_none(), "sead still runs");
+        self.restarts += 1;
+        self.spawn_sead();
+    }
+
+    /// Whether every process of the rig still runs (sead's exit is reported with its output).
+    pub fn check_alive(&mut self) {
+        self.check_running();
     }
 
     /// The robot file as parsed.
