@@ -22,7 +22,7 @@ use socketcan::{
 
 use crate::filter::IdFilter;
 use crate::status::bump;
-use crate::{BusError, BusMode, BusStatus, CanBus, status::BusState};
+use crate::{BusError, BusMode, BusStatus, CanBus, MAX_READS_PER_CALL};
 
 /// A non-blocking SocketCAN raw socket bound to one interface.
 ///
@@ -33,8 +33,9 @@ use crate::{BusError, BusMode, BusStatus, CanBus, status::BusState};
 /// [`CanBus::set_filters`] is called.
 ///
 /// Bus state comes from error frames, which are read on the receive path: keep receiving
-/// (every cycle) for [`CanBus::status`] to stay current and for [`BusError::BusOff`] on
-/// `send` to clear once the controller reports its restart. The kernel reports an interface
+/// (every cycle) for [`CanBus::status`] to stay current. It is advisory: `send` hands every
+/// frame to the kernel whatever the state says (an error frame can be forged by any local
+/// process; a really bus-off controller makes the kernel refuse frames). The kernel reports an interface
 /// going down to a receiver once (`ENETDOWN` → [`BusError::InterfaceDown`]), later receives
 /// just find nothing; `send` reports it every time.
 #[derive(Debug)]
@@ -64,6 +65,16 @@ enum Received {
     Data(Frame),
     /// An error frame (folded into the status) or a skipped frame: read again.
     Consumed,
+}
+
+/// How reading until a data frame ended.
+enum Drained {
+    Frame(Frame),
+    /// The queue is empty.
+    Empty,
+    /// Stopped at the read cap or the deadline with frames possibly still queued (counted
+    /// in [`BusStatus::receive_cut_offs`]).
+    CutOff,
 }
 
 impl SocketCanBus {
@@ -136,14 +147,29 @@ impl SocketCanBus {
         Ok(decode(&raw, bytes, &mut self.status))
     }
 
-    /// Reads until a data frame or an empty queue; bounded by what the kernel has queued.
-    fn drain_until_data(&mut self) -> Result<Frame, BusError> {
-        loop {
-            match self.read_once()? {
-                Received::Data(frame) => return Ok(frame),
+    /// Reads until a data frame, an empty queue, or a cut-off: `reads` (the frames this
+    /// call has read so far) reaching [`MAX_READS_PER_CALL`], or `deadline` having passed
+    /// when a frame that is not data was read. A cut-off is counted.
+    fn drain_until_data(
+        &mut self,
+        reads: &mut usize,
+        deadline: Option<Instant>,
+    ) -> Result<Drained, BusError> {
+        while *reads < MAX_READS_PER_CALL {
+            let received = match self.read_once() {
+                Ok(r) => r,
+                Err(BusError::WouldBlock) => return Ok(Drained::Empty),
+                Err(e) => return Err(e),
+            };
+            *reads += 1;
+            match received {
+                Received::Data(frame) => return Ok(Drained::Frame(frame)),
+                Received::Consumed if deadline.is_some_and(|d| Instant::now() >= d) => break,
                 Received::Consumed => {}
             }
         }
+        bump(&mut self.status.receive_cut_offs);
+        Ok(Drained::CutOff)
     }
 
     /// Sleeps in `ppoll(2)` until the socket is readable or `deadline` passes.
@@ -209,9 +235,10 @@ impl AsFd for SocketCanBus {
 
 impl CanBus for SocketCanBus {
     fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
-        if self.status.state == BusState::BusOff {
-            return Err(BusError::BusOff);
-        }
+        // Every frame goes to the kernel whatever the error frames said: they are what a
+        // controller reports, but any local process with a raw socket can forge one, and a
+        // sender that believed a forged bus-off would fall silent (issue 13 finding 1). A
+        // really bus-off controller refuses frames itself (a full queue, ENOBUFS).
         let id = hal_id(frame.id()).ok_or(BusError::FrameNotSupported)?;
         let result = match frame.kind() {
             FrameKind::Classic => {
@@ -244,14 +271,25 @@ impl CanBus for SocketCanBus {
     }
 
     fn try_recv(&mut self) -> Result<Frame, BusError> {
-        self.drain_until_data()
+        match self.drain_until_data(&mut 0, None)? {
+            Drained::Frame(frame) => Ok(frame),
+            Drained::Empty | Drained::CutOff => Err(BusError::WouldBlock),
+        }
     }
 
     fn recv_until(&mut self, deadline: Instant) -> Result<Frame, BusError> {
+        // Bounded: the reads of all passes together stop at MAX_READS_PER_CALL, and a pass
+        // that found the queue empty returns once the deadline has passed or sleeps until
+        // the socket is readable or the deadline passes.
+        let mut reads = 0;
+        // A deadline already past when called: like try_recv (the cap alone), so a few
+        // error frames do not hide data frames queued behind them.
+        let cut_at = (Instant::now() < deadline).then_some(deadline);
         loop {
-            match self.drain_until_data() {
-                Err(BusError::WouldBlock) => {}
-                other => return other,
+            match self.drain_until_data(&mut reads, cut_at)? {
+                Drained::Frame(frame) => return Ok(frame),
+                Drained::CutOff => return Err(BusError::WouldBlock),
+                Drained::Empty => {}
             }
             if Instant::now() >= deadline {
                 return Err(BusError::WouldBlock);

@@ -24,6 +24,7 @@ pub(crate) struct RawRt {
     pub cpu: Option<i64>,
     pub pacing: Option<String>,
     pub sync_window_s: Option<f64>,
+    pub master_node_id: Option<i64>,
 }
 
 pub(crate) struct RawBus {
@@ -129,6 +130,8 @@ pub(crate) struct RawTimeouts {
     pub setpoint_stale_s: Option<f64>,
     pub stale_reaction: Option<String>,
     pub stale_zero_force_s: Option<f64>,
+    pub master_heartbeat_s: Option<f64>,
+    pub rpdo_s: Option<f64>,
 }
 
 pub(crate) struct RawLoad {
@@ -179,7 +182,12 @@ pub(crate) fn read_robot<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawR
     });
     let rt = sub(r, root, "rt", read_rt);
     let buses = r
-        .sections(root, "bus")
+        .sections(
+            root,
+            "bus",
+            crate::MAX_BUSES,
+            "a bus is of use with an actuator on it, and one file has at most 64",
+        )
         .into_iter()
         .map(|mut s| {
             let bus = read_bus(r, &mut s);
@@ -188,7 +196,12 @@ pub(crate) fn read_robot<'a>(r: &mut Reader<'a>, root: &mut Section<'a>) -> RawR
         })
         .collect();
     let actuators = r
-        .sections(root, "actuator")
+        .sections(
+            root,
+            "actuator",
+            crate::MAX_ACTUATORS,
+            "what one sead serves: give the others an instance and a file of their own",
+        )
         .into_iter()
         .map(|mut s| {
             let actuator = read_actuator(r, &mut s);
@@ -211,6 +224,7 @@ fn read_rt<'a>(r: &mut Reader<'a>, s: &mut Section<'a>) -> RawRt {
         cpu: r.integer(s, "cpu"),
         pacing: r.string(s, "pacing"),
         sync_window_s: r.number(s, "sync_window_s"),
+        master_node_id: r.integer(s, "master_node_id"),
     }
 }
 
@@ -284,6 +298,8 @@ fn read_actuator<'a>(r: &mut Reader<'a>, s: &mut Section<'a>) -> RawActuator {
             setpoint_stale_s: r.number(s, "setpoint_stale_s"),
             stale_reaction: r.string(s, "stale_reaction"),
             stale_zero_force_s: r.number(s, "stale_zero_force_s"),
+            master_heartbeat_s: r.number(s, "master_heartbeat_s"),
+            rpdo_s: r.number(s, "rpdo_s"),
         }),
         load: sub(r, s, "load", |r, s| RawLoad {
             kind: r.string(s, "kind"),
