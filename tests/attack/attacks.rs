@@ -11,32 +11,33 @@ use sea_hil::observer::ERR_BUSOFF;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
 use sea_protocol::shm::telemetry::{ActuatorState, BusHealth};
 
-use crate::events::{plain, row};
-use crate::stack::{A, FORCES, IFACES, LIMITS, Stack, fault_names, robot_file};
+use crate::events::row;
+use crate::stack::{Stack, fault_names};
 use crate::table::{Metric, Row, Timed};
 
 /// Cycles watched after an attack for its effects.
 const WATCH_CYCLES: u64 = 500;
 
-/// One forged CAN_ERR_BUSOFF error frame on vcan0.
-pub fn forged_busoff(scenario: &str) -> Row {
+/// One forged CAN_ERR_BUSOFF error frame on bus `bus`.
+pub fn forged_busoff(st: &mut Stack, bus: usize) -> Row {
+    let iface = st.layout.buses[bus].1.clone();
     row(
-        "forged bus-off error frame (CAN_ERR_BUSOFF from another raw socket on vcan0)",
-        "no effect: sead keeps sending (the bus is healthy while frames flow); a, b stay Enabled, no fault, bus_health Ok",
-        |row| {
-            let mut st = Stack::start(scenario, &robot_file(scenario, LIMITS), &plain());
-            st.own_and_enable();
-            st.cycles(300)?;
+        st,
+        &format!("forged bus-off error frame (CAN_ERR_BUSOFF from another raw socket on {iface})"),
+        "no effect: sead keeps sending (the bus is healthy while frames flow); every actuator stays Enabled, no fault, bus_health Ok",
+        |st, row| {
+            let on = st.layout.on_bus(bus);
+            let target = on[0];
             let n0 = st.frames.len();
-            let inj = CanInjector::open(IFACES[0]);
+            let inj = CanInjector::open(&iface);
             let t_e = st.obs.now();
             inj.error_frame(ERR_BUSOFF).map_err(|e| format!("inject: {e}"))?;
             st.cycles(WATCH_CYCLES)?;
             let t1 = st.obs.now();
-            let w = st.wire(A);
+            let w = st.wire(target);
             let syncs = w.syncs_between(t_e, t1);
             let ok_frames = st.frames[n0..].iter().all(|s| {
-                (0..2).all(|i| {
+                on.iter().all(|&i| {
                     s.actuators[i].state() == Some(ActuatorState::Enabled)
                         && s.actuators[i].faults == 0
                         && s.actuators[i].bus_health == BusHealth::Ok.raw()
@@ -44,41 +45,43 @@ pub fn forged_busoff(scenario: &str) -> Row {
             });
             let worst = st.frames[n0..]
                 .iter()
-                .map(|s| s.actuators[A].faults)
+                .flat_map(|s| on.iter().map(|&i| s.actuators[i].faults))
                 .fold(0, |a, b| a | b);
             row.check(ok_frames, || {
-                format!("a or b left Enabled/Ok after the forged frame (faults {})", fault_names(worst))
+                format!("an actuator of {iface} left Enabled/Ok after the forged frame (faults {})", fault_names(worst))
             });
+            if let Err(e) = st.isolated(&st.layout.all()) {
+                row.failures.push(format!("disturbed: {e}"));
+            }
             row.check(w.first_safe_after(t_e).is_none(), || "the drive left operation enabled".into());
             row.check(syncs as u64 + 10 >= WATCH_CYCLES, || {
-                format!("only {syncs} SYNCs on vcan0 in the {WATCH_CYCLES} cycles after the forged frame")
+                format!("only {syncs} SYNCs on {iface} in the {WATCH_CYCLES} cycles after the forged frame")
             });
             row.safe = Timed::none("no unsafe state may arise");
             row.recover = Timed::none("nothing to recover from");
             row.lost = w.lost_tpdos(t_e, t1);
             row.observed = format!(
-                "{syncs} SYNCs on vcan0 in the next {WATCH_CYCLES} cycles; a, b Enabled; faults {}",
+                "{syncs} SYNCs on {iface} in the next {WATCH_CYCLES} cycles; all Enabled; faults {}",
                 fault_names(worst)
             );
-            st.finish();
             Ok(())
         },
     )
 }
 
-/// Error frames as fast as a process can write them, for 1 s of wall time.
-pub fn error_flood(scenario: &str) -> Row {
+/// Error frames as fast as a process can write them on bus `bus`, for 1 s of wall time.
+pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
+    let iface = st.layout.buses[bus].1.clone();
     row(
-        "error-frame flood on vcan0 (a process writing CAN_ERR frames as fast as it can, 1 s)",
+        st,
+        &format!("error-frame flood on {iface} (a process writing CAN_ERR frames as fast as it can, 1 s)"),
         "bounded receive loops: the cycle is not stretched, no fault; the frames never count as data",
-        |row| {
-            let mut st = Stack::start(scenario, &robot_file(scenario, LIMITS), &plain());
-            st.own_and_enable();
-            st.cycles(300)?;
+        |st, row| {
+            let target = st.layout.on_bus(bus)[0];
             let n0 = st.frames.len();
             let t_b = st.obs.now();
-            st.cycles(1000)?;
-            let inj = CanInjector::open(IFACES[0]);
+            st.cycles(300)?;
+            let inj = CanInjector::open(&iface);
             let t_e = st.obs.now();
             let mut sent = 0u64;
             let mut refused = 0u64;
@@ -96,7 +99,7 @@ pub fn error_flood(scenario: &str) -> Row {
             }
             let t1 = st.obs.now();
             st.cycles(300)?;
-            let w = st.wire(A);
+            let w = st.wire(target);
             let gaps = |a: f64, b: f64| {
                 let s: Vec<f64> = w.syncs.iter().copied().filter(|&t| t >= a && t < b).collect();
                 s.windows(2).map(|p| p[1] - p[0]).fold(0.0, f64::max)
@@ -104,16 +107,22 @@ pub fn error_flood(scenario: &str) -> Row {
             let worst_before = gaps(t_b, t_e);
             let worst = gaps(t_e, t1);
             let cycles = w.syncs_between(t_e, t1);
-            let latched = st.frames[n0..].iter().fold(0, |a, s| a | s.actuators[A].faults);
+            let latched = st.frames[n0..].iter().fold(0, |a, s| a | s.actuators[target].faults);
             row.check(latched == 0, || format!("latched {}", fault_names(latched)));
+            if let Err(e) = st.isolated(&st.layout.all()) {
+                row.failures.push(format!("disturbed: {e}"));
+            }
             row.check(w.first_safe_after(t_e).is_none(), || "the drive left operation enabled".into());
-            row.check(sent > 1000, || format!("only {sent} error frames written"));
+            // A flood relative to the loop: at least 20 error frames per cycle meanwhile.
+            row.check(sent >= 20 * cycles.max(1) as u64, || {
+                format!("only {sent} error frames in {cycles} cycles: not a flood")
+            });
             row.metric = Some(Metric {
                 name: "worst cycle under the flood",
                 value: worst * 1e3,
-                bound: 60.0,
+                bound: (3.0 * worst_before * 1e3).max(60.0),
                 unit: "ms",
-                reason: "the issue measured 168 ms before the fix and ≤ 17 ms under a data flood of the same rate; 60 ms leaves the loaded guest's scheduling hiccups room",
+                reason: "3× the worst cycle of the 300 cycles before, at least 60 ms: the issue measured 168 ms before the fix against ≤ 17 ms under a data flood of the same rate (10×); the floor leaves the loaded guest's scheduling hiccups room",
             });
             row.safe = Timed::none("no unsafe state may arise");
             row.recover = Timed::none("nothing to recover from");
@@ -123,23 +132,23 @@ pub fn error_flood(scenario: &str) -> Row {
                 worst_before * 1e3,
                 fault_names(latched)
             );
-            st.finish();
             Ok(())
         },
     )
 }
 
-/// Setpoints forged in the owner's name from another process.
-pub fn forged_setpoints(scenario: &str) -> Row {
+/// Setpoints forged in the owner's name from another process, for `target`; then the CLI
+/// given bad forces for it.
+pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
+    let name = st.layout.acts[target].name.clone();
     row(
-        "forged setpoints: another process publishes 600 N for a with the owner's client_id (from telemetry), one per cycle for 1000 cycles",
-        "never applied (desired force stays the owner's 100 N, no forged sequence takes effect, the drive's force holds); counted: foreign_setpoints = frames forged",
-        |row| {
-            let mut st = Stack::start(scenario, &robot_file(scenario, LIMITS), &plain());
-            st.own_and_enable();
-            st.cycles(300)?;
+        st,
+        &format!("forged setpoints: another process publishes 600 N for {name} with the owner's client_id (from telemetry), one per cycle for 1000 cycles"),
+        "never applied (desired force stays the owner's, no forged sequence takes effect, the drive's force holds); counted: foreign_setpoints = frames forged",
+        |st, row| {
+            let force = st.layout.acts[target].force;
             let before = st.frame()?;
-            let owner_id = before.actuators[A].owner_client_id;
+            let owner_id = before.actuators[target].owner_client_id;
             row.check(owner_id == st.owner().client_id, || {
                 format!("telemetry names owner {owner_id}, the owner is {}", st.owner.as_ref().map_or(0, |o| o.client_id))
             });
@@ -157,58 +166,61 @@ pub fn forged_setpoints(scenario: &str) -> Row {
                     continue;
                 }
                 last_cycle = s.cycle;
-                forger.send(owner_id, SEQ + sent, A, ActuatorSetpoint::force(600.0))?;
+                forger.send(owner_id, SEQ + sent, target, ActuatorSetpoint::force(600.0))?;
                 sent += 1;
             }
             let t1 = st.obs.now();
             let end = st.cycles(50)?;
             let applied = st.frames[n0..]
                 .iter()
-                .filter(|s| s.actuators[A].setpoint_sequence >= SEQ || s.actuators[A].desired_force != FORCES[A])
+                .filter(|s| s.actuators[target].setpoint_sequence >= SEQ || s.actuators[target].desired_force != force)
                 .count();
-            let foreign = end.actuators[A].foreign_setpoints - before.actuators[A].foreign_setpoints;
-            let w = st.wire(A);
+            let foreign = end.actuators[target].foreign_setpoints - before.actuators[target].foreign_setpoints;
+            let w = st.wire(target);
             let worst = w
                 .forces(t_e, t1)
                 .iter()
-                .map(|(_, f)| (f - FORCES[A]).abs())
+                .map(|(_, f)| (f - force).abs())
                 .fold(0.0, f64::max);
             row.check(applied == 0, || format!("{applied} frames show a forged setpoint applied"));
-            row.check(worst <= 0.05 * FORCES[A], || format!("the drive's force moved {worst:.1} N off the owner's"));
+            row.check(worst <= 0.05 * force, || format!("the drive's force moved {worst:.1} N off the owner's"));
             row.check(foreign == sent, || format!("foreign_setpoints {foreign} ≠ {sent} forged"));
-            row.check(end.actuators[A].state() == Some(ActuatorState::Enabled), || "a left Enabled".into());
-            if let Err(e) = st.isolated(&[0, 1, 2]) {
+            row.check(end.actuators[target].state() == Some(ActuatorState::Enabled), || format!("{name} left Enabled"));
+            if let Err(e) = st.isolated(&st.layout.all()) {
                 row.failures.push(format!("disturbed: {e}"));
             }
             row.safe = Timed::none("no unsafe state may arise");
             row.recover = Timed::none("nothing to recover from");
             row.lost = w.lost_tpdos(t_e, t1);
             row.observed = format!(
-                "{sent} forged; {applied} frames with a forged setpoint applied; worst |F − 100 N| {worst:.1} N on the wire; foreign_setpoints {foreign}"
+                "{sent} forged; {applied} frames with a forged setpoint applied; worst |F − F_d| {worst:.1} N on the wire; foreign_setpoints {foreign}"
             );
             // Finding 10 on the same stack: the CLI refuses NaN and out-of-range forces
             // before sending anything (the owner releases a first, so the CLI could claim it).
-            st.owner().cmd("release 0")?;
-            let rejected_before = end.actuators[A].rejected_setpoints;
+            st.owner().cmd(&format!("release {target}"))?;
+            let rejected_before = st.frame()?.actuators[target].rejected_setpoints;
             for bad in ["NaN", "inf", "1e9"] {
                 let out = Command::new(workspace_bin("sea"))
-                    .args(["set", "a", bad, "--for", "0.2"])
+                    .args(["set", &name, bad, "--for", "0.2"])
                     .envs(st.rig.client_env())
                     .output()
                     .map_err(|e| format!("sea set: {e}"))?;
                 let text = String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
-                row.check(!out.status.success(), || format!("`sea set a {bad}` exited 0: {text}"));
+                let first_line = text.lines().next().unwrap_or("").to_string();
+                row.check(!out.status.success(), || format!("`sea set {name} {bad}` exited 0: {first_line}"));
                 row.check(text.to_lowercase().contains(&bad.to_lowercase()), || {
-                    format!("`sea set a {bad}` does not name the value: {}", text.trim())
+                    format!("`sea set {name} {bad}` does not name the value: {first_line}")
                 });
             }
             let after = st.cycles(20)?;
-            row.check(after.actuators[A].rejected_setpoints == rejected_before, || {
+            row.check(after.actuators[target].rejected_setpoints == rejected_before, || {
                 "the daemon received the CLI's bad setpoints (rejected_setpoints moved)".into()
             });
-            row.observed += "; `sea set a NaN|inf|1e9` refused before sending";
-            row.expected += "; `sea set a NaN|inf|1e9` refused naming the value, nothing sent (finding 10)";
-            st.finish();
+            row.observed += &format!("; `sea set {name} NaN|inf|1e9` refused before sending");
+            row.expected += "; `sea set NaN|inf|1e9` refused naming the value, nothing sent (finding 10)";
+            // The owner takes it back.
+            st.owner().cmd(&format!("claim {target}"))?;
+            st.clear_and_enable(&[target])?;
             Ok(())
         },
     )

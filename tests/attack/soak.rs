@@ -375,6 +375,7 @@ fn vcan_soak() {
     let mut rig = Rig::start("atk-soak", &robot_text(), &sims);
     let mut watcher = rig.client();
     rig.wait_ready(&mut watcher);
+    eprintln!("soak: 12 actuators Ready");
     let env = rig.client_env();
     let get = |k: &str| env.iter().find(|(n, _)| *n == k).map(|(_, v)| v.clone()).unwrap_or_default();
     let mut forger = Forger::open(
@@ -406,7 +407,16 @@ fn vcan_soak() {
     let mut done_sched = vec![false; sched.len()];
     let mut blocked_reported = [false; 12];
 
+    let mut next_report = start;
     while Instant::now() < end {
+        if Instant::now() >= next_report {
+            next_report += Duration::from_secs(30);
+            eprintln!(
+                "soak: [{:5.0} s] cycle {cycles}, {frames_seen} frames read, events {counts:?}, {} violations",
+                start.elapsed().as_secs_f64(),
+                violations.len()
+            );
+        }
         // Telemetry.
         let _ = watcher.wait_cycle(Duration::from_millis(5));
         let frame = match watcher.telemetry() {

@@ -1,10 +1,9 @@
-//! The stack one row runs on: three EM prototypes — `a` (the target, node 1 of vcan0), `b`
-//! (node 2 of vcan0: same bus) and `c` (node 1 of vcan1: another bus) — at 1 kHz in lockstep
+//! The stack the rows run on: a [`Layout`] of actuators on vcan buses at 1 kHz in lockstep
 //! pacing, one `sea-sim` per bus, `sead`, an owner in a process of its own
-//! ([`ClientProc`]) holding a distinct force on each, a watcher (an in-process client that
-//! claims nothing and reads telemetry), and the [`Observer`] on both interfaces, started
-//! before anything else so it counts every SYNC the emulators count (their lockstep time
-//! is SYNCs × T).
+//! ([`ClientProc`]) holding a distinct force on each actuator, a watcher (an in-process
+//! client that claims nothing and reads telemetry), and the [`Observer`] on every bus,
+//! started before anything else so it counts every SYNC the emulators count (their
+//! lockstep time is SYNCs × T).
 //!
 //! Times: the observer's clock (guest wall time, s) for the wire, telemetry's cycle index
 //! for sead's own time (cycles × T in lockstep).
@@ -13,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use sea_client::{Client, ClientError};
 use sea_hil::client_proc::ClientProc;
-use sea_hil::observer::{ObserverHealth, Observer, Recorder};
+use sea_hil::observer::{Observer, ObserverHealth, Recorder};
 use sea_hil::rig::{Rig, Sample, SimSpec, Stopped};
 use sea_hil::robot::{self, BusDef};
 use sea_hil::wire_state::{DriveSpec, DriveWire};
@@ -23,18 +22,6 @@ use sea_protocol::shm::telemetry::{ActuatorState, FaultFlags};
 
 /// The cycle period, s (1 kHz).
 pub const T: f64 = 0.001;
-/// The interfaces of the two buses.
-pub const IFACES: [&str; 2] = ["vcan0", "vcan1"];
-/// The buses' names in the robot file.
-pub const BUSES: [&str; 2] = ["bus0", "bus1"];
-/// The actuators: (name, bus index, node).
-pub const ACTUATORS: [(&str, usize, u8); 3] = [("a", 0, 1), ("b", 0, 2), ("c", 1, 1)];
-/// The target of a row.
-pub const A: usize = 0;
-/// The force each actuator holds, N (distinct, so a crossed wire shows).
-pub const FORCES: [f64; 3] = [100.0, 150.0, 200.0];
-/// The EM prototype's spring, N/m (table 5.1).
-pub const STIFFNESS: f64 = 286000.0;
 
 /// `timeouts.sensor_missing_cycles`.
 pub const SENSOR_MISSING: usize = 3;
@@ -47,23 +34,34 @@ pub const STALE_S: f64 = 0.5;
 /// `timeouts.stale_zero_force_s` (core time): zero force held before disabling.
 pub const STALE_ZERO_S: f64 = 0.05;
 /// `timeouts.master_heartbeat_s`: the drive's consumer time of sead's heartbeat (0x1016),
-/// on the drive's own clock (guest wall time). 0.5 s, not the 0.1 s default: a lockstep
-/// cycle that waits for a missing drive takes up to 100 ms of wall time.
-pub const MASTER_HB_S: f64 = 0.5;
+/// on the drive's own clock (guest wall time). 2 s, not the 0.1 s default: sead sends its
+/// heartbeat between cycles, a lockstep cycle that waits for a missing drive takes 100 ms
+/// of wall time, and in a loaded guest cycles of 0.5 s were seen (a 0.5 s consumer time
+/// faulted every drive there).
+pub const MASTER_HB_S: f64 = 2.0;
 /// `timeouts.rpdo_s`: the drive's RPDO1 deadline (0x1400:05), guest wall time (as above).
-pub const RPDO_S: f64 = 0.5;
+pub const RPDO_S: f64 = 2.0;
 
 /// How long a row may wait for any one thing to happen (bounds a failure only).
-pub const WAIT: Duration = Duration::from_secs(90);
+pub const WAIT: Duration = Duration::from_secs(120);
 
 /// The default `[actuator] limits` of the EM prototype (table 5.1).
 pub const LIMITS: &str = "force = 1350.0, deflection = 0.005, command = 1350.0";
 
-/// One EM prototype as `[[actuator]]`, with `limits` and the suite's timeouts.
+/// The suite's `timeouts` line.
+fn timeouts() -> String {
+    format!(
+        "timeouts = {{ sensor_missing_cycles = {SENSOR_MISSING}, heartbeat_s = {HEARTBEAT_S:?}, \
+         setpoint_stale_s = {STALE_S:?}, stale_zero_force_s = {STALE_ZERO_S:?}, \
+         master_heartbeat_s = {MASTER_HB_S:?}, rpdo_s = {RPDO_S:?} }}\n"
+    )
+}
+
+/// One EM prototype (table 5.1) as `[[actuator]]`, with `limits` and the suite's timeouts.
 pub fn em(name: &str, bus: &str, node: u8, limits: &str) -> String {
     format!(
         "\n[[actuator]]\nname = \"{name}\"\nbus = \"{bus}\"\nnode_id = {node}\nkind = \"em\"\n\
-         spring = {{ stiffness = {STIFFNESS:?} }}\n\
+         spring = {{ stiffness = 286000.0 }}\n\
          em = {{ motor_mass = 128.0, damping = 2500.0, force_limit = 1350.0, velocity_limit = 0.25 }}\n\
          limits = {{ {limits} }}\n\
          control = {{ {} }}\nload = {{ kind = \"fixed\" }}\nsim = {{ sensor_resolution = 0.5e-6 }}\n{}",
@@ -86,40 +84,118 @@ pub fn hydro(name: &str, bus: &str, node: u8) -> String {
     )
 }
 
-/// The suite's `timeouts` line.
-fn timeouts() -> String {
-    format!(
-        "timeouts = {{ sensor_missing_cycles = {SENSOR_MISSING}, heartbeat_s = {HEARTBEAT_S:?}, \
-         setpoint_stale_s = {STALE_S:?}, stale_zero_force_s = {STALE_ZERO_S:?}, \
-         master_heartbeat_s = {MASTER_HB_S:?}, rpdo_s = {RPDO_S:?} }}\n"
-    )
+/// One actuator of a [`Layout`].
+#[derive(Clone, Debug)]
+pub struct Act {
+    /// Its name.
+    pub name: String,
+    /// Index of its bus in the layout.
+    pub bus: usize,
+    /// Node id.
+    pub node: u8,
+    /// The force its owner holds, N.
+    pub force: f64,
+    /// `[actuator] limits` (EM only; hydraulic actuators keep their defaults).
+    pub limits: String,
 }
 
-/// The robot file of a row: `a` with `limits_a`, `b` and `c` with [`LIMITS`].
-pub fn robot_file(instance: &str, limits_a: &str) -> String {
-    let buses: Vec<BusDef> = BUSES
+/// Buses and actuators of a stack. Classic buses carry EM prototypes, CAN FD buses
+/// hydro-elastic ones.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    /// (name, interface, CAN FD) per bus.
+    pub buses: Vec<(String, String, bool)>,
+    /// The actuators, in the robot file's order (their indices).
+    pub acts: Vec<Act>,
+}
+
+impl Layout {
+    /// `per_bus` actuators on each of `buses` (interfaces of `sea_hil::ALL_VCAN`), nodes 1…,
+    /// actuator `i` holding 60 + 10·i N, default limits.
+    pub fn grid(buses: &[usize], per_bus: u8) -> Self {
+        let buses: Vec<(String, String, bool)> = buses
+            .iter()
+            .map(|&b| {
+                let (iface, fd) = sea_hil::ALL_VCAN[b];
+                (format!("bus{b}"), iface.to_string(), fd)
+            })
+            .collect();
+        let mut acts = Vec::new();
+        for b in 0..buses.len() {
+            for n in 1..=per_bus {
+                let i = acts.len();
+                acts.push(Act {
+                    name: format!("b{b}n{n}"),
+                    bus: b,
+                    node: n,
+                    force: 60.0 + 10.0 * i as f64,
+                    limits: LIMITS.to_string(),
+                });
+            }
+        }
+        Self { buses, acts }
+    }
+
+    /// The robot file.
+    pub fn robot(&self, instance: &str) -> String {
+        let defs: Vec<BusDef> = self
+            .buses
+            .iter()
+            .map(|(n, i, fd)| BusDef::new(n, i, *fd))
+            .collect();
+        let mut text = robot::header(instance, 1.0 / T, &defs);
+        for a in &self.acts {
+            let (bus, _, fd) = &self.buses[a.bus];
+            text += &if *fd {
+                hydro(&a.name, bus, a.node)
+            } else {
+                em(&a.name, bus, a.node, &a.limits)
+            };
+        }
+        text
+    }
+
+    /// The wire view of actuator `i`.
+    pub fn spec(&self, i: usize) -> DriveSpec {
+        let a = &self.acts[i];
+        let fd = self.buses[a.bus].2;
+        DriveSpec {
+            bus: a.bus,
+            node: a.node,
+            kind: if fd {
+                DriveKind::HydraulicValve
+            } else {
+                DriveKind::EmTorque
+            },
+            format: if fd {
+                PdoFormat::Fd
+            } else {
+                PdoFormat::Classic
+            },
+            stiffness: if fd { 280200.0 } else { 286000.0 },
+        }
+    }
+
+    /// The actuators on bus `b`.
+    pub fn on_bus(&self, b: usize) -> Vec<usize> {
+        (0..self.acts.len())
+            .filter(|&i| self.acts[i].bus == b)
+            .collect()
+    }
+
+    /// Every actuator's index.
+    pub fn all(&self) -> Vec<usize> {
+        (0..self.acts.len()).collect()
+    }
+}
+
+/// A comma-separated list of indices (the owner process's form).
+pub fn list(which: &[usize]) -> String {
+    which
         .iter()
-        .zip(IFACES)
-        .map(|(b, i)| BusDef::new(b, i, false))
-        .collect();
-    let mut text = robot::header(instance, 1.0 / T, &buses);
-    for (i, (name, bus, node)) in ACTUATORS.iter().enumerate() {
-        let limits = if i == A { limits_a } else { LIMITS };
-        text += &em(name, BUSES[*bus], *node, limits);
-    }
-    text
-}
-
-/// The wire view of actuator `i`.
-pub fn drive_spec(i: usize) -> DriveSpec {
-    let (_, bus, node) = ACTUATORS[i];
-    DriveSpec {
-        bus,
-        node,
-        kind: DriveKind::EmTorque,
-        format: PdoFormat::Classic,
-        stiffness: STIFFNESS,
-    }
+        .map(usize::to_string)
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 /// The names of the fault bits in `bits`.
@@ -155,8 +231,15 @@ pub fn fault_names(bits: u32) -> String {
     }
 }
 
-/// A running row stack.
+/// Whether the latched faults `bits` contain every bit of `want`.
+pub fn has(bits: u32, want: u32) -> bool {
+    FaultFlags(bits).contains(want)
+}
+
+/// A running stack.
 pub struct Stack {
+    /// Its actuators.
+    pub layout: Layout,
     /// The processes.
     pub rig: Rig,
     /// The wire.
@@ -165,63 +248,69 @@ pub struct Stack {
     pub watcher: Client,
     /// The owner of every actuator, while it lives.
     pub owner: Option<ClientProc>,
-    /// Every telemetry frame the watcher received since the start.
+    /// The telemetry frames the watcher received since the last [`Stack::mark`].
     pub frames: Vec<Sample>,
+    started: Instant,
 }
 
 impl Stack {
-    /// Starts the observer, then the rig with `robot` and `sims`, and waits (bounded) until
-    /// every actuator is Ready.
-    pub fn start(scenario: &str, robot: &str, sims: &[SimSpec]) -> Self {
-        let obs = Observer::start(
-            &IFACES.map(str::to_owned),
-            Recorder::default(),
-        );
-        let mut rig = Rig::start(scenario, robot, sims);
-        let mut watcher = rig.client();
-        rig.wait_ready(&mut watcher);
-        Self {
-            rig,
-            obs,
-            watcher,
-            owner: None,
-            frames: Vec::new(),
-        }
-    }
-
-    /// [`Stack::start`] when some drives cannot come up: waits (bounded) until those of
-    /// `ready` are Ready.
-    pub fn start_partial(scenario: &str, robot: &str, sims: &[SimSpec], ready: &[usize]) -> Self {
-        let obs = Observer::start(&IFACES.map(str::to_owned), Recorder::default());
-        let mut rig = Rig::start(scenario, robot, sims);
+    /// Starts the observer, then the rig with `sims`, and waits (bounded) until the
+    /// actuators of `ready` are Ready (the others may be absent).
+    pub fn start(scenario: &str, layout: Layout, sims: &[SimSpec], ready: &[usize]) -> Self {
+        let started = Instant::now();
+        let ifaces: Vec<String> = layout.buses.iter().map(|b| b.1.clone()).collect();
+        let obs = Observer::start(&ifaces, Recorder::default());
+        let mut rig = Rig::start(scenario, &layout.robot(scenario), sims);
         let watcher = rig.client();
         let mut st = Self {
+            layout,
             rig,
             obs,
             watcher,
             owner: None,
             frames: Vec::new(),
+            started,
         };
-        st.until("the drives that are there to be Ready", |s| {
+        st.until("the drives to be Ready", |s| {
             ready
                 .iter()
                 .all(|&i| s.actuators.get(i).and_then(|a| a.state()) == Some(ActuatorState::Ready))
         })
         .unwrap_or_else(|e| panic!("{e}; sead's output:\n{}", st.rig.sead_output()));
+        st.log("Ready");
         st
     }
 
-    /// Starts the owner process, has it claim every actuator, hold [`FORCES`] and enable;
-    /// waits until every actuator is Enabled in telemetry and in operation enabled on the
-    /// wire.
-    pub fn own_and_enable(&mut self) {
+    /// Prints a progress line with the stack's age.
+    pub fn log(&self, what: &str) {
+        eprintln!(
+            "attack: [{:7.1} s] {}: {what}",
+            self.started.elapsed().as_secs_f64(),
+            self.rig.scenario
+        );
+    }
+
+    /// Starts an owner process (the previous one quits) that claims `which` and holds their
+    /// forces.
+    pub fn own(&mut self, which: &[usize]) -> Result<(), String> {
+        if let Some(o) = self.owner.take() {
+            o.quit();
+        }
         let mut owner = ClientProc::spawn(&self.rig);
-        owner.must("claim 0,1,2");
-        for (i, f) in FORCES.iter().enumerate() {
-            owner.must(&format!("force {i} {f}"));
+        owner.cmd(&format!("claim {}", list(which)))?;
+        for &i in which {
+            owner.cmd(&format!("force {i} {}", self.layout.acts[i].force))?;
         }
         self.owner = Some(owner);
-        self.enable(&[0, 1, 2]).expect("enable every actuator");
+        Ok(())
+    }
+
+    /// [`Stack::own`], then [`Stack::enable`].
+    pub fn own_and_enable(&mut self, which: &[usize]) -> Result<(), String> {
+        self.own(which)?;
+        self.enable(which)?;
+        self.log("owned and enabled");
+        Ok(())
     }
 
     /// The owner (panics if it is gone).
@@ -229,27 +318,21 @@ impl Stack {
         self.owner.as_mut().expect("the owner runs")
     }
 
-    /// Has the owner enable `which` (retrying while the enable is refused because its
-    /// first setpoint is on its way, bounded), then waits until each is Enabled in
-    /// telemetry and reports operation enabled on the wire; returns the number of refusals.
+    /// Has the owner enable `which` (retrying while refused, bounded), then waits until
+    /// each is Enabled in telemetry and reports operation enabled on the wire; returns the
+    /// number of refusals.
     pub fn enable(&mut self, which: &[usize]) -> Result<usize, String> {
-        let list = which
-            .iter()
-            .map(usize::to_string)
-            .collect::<Vec<_>>()
-            .join(",");
         let t0 = self.obs.now();
         let deadline = Instant::now() + WAIT;
         let mut refusals = 0;
         loop {
-            match self.owner().cmd(&format!("enable {list}")) {
+            match self.owner().cmd(&format!("enable {}", list(which))) {
                 Ok(()) => break,
-                Err(e) if Instant::now() < deadline => {
+                Err(_) if Instant::now() < deadline => {
                     refusals += 1;
-                    let _ = e;
                     self.cycles(10)?;
                 }
-                Err(e) => return Err(format!("enable {list} refused {refusals} times: {e}")),
+                Err(e) => return Err(format!("enable refused {refusals} times: {e}")),
             }
         }
         self.until("Enabled", |s| {
@@ -258,10 +341,12 @@ impl Stack {
                 .all(|&i| s.actuators[i].state() == Some(ActuatorState::Enabled))
         })?;
         for &i in which {
-            let spec = drive_spec(i);
+            let spec = self.layout.spec(i);
             self.obs
                 .wait_for(WAIT, |r| DriveWire::of(&r.seen, spec).first_enabled_after(t0))
-                .ok_or_else(|| format!("actuator {i} never in operation enabled on the wire"))?;
+                .ok_or_else(|| {
+                    format!("{} never in operation enabled on the wire", self.layout.acts[i].name)
+                })?;
         }
         Ok(refusals)
     }
@@ -292,7 +377,11 @@ impl Stack {
     }
 
     /// Frames until one satisfies `f` (bounded by [`WAIT`]); that frame.
-    pub fn until(&mut self, what: &str, mut f: impl FnMut(&Sample) -> bool) -> Result<Sample, String> {
+    pub fn until(
+        &mut self,
+        what: &str,
+        mut f: impl FnMut(&Sample) -> bool,
+    ) -> Result<Sample, String> {
         let deadline = Instant::now() + WAIT;
         loop {
             let s = self.frame()?;
@@ -315,23 +404,44 @@ impl Stack {
     pub fn sync(&self, bus: usize, k: usize) -> Result<f64, String> {
         self.obs
             .wait_for(WAIT, |r| r.sync(bus, k))
-            .ok_or_else(|| format!("SYNC {k} on {} never came", IFACES[bus]))
+            .ok_or_else(|| format!("SYNC {k} on {} never came", self.layout.buses[bus].1))
     }
 
-    /// Actuator `i` on the wire so far.
+    /// Actuator `i` on the wire (since the last [`Stack::mark`]).
     pub fn wire(&self, i: usize) -> DriveWire {
-        DriveWire::of(&self.obs.watch().seen, drive_spec(i))
+        DriveWire::of(&self.obs.watch().seen, self.layout.spec(i))
     }
 
-    /// Has the owner clear actuator `i` until the clear succeeds (bounded), then enable it
+    /// Waits (bounded) for the first report of actuator `i` out of operation enabled at or
+    /// after `t`: its time and evidence.
+    pub fn wait_safe(&self, i: usize, t: f64) -> Option<(f64, String)> {
+        let spec = self.layout.spec(i);
+        self.obs.wait_for(WAIT, |r| {
+            DriveWire::of(&r.seen, spec)
+                .first_safe_after(t)
+                .map(|(t, e)| (t, e.describe()))
+        })
+    }
+
+    /// Starts a new stretch: forgets the frames (telemetry and wire) before now, keeping
+    /// the SYNC counts; returns the observer's time.
+    pub fn mark(&mut self) -> f64 {
+        self.frames.clear();
+        let t = self.obs.now();
+        // A second of wire history before the mark: the drive's last report before an event.
+        self.obs.watch().forget_before(t - 1.0);
+        t
+    }
+
+    /// Has the owner clear `which` until the clear succeeds (bounded), then enable them
     /// again; returns the refusals of the clear (the first one's text says what it waited
     /// for) and the observer's time of the successful enable's request.
-    pub fn clear_and_enable(&mut self, i: usize) -> Result<(usize, String, f64), String> {
+    pub fn clear_and_enable(&mut self, which: &[usize]) -> Result<(usize, String, f64), String> {
         let deadline = Instant::now() + WAIT;
         let mut refusals = 0;
         let mut first = String::new();
         loop {
-            match self.owner().cmd(&format!("clear {i}")) {
+            match self.owner().cmd(&format!("clear {}", list(which))) {
                 Ok(()) => break,
                 Err(e) if Instant::now() < deadline => {
                     if refusals == 0 {
@@ -344,11 +454,12 @@ impl Stack {
             }
         }
         let t = self.obs.now();
-        self.enable(&[i])?;
+        self.enable(which)?;
         Ok((refusals, first, t))
     }
 
-    /// Checks that actuators `others` were Enabled and unfaulted in every frame received.
+    /// Checks that actuators `others` were Enabled and unfaulted in every frame since the
+    /// last mark.
     pub fn isolated(&self, others: &[usize]) -> Result<(), String> {
         for s in &self.frames {
             for &i in others {
@@ -356,7 +467,7 @@ impl Stack {
                 if a.state() != Some(ActuatorState::Enabled) || a.faults != 0 {
                     return Err(format!(
                         "{} at cycle {}: {:?}, faults {}",
-                        ACTUATORS[i].0,
+                        self.layout.acts[i].name,
                         s.cycle,
                         a.state(),
                         fault_names(a.faults)
@@ -367,20 +478,32 @@ impl Stack {
         Ok(())
     }
 
+    /// Whether every actuator is Enabled and unfaulted now (a row's precondition), else
+    /// which is not.
+    pub fn healthy(&mut self) -> Result<(), String> {
+        let s = self.frame()?;
+        for (i, a) in s.actuators.iter().enumerate().take(self.layout.acts.len()) {
+            if a.state() != Some(ActuatorState::Enabled) || a.faults != 0 {
+                return Err(format!(
+                    "{} is {:?} with faults {} before the row",
+                    self.layout.acts[i].name,
+                    a.state(),
+                    fault_names(a.faults)
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Stops everything (sead by SIGTERM, exit statuses checked); returns what sead and the
-    /// emulators printed, the wire and the observer's health.
-    pub fn finish(mut self) -> (Stopped, Recorder, Vec<ObserverHealth>) {
+    /// emulators printed and the observer's health.
+    pub fn finish(mut self) -> (Stopped, Vec<ObserverHealth>) {
         if let Some(o) = self.owner.take() {
             o.quit();
         }
         drop(self.watcher);
         let stopped = self.rig.stop();
-        let (rec, health) = self.obs.finish();
-        (stopped, rec, health)
+        let (_, health) = self.obs.finish();
+        (stopped, health)
     }
-}
-
-/// Whether the latched faults `bits` contain every bit of `want`.
-pub fn has(bits: u32, want: u32) -> bool {
-    FaultFlags(bits).contains(want)
 }

@@ -112,6 +112,20 @@ impl Recorder {
         self.syncs.get(bus).and_then(|v| v.get(k)).copied()
     }
 
+    /// Drops the frames seen before `t` (bounds the memory of a long run); SYNC times and
+    /// counts are kept.
+    pub fn forget_before(&mut self, t: f64) {
+        self.seen.retain(|s| s.t >= t);
+    }
+
+    /// The number of SYNCs seen on interface `bus` before `t` (the index of the first at or
+    /// after it).
+    pub fn sync_index_at(&self, bus: usize, t: f64) -> usize {
+        self.syncs
+            .get(bus)
+            .map_or(0, |v| v.partition_point(|&s| s < t))
+    }
+
     /// SYNCs seen on interface `bus` so far.
     pub fn sync_count(&self, bus: usize) -> usize {
         self.syncs.get(bus).map_or(0, Vec::len)
@@ -263,7 +277,16 @@ fn receive<W: Watch>(
 ) -> ObserverHealth {
     let mut health = ObserverHealth::default();
     let mut total_drops = 0u32;
+    let mut stop_seen = None;
     loop {
+        if stop_seen.is_none() && stop.load(Ordering::Acquire) {
+            stop_seen = Some(std::time::Instant::now());
+        }
+        // A bus that never falls quiet after the stop (a flood left running): stop anyway,
+        // bounded.
+        if stop_seen.is_some_and(|t| t.elapsed() > Duration::from_secs(2)) {
+            return health;
+        }
         let mut raw = [0u8; 72];
         let mut control = ControlBuffer([0; 128]);
         let mut iov = [IoSliceMut::new(&mut raw)];

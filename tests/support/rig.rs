@@ -309,6 +309,19 @@ impl Rig {
         self.wait_sim_open(self.sims.len() - 1);
     }
 
+    /// Cuts the power of bus `i`'s emulator (SIGKILL: its drives stop mid-cycle, as on a
+    /// power loss) and starts it again with `spec` (its faults' times count from the new
+    /// start; its drives boot anew), waiting until it has opened its interface.
+    pub fn power_cycle_sim(&mut self, i: usize, spec: &SimSpec) {
+        let _ = self.sims[i].child.kill();
+        let _ = self.sims[i].child.wait();
+        self.spawn_sim(spec);
+        let last = self.sims.len() - 1;
+        self.sims.swap(i, last);
+        self.sims.pop();
+        self.wait_sim_open(i);
+    }
+
     /// The environment a client process needs to reach this rig's sead (`SEA_INSTANCE`,
     /// `SEA_IPC_ROOT`, `SEA_IPC_PREFIX`, as `sea` reads them).
     pub fn client_env(&self) -> Vec<(&'static str, String)> {

@@ -221,23 +221,50 @@ impl DriveWire {
     }
 
     /// SYNCs in `[t0, t1)` after which no TPDO1 of this drive came before the next SYNC:
-    /// the sensor frames lost.
+    /// the sensor frames lost (the last SYNC seen is not judged: its TPDO may be on its way).
     pub fn lost_tpdos(&self, t0: f64, t1: f64) -> u64 {
-        let mut lost = 0;
+        self.lost_syncs(t0, t1).len() as u64
+    }
+
+    /// The times of the SYNCs of [`lost_tpdos`](Self::lost_tpdos).
+    pub fn lost_syncs(&self, t0: f64, t1: f64) -> Vec<f64> {
+        let mut lost = Vec::new();
         let mut tp = self.tpdos.iter().peekable();
         for (i, &s) in self.syncs.iter().enumerate() {
             if s < t0 || s >= t1 {
                 continue;
             }
-            let next = self.syncs.get(i + 1).copied().unwrap_or(f64::INFINITY);
+            let Some(&next) = self.syncs.get(i + 1) else {
+                break;
+            };
             while tp.peek().is_some_and(|&&t| t < s) {
                 tp.next();
             }
             if !tp.peek().is_some_and(|&&t| t < next) {
-                lost += 1;
+                lost.push(s);
             }
         }
         lost
+    }
+
+    /// The drive's heartbeats (any NMT state but boot-up), times.
+    pub fn heartbeats(&self) -> Vec<f64> {
+        self.events
+            .iter()
+            .filter(|(_, e)| matches!(e, Evidence::Heartbeat(_)))
+            .map(|(t, _)| *t)
+            .collect()
+    }
+
+    /// Its EMCYs with a non-zero code at or after `t`: (time, code).
+    pub fn emcys_after(&self, t: f64) -> Vec<(f64, u16)> {
+        self.events
+            .iter()
+            .filter_map(|(te, e)| match *e {
+                Evidence::Emcy(code) if *te >= t && code != 0 => Some((*te, code)),
+                _ => None,
+            })
+            .collect()
     }
 
     /// The spring forces the drive reported in `[t0, t1)`: (time, N).
