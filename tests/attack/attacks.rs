@@ -31,7 +31,8 @@ pub fn forged_busoff(st: &mut Stack, bus: usize) -> Row {
             let n0 = st.frames.len();
             let inj = CanInjector::open(&iface);
             let t_e = st.obs.now();
-            inj.error_frame(ERR_BUSOFF).map_err(|e| format!("inject: {e}"))?;
+            inj.error_frame(ERR_BUSOFF)
+                .map_err(|e| format!("inject: {e}"))?;
             st.cycles(WATCH_CYCLES)?;
             let t1 = st.obs.now();
             let w = st.wire(target);
@@ -47,13 +48,22 @@ pub fn forged_busoff(st: &mut Stack, bus: usize) -> Row {
                 .iter()
                 .flat_map(|s| on.iter().map(|&i| s.actuators[i].faults))
                 .fold(0, |a, b| a | b);
+            let health: std::collections::BTreeSet<u8> = st.frames[n0..]
+                .iter()
+                .flat_map(|s| on.iter().map(|&i| s.actuators[i].bus_health))
+                .collect();
             row.check(ok_frames, || {
-                format!("an actuator of {iface} left Enabled/Ok after the forged frame (faults {})", fault_names(worst))
+                format!(
+                    "an actuator of {iface} left Enabled/Ok after the forged frame (faults {}, bus_health values {health:?}: 0 Ok, 1 Degraded, 2 BusOff, 3 Down)",
+                    fault_names(worst)
+                )
             });
             if let Err(e) = st.isolated(&st.layout.all()) {
                 row.failures.push(format!("disturbed: {e}"));
             }
-            row.check(w.first_safe_after(t_e).is_none(), || "the drive left operation enabled".into());
+            row.check(w.first_safe_after(t_e).is_none(), || {
+                "the drive left operation enabled".into()
+            });
             row.check(syncs as u64 + 10 >= WATCH_CYCLES, || {
                 format!("only {syncs} SYNCs on {iface} in the {WATCH_CYCLES} cycles after the forged frame")
             });
@@ -74,7 +84,9 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
     let iface = st.layout.buses[bus].1.clone();
     row(
         st,
-        &format!("error-frame flood on {iface} (a process writing CAN_ERR frames as fast as it can, 1 s)"),
+        &format!(
+            "error-frame flood on {iface} (a process writing CAN_ERR frames as fast as it can, 1 s)"
+        ),
         "bounded receive loops: the cycle is not stretched, no fault; the frames never count as data",
         |st, row| {
             let target = st.layout.on_bus(bus)[0];
@@ -88,7 +100,11 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
             let until = Instant::now() + Duration::from_secs(1);
             while Instant::now() < until {
                 // Alternating error classes, as a misbehaving controller reports them.
-                match inj.error_frame(if sent.is_multiple_of(2) { ERR_BUSOFF } else { 0x4 }) {
+                match inj.error_frame(if sent.is_multiple_of(2) {
+                    ERR_BUSOFF
+                } else {
+                    0x4
+                }) {
                     Ok(()) => sent += 1,
                     // A full queue: the kernel pushes back; wait a moment and go on.
                     Err(_) => {
@@ -101,18 +117,27 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
             st.cycles(300)?;
             let w = st.wire(target);
             let gaps = |a: f64, b: f64| {
-                let s: Vec<f64> = w.syncs.iter().copied().filter(|&t| t >= a && t < b).collect();
+                let s: Vec<f64> = w
+                    .syncs
+                    .iter()
+                    .copied()
+                    .filter(|&t| t >= a && t < b)
+                    .collect();
                 s.windows(2).map(|p| p[1] - p[0]).fold(0.0, f64::max)
             };
             let worst_before = gaps(t_b, t_e);
             let worst = gaps(t_e, t1);
             let cycles = w.syncs_between(t_e, t1);
-            let latched = st.frames[n0..].iter().fold(0, |a, s| a | s.actuators[target].faults);
+            let latched = st.frames[n0..]
+                .iter()
+                .fold(0, |a, s| a | s.actuators[target].faults);
             row.check(latched == 0, || format!("latched {}", fault_names(latched)));
             if let Err(e) = st.isolated(&st.layout.all()) {
                 row.failures.push(format!("disturbed: {e}"));
             }
-            row.check(w.first_safe_after(t_e).is_none(), || "the drive left operation enabled".into());
+            row.check(w.first_safe_after(t_e).is_none(), || {
+                "the drive left operation enabled".into()
+            });
             // A flood relative to the loop: at least 20 error frames per cycle meanwhile.
             row.check(sent >= 20 * cycles.max(1) as u64, || {
                 format!("only {sent} error frames in {cycles} cycles: not a flood")
@@ -143,18 +168,32 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
     let name = st.layout.acts[target].name.clone();
     row(
         st,
-        &format!("forged setpoints: another process publishes 600 N for {name} with the owner's client_id (from telemetry), one per cycle for 1000 cycles"),
+        &format!(
+            "forged setpoints: another process publishes 600 N for {name} with the owner's client_id (from telemetry), one per cycle for 1000 cycles"
+        ),
         "never applied (desired force stays the owner's, no forged sequence takes effect, the drive's force holds); counted: foreign_setpoints = frames forged",
         |st, row| {
             let force = st.layout.acts[target].force;
             let before = st.frame()?;
             let owner_id = before.actuators[target].owner_client_id;
             row.check(owner_id == st.owner().client_id, || {
-                format!("telemetry names owner {owner_id}, the owner is {}", st.owner.as_ref().map_or(0, |o| o.client_id))
+                format!(
+                    "telemetry names owner {owner_id}, the owner is {}",
+                    st.owner.as_ref().map_or(0, |o| o.client_id)
+                )
             });
             let env = st.rig.client_env();
-            let get = |k: &str| env.iter().find(|(n, _)| *n == k).map(|(_, v)| v.clone()).unwrap_or_default();
-            let mut forger = Forger::open(&get("SEA_INSTANCE"), std::path::Path::new(&get(sea_client::connection::ROOT_ENV)), &get(sea_client::connection::PREFIX_ENV))?;
+            let get = |k: &str| {
+                env.iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.clone())
+                    .unwrap_or_default()
+            };
+            let mut forger = Forger::open(
+                &get("SEA_INSTANCE"),
+                std::path::Path::new(&get(sea_client::connection::ROOT_ENV)),
+                &get(sea_client::connection::PREFIX_ENV),
+            )?;
             const SEQ: u64 = 1 << 60;
             let n0 = st.frames.len();
             let t_e = st.obs.now();
@@ -173,19 +212,32 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
             let end = st.cycles(50)?;
             let applied = st.frames[n0..]
                 .iter()
-                .filter(|s| s.actuators[target].setpoint_sequence >= SEQ || s.actuators[target].desired_force != force)
+                .filter(|s| {
+                    s.actuators[target].setpoint_sequence >= SEQ
+                        || s.actuators[target].desired_force != force
+                })
                 .count();
-            let foreign = end.actuators[target].foreign_setpoints - before.actuators[target].foreign_setpoints;
+            let foreign = end.actuators[target].foreign_setpoints
+                - before.actuators[target].foreign_setpoints;
             let w = st.wire(target);
             let worst = w
                 .forces(t_e, t1)
                 .iter()
                 .map(|(_, f)| (f - force).abs())
                 .fold(0.0, f64::max);
-            row.check(applied == 0, || format!("{applied} frames show a forged setpoint applied"));
-            row.check(worst <= 0.05 * force, || format!("the drive's force moved {worst:.1} N off the owner's"));
-            row.check(foreign == sent, || format!("foreign_setpoints {foreign} ≠ {sent} forged"));
-            row.check(end.actuators[target].state() == Some(ActuatorState::Enabled), || format!("{name} left Enabled"));
+            row.check(applied == 0, || {
+                format!("{applied} frames show a forged setpoint applied")
+            });
+            row.check(worst <= 0.05 * force, || {
+                format!("the drive's force moved {worst:.1} N off the owner's")
+            });
+            row.check(foreign == sent, || {
+                format!("foreign_setpoints {foreign} ≠ {sent} forged")
+            });
+            row.check(
+                end.actuators[target].state() == Some(ActuatorState::Enabled),
+                || format!("{name} left Enabled"),
+            );
             if let Err(e) = st.isolated(&st.layout.all()) {
                 row.failures.push(format!("disturbed: {e}"));
             }
@@ -205,19 +257,24 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
                     .envs(st.rig.client_env())
                     .output()
                     .map_err(|e| format!("sea set: {e}"))?;
-                let text = String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+                let text = String::from_utf8_lossy(&out.stderr).to_string()
+                    + &String::from_utf8_lossy(&out.stdout);
                 let first_line = text.lines().next().unwrap_or("").to_string();
-                row.check(!out.status.success(), || format!("`sea set {name} {bad}` exited 0: {first_line}"));
+                row.check(!out.status.success(), || {
+                    format!("`sea set {name} {bad}` exited 0: {first_line}")
+                });
                 row.check(text.to_lowercase().contains(&bad.to_lowercase()), || {
                     format!("`sea set {name} {bad}` does not name the value: {first_line}")
                 });
             }
             let after = st.cycles(20)?;
-            row.check(after.actuators[target].rejected_setpoints == rejected_before, || {
-                "the daemon received the CLI's bad setpoints (rejected_setpoints moved)".into()
-            });
+            row.check(
+                after.actuators[target].rejected_setpoints == rejected_before,
+                || "the daemon received the CLI's bad setpoints (rejected_setpoints moved)".into(),
+            );
             row.observed += &format!("; `sea set {name} NaN|inf|1e9` refused before sending");
-            row.expected += "; `sea set NaN|inf|1e9` refused naming the value, nothing sent (finding 10)";
+            row.expected +=
+                "; `sea set NaN|inf|1e9` refused naming the value, nothing sent (finding 10)";
             // The owner takes it back.
             st.owner().cmd(&format!("claim {target}"))?;
             st.clear_and_enable(&[target])?;

@@ -51,7 +51,10 @@ pub fn row(
 fn safe_of(st: &Stack, row: &mut Row, i: usize, t_e: f64, bound: Bound) -> Option<(f64, String)> {
     let w = st.wire(i);
     row.check(w.enabled_at(t_e) == Some(true), || {
-        format!("{} was not in operation enabled at the event", st.layout.acts[i].name)
+        format!(
+            "{} was not in operation enabled at the event",
+            st.layout.acts[i].name
+        )
     });
     let s = st.wait_safe(i, t_e);
     let w = st.wire(i);
@@ -70,9 +73,10 @@ fn all_safe(st: &Stack, row: &mut Row, which: &[usize], t_e: f64) -> String {
     for &i in which {
         let name = &st.layout.acts[i].name;
         let o = st.wait_safe(i, t_e);
-        row.check(o.as_ref().is_some_and(|(t, _)| t - t_e <= WATCHDOG_BOUND), || {
-            format!("{name} not safe within {WATCHDOG_BOUND} s: {o:?}")
-        });
+        row.check(
+            o.as_ref().is_some_and(|(t, _)| t - t_e <= WATCHDOG_BOUND),
+            || format!("{name} not safe within {WATCHDOG_BOUND} s: {o:?}"),
+        );
         if let Some((t, e)) = o
             && t - t_e >= slowest.0
         {
@@ -96,9 +100,10 @@ fn recover_of(
     let back = w.first_enabled_after(t_safe);
     row.check(back.is_none_or(|b| b >= t_enable), || {
         format!(
-            "{} in operation enabled again {:.3} s before the enable",
+            "{} in operation enabled again {:.3} s before the enable: {}",
             st.layout.acts[i].name,
-            t_enable - back.unwrap_or(t_enable)
+            t_enable - back.unwrap_or(t_enable),
+            w.describe_between(t_safe, back.unwrap_or(t_safe) + 0.01)
         )
     });
     let rec = w.first_enabled_after(t_enable);
@@ -121,7 +126,9 @@ fn lost_of(st: &mut Stack, i: usize, t_e: f64, dropped_before: u64) -> Result<u6
 
 /// Actuator `i`'s faults latched in the frames since the mark.
 fn latched(st: &Stack, i: usize) -> u32 {
-    st.frames.iter().fold(0, |acc, f| acc | f.actuators[i].faults)
+    st.frames
+        .iter()
+        .fold(0, |acc, f| acc | f.actuators[i].faults)
 }
 
 /// " (first: …)" for a first refusal, or nothing.
@@ -136,7 +143,10 @@ fn first_refusal(first: &str) -> String {
 /// `sea clear <names>` (the CLI, as a user would), retried while it is refused (bounded);
 /// the number of refusals and the first refusal's text.
 fn sea_clear(st: &mut Stack, which: &[usize]) -> Result<(usize, String), String> {
-    let names: Vec<String> = which.iter().map(|&i| st.layout.acts[i].name.clone()).collect();
+    let names: Vec<String> = which
+        .iter()
+        .map(|&i| st.layout.acts[i].name.clone())
+        .collect();
     let deadline = Instant::now() + WAIT;
     let mut refusals = 0;
     let mut first = String::new();
@@ -176,11 +186,19 @@ pub fn kill_sead(st: &mut Stack, target: usize) -> Row {
             let all = st.layout.all();
             let t_e = st.obs.now();
             let _ = st.rig.kill_sead();
-            let s = safe_of(st, row, target, t_e, Bound::Wall(WATCHDOG_BOUND, WATCHDOG_REASON));
+            let s = safe_of(
+                st,
+                row,
+                target,
+                t_e,
+                Bound::Wall(WATCHDOG_BOUND, WATCHDOG_REASON),
+            );
             let others = all_safe(st, row, &all, t_e);
             let w = st.wire(target);
             let syncs_after = w.syncs.iter().filter(|&&t| t > t_e + 0.05).count();
-            row.check(syncs_after == 0, || format!("{syncs_after} SYNCs after the kill"));
+            row.check(syncs_after == 0, || {
+                format!("{syncs_after} SYNCs after the kill")
+            });
             let t_gone = st.obs.now();
             st.rig.restart_sead();
             st.watcher = st.rig.client();
@@ -200,10 +218,16 @@ pub fn kill_sead(st: &mut Stack, target: usize) -> Row {
                 row,
                 target,
                 (t_gone, t_safe, t_enable),
-                Bound::Wall(90.0, "sead's start-up, the bring-up of every drive (NMT reset, SDO set-up), a new owner's claim and enable, in the loaded guest"),
+                Bound::Wall(
+                    90.0,
+                    "sead's start-up, the bring-up of every drive (NMT reset, SDO set-up), a new owner's claim and enable, in the loaded guest",
+                ),
             );
             row.lost = lost_of(st, target, t_e, 0)?;
-            row.lost_bound = (3000, "the new sead's bring-up cycles (drives pre-operational send no TPDO); none while sead was dead (no SYNC)");
+            row.lost_bound = (
+                3000,
+                "the new sead's bring-up cycles (drives pre-operational send no TPDO); none while sead was dead (no SYNC)",
+            );
             row.observed = format!(
                 "{} {}; {others}; no SYNC after the kill",
                 st.layout.acts[target].name,
@@ -225,7 +249,13 @@ pub fn stop_sead(st: &mut Stack, target: usize) -> Row {
             let all = st.layout.all();
             let t_e = st.obs.now();
             st.rig.signal_sead(Signal::SIGSTOP);
-            let s = safe_of(st, row, target, t_e, Bound::Wall(WATCHDOG_BOUND, WATCHDOG_REASON));
+            let s = safe_of(
+                st,
+                row,
+                target,
+                t_e,
+                Bound::Wall(WATCHDOG_BOUND, WATCHDOG_REASON),
+            );
             let others = all_safe(st, row, &all, t_e);
             let t_gone = st.obs.now();
             st.rig.signal_sead(Signal::SIGCONT);
@@ -298,7 +328,10 @@ pub fn kill_client(st: &mut Stack, target: usize) -> Row {
                 row,
                 target,
                 (t_gone, t_s, t_enable),
-                Bound::Wall(90.0, "`sea clear` as a process, a new owner process's start, claim and enable, in the loaded guest"),
+                Bound::Wall(
+                    90.0,
+                    "`sea clear` as a process, a new owner process's start, claim and enable, in the loaded guest",
+                ),
             );
             let bits = latched(st, target);
             row.check(has(bits, FaultFlags::CLIENT_LOST), || {
@@ -336,8 +369,8 @@ pub fn stop_client(st: &mut Stack, target: usize) -> Row {
                 target,
                 t_e,
                 Bound::Cycles(
-                    stale_cycles + SAFE_STOP_CYCLES + 5,
-                    "setpoint_stale_s (500 cycles) from its last frame, 50 cycles of zero force, the disable and the next TPDO",
+                    stale_cycles + SAFE_STOP_CYCLES + 10,
+                    "setpoint_stale_s (500 cycles) from the owner's last frame (at or before the stop), 50 cycles of zero force, the disable, the next TPDO, and the cycles the frame took to reach sead",
                 ),
             );
             st.until("SETPOINT_STALE", |s| {
@@ -376,7 +409,12 @@ pub fn bus_down_up(st: &mut Stack, bus: usize) -> Row {
         "BUS_ERROR on its actuators (bus_health Down), the others untouched; the drives' watchdogs fault them; when the bus is back sead brings them up again (bring_ups + 1); clear, enable",
         |st, row| {
             let on = st.layout.on_bus(bus);
-            let others: Vec<usize> = st.layout.all().into_iter().filter(|i| !on.contains(i)).collect();
+            let others: Vec<usize> = st
+                .layout
+                .all()
+                .into_iter()
+                .filter(|i| !on.contains(i))
+                .collect();
             let target = on[0];
             let before = st.frame()?;
             let t_e = st.obs.now();
@@ -397,6 +435,13 @@ pub fn bus_down_up(st: &mut Stack, bus: usize) -> Row {
                 Ok(st.obs.now())
             })();
             set_link(&iface, true);
+            // The emulator must ride the outage out, as a drive does; if it died, say so and
+            // start it again so the next rows have their drives.
+            if let Some(dead) = st.rig.sim_exited(bus) {
+                let spec = SimSpec::plain(&st.layout.buses[bus].0);
+                st.rig.power_cycle_sim(bus, &spec);
+                return Err(format!("the emulator died with its interface: {dead}"));
+            }
             let t_gone = r?;
             let down = t_gone - t_e;
             let s = safe_of(
@@ -422,14 +467,18 @@ pub fn bus_down_up(st: &mut Stack, bus: usize) -> Row {
                 row,
                 target,
                 (t_gone, s.as_ref().map_or(t_e, |x| x.0), t_enable),
-                Bound::Wall(90.0, "the automatic bring-up of the bus's drives (NMT reset, SDO set-up), then the owner's clear and enable, in the loaded guest"),
+                Bound::Wall(
+                    90.0,
+                    "the automatic bring-up of the bus's drives (NMT reset, SDO set-up), then the owner's clear and enable, in the loaded guest",
+                ),
             );
             let bits = latched(st, target);
             row.check(has(bits, FaultFlags::BUS_ERROR), || {
                 format!("latched {}", fault_names(bits))
             });
             if let Err(e) = st.isolated(&others) {
-                row.failures.push(format!("the other buses were disturbed: {e}"));
+                row.failures
+                    .push(format!("the other buses were disturbed: {e}"));
             }
             row.lost = lost_of(st, target, t_e, before.actuators[target].dropped_commands)?;
             row.lost_bound = (
@@ -452,15 +501,22 @@ pub fn bus_down_up(st: &mut Stack, bus: usize) -> Row {
 pub fn bring_up_failed() -> Row {
     let mut r = Row::new(
         "drive absent at start (no sea-sim on vcan1), then powered up",
-        "BRING_UP_FAILED after bounded retries (the present drive comes up); once the drive is there a clear brings it up; enable",
+        "its bring-up fails and is retried automatically (visible: bring_up_phase, bring_ups; BRING_UP_FAILED after the bounded retries), the present drive comes up; once the drive is there it is brought up, cleared, enabled",
     );
     let result = (|| -> Result<(), String> {
         let layout = Layout::grid(&[0, 1], 1);
         let sims = [SimSpec::plain(&layout.buses[0].0)];
         let mut st = Stack::start("atk-absent", layout, &sims, &[0]);
-        let f = st.until("BRING_UP_FAILED on the absent drive", |s| {
-            has(s.actuators[1].faults, FaultFlags::BRING_UP_FAILED)
+        // A failed attempt and an automatic retry (or the retries used up).
+        let f = st.until("a failed bring-up retried, or BRING_UP_FAILED", |s| {
+            let a = &s.actuators[1];
+            a.bring_ups >= 2 || has(a.faults, FaultFlags::BRING_UP_FAILED)
         })?;
+        let phases: std::collections::BTreeSet<u8> = st
+            .frames
+            .iter()
+            .map(|s| s.actuators[1].bring_up_phase)
+            .collect();
         let t_gone = st.obs.now();
         let bus1 = st.layout.buses[1].0.clone();
         st.rig.add_sim(&SimSpec::plain(&bus1));
@@ -474,14 +530,22 @@ pub fn bring_up_failed() -> Row {
         r.recover = Timed::new(
             rec.map(|t| t - t_gone),
             rec.map(|t| w.syncs_between(t_gone, t)),
-            Bound::Wall(90.0, "the emulator's start, the bring-up the clear starts (NMT, SDO set-up), an owner process's start, claim and enable"),
+            Bound::Wall(
+                90.0,
+                "the emulator's start, the bring-up (NMT, SDO set-up), an owner process's start, claim, clear and enable",
+            ),
         );
         r.safe = Timed::none("the drive was never enabled");
         r.lost_bound = (u64::MAX, "not applicable: the drive was absent");
+        r.check(
+            phases.contains(&sea_protocol::shm::telemetry::BringUpPhase::Waiting.raw())
+                || has(f.actuators[1].faults, FaultFlags::BRING_UP_FAILED),
+            || format!("no visible retry: bring_up_phase values {phases:?}"),
+        );
         r.observed = format!(
-            "{} (bring-up phase {}), the other Ready; clear ok after {refusals} refusals{}",
+            "bring_ups {} (phases seen {phases:?}), faults {}, the other Ready; powered up: clear ok after {refusals} refusals{}",
+            f.actuators[1].bring_ups,
             fault_names(f.actuators[1].faults),
-            f.actuators[1].bring_up_phase,
             first_refusal(&first)
         );
         st.finish();
@@ -554,7 +618,12 @@ fn limit_row(
     safe: Bound,
 ) -> Row {
     row(st, event, expected, |st, row| {
-        let others: Vec<usize> = st.layout.all().into_iter().filter(|&i| i != target).collect();
+        let others: Vec<usize> = st
+            .layout
+            .all()
+            .into_iter()
+            .filter(|&i| i != target)
+            .collect();
         let before = st.frame()?;
         let t0 = st.obs.now();
         st.owner().cmd(&format!("force {target} 400"))?;

@@ -170,9 +170,10 @@ fn vcan_attack_table() {
             f(s)
         });
         eprintln!(
-            "attack: {label}: {} in {:.1} s",
+            "attack: {label}: {} in {:.1} s {}",
             if row.passed() { "pass" } else { "FAIL" },
-            t0.elapsed().as_secs_f64()
+            t0.elapsed().as_secs_f64(),
+            row.all_failures().join("; ")
         );
         // The next row starts from every actuator Enabled: restore it, else a new stack.
         if !row.passed()

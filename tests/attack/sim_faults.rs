@@ -20,7 +20,7 @@ use crate::table::{Bound, Row, Timed};
 /// When a wave's faults come, s of emulator time after its emulators' new start: room for
 /// sead to configure the rebooted drives and the owner to clear and enable them (checked:
 /// a drive not in operation enabled at its fault fails its row).
-pub const AT: f64 = 2.0;
+pub const AT: f64 = 1.0;
 
 /// How the fault's instant shows on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -151,8 +151,15 @@ pub fn all() -> Vec<SimFault> {
             duration_s: 0.100,
             faults: f(FaultFlags::DRIVE_FAULT | FaultFlags::EMCY),
             safe_by: SafeBy::Drive,
-            safe: Bound::Cycles(2, "the drive reports its own fault (EMCY, statusword) at the SYNC of the fault, +1 alignment"),
-            recover: Bound::Both(30.0, 3000, "the owner's clear and enable round trips after the reset is accepted"),
+            safe: Bound::Cycles(
+                2,
+                "the drive reports its own fault (EMCY, statusword) at the SYNC of the fault, +1 alignment",
+            ),
+            recover: Bound::Both(
+                30.0,
+                3000,
+                "the owner's clear and enable round trips after the reset is accepted",
+            ),
             lost: (0, "every TPDO arrives"),
             onset: Onset::Emcy,
         },
@@ -202,9 +209,19 @@ pub fn all() -> Vec<SimFault> {
             duration_s: 0.050,
             faults: f(FaultFlags::DRIVE_RESTARTED),
             safe_by: SafeBy::Drive,
-            safe: Bound::Cycles(52, "the drive's power stage is off from the reboot; its boot-up after the 50 ms boot, +2 alignment"),
-            recover: Bound::Both(60.0, 6000, "the automatic bring-up (NMT, SDO set-up) then the owner's clear and enable"),
-            lost: (3000, "the TPDOs of the boot and the bring-up: no sensor data until it is started again"),
+            safe: Bound::Cycles(
+                52,
+                "the drive's power stage is off from the reboot; its boot-up after the 50 ms boot, +2 alignment",
+            ),
+            recover: Bound::Both(
+                60.0,
+                6000,
+                "the automatic bring-up (NMT, SDO set-up) then the owner's clear and enable",
+            ),
+            lost: (
+                3000,
+                "the TPDOs of the boot and the bring-up: no sensor data until it is started again",
+            ),
             onset: Onset::LostTpdo,
         },
         SimFault {
@@ -267,6 +284,9 @@ pub fn run_waves(st: &mut Stack, plan: Vec<Vec<Planned>>) -> Vec<Row> {
             }
         }
         st.log(&format!("wave {w} done"));
+        for r in &wave_rows {
+            eprintln!("attack: {}: {}", r.event, r.all_failures().join("; "));
+        }
         rows.extend(wave_rows);
     }
     rows
@@ -367,11 +387,16 @@ fn run_wave(st: &mut Stack, wave: &[Planned], rows: &mut [Row]) -> Result<(), St
                 break t;
             }
             if std::time::Instant::now() >= deadline {
-                return Err(format!("{}: the fault never showed on the wire", p.fault.event));
+                return Err(format!(
+                    "{}: the fault never showed on the wire",
+                    p.fault.event
+                ));
             }
             std::thread::sleep(std::time::Duration::from_millis(20));
         };
-        rows[j].check(t >= iso_from, || "the fault showed before the drives were enabled".into());
+        rows[j].check(t >= iso_from, || {
+            "the fault showed before the drives were enabled".into()
+        });
         t_e.push(t);
     }
     st.log("faults seen on the wire");
@@ -401,19 +426,26 @@ fn run_wave(st: &mut Stack, wave: &[Planned], rows: &mut [Row]) -> Result<(), St
     let t_end = st.obs.now();
     // Witnesses: the wave buses' other drives and every other bus's drives.
     let targets: Vec<usize> = wave.iter().map(|p| p.target).collect();
-    let witnesses: Vec<usize> = layout.all().into_iter().filter(|i| !targets.contains(i)).collect();
+    let witnesses: Vec<usize> = layout
+        .all()
+        .into_iter()
+        .filter(|i| !targets.contains(i))
+        .collect();
     let isolation = (|| {
         for s in &st.frames[n_iso..] {
             for &i in &witnesses {
                 let a = &s.actuators[i];
                 if a.state() != Some(ActuatorState::Enabled) || a.faults != 0 {
-                    return Err((layout.acts[i].bus, format!(
-                        "{} at cycle {}: {:?}, faults {}",
-                        layout.acts[i].name,
-                        s.cycle,
-                        a.state(),
-                        fault_names(a.faults)
-                    )));
+                    return Err((
+                        layout.acts[i].bus,
+                        format!(
+                            "{} at cycle {}: {:?}, faults {}",
+                            layout.acts[i].name,
+                            s.cycle,
+                            a.state(),
+                            fault_names(a.faults)
+                        ),
+                    ));
                 }
             }
         }
@@ -429,7 +461,14 @@ fn run_wave(st: &mut Stack, wave: &[Planned], rows: &mut [Row]) -> Result<(), St
             }
             None => None,
         };
-        measure(st, p, row, (t_e[j], t_gone[j], t_end), (&before, &end, n_iso), clear);
+        measure(
+            st,
+            p,
+            row,
+            (t_e[j], t_gone[j], t_end),
+            (&before, &end, n_iso),
+            clear,
+        );
     }
     // A disturbed witness is blamed on the row of its bus, else on every row of the wave.
     if let Err((b, e)) = isolation {
@@ -536,8 +575,9 @@ fn measure(
                 let back = w.first_enabled_after(t);
                 row.check(back.is_none_or(|b| b >= t_enable), || {
                     format!(
-                        "operation enabled again at +{:.3} s, before the enable",
-                        back.unwrap_or(0.0) - t_e
+                        "operation enabled again at +{:.3} s, before the enable: {}",
+                        back.unwrap_or(0.0) - t_e,
+                        w.describe_between(t_e, back.unwrap_or(t) + 0.01)
                     )
                 });
             }
@@ -548,9 +588,10 @@ fn measure(
                 fault.recover.clone(),
             );
         }
-        row.check(end.actuators[i].state() == Some(ActuatorState::Enabled), || {
-            format!("not Enabled at the end: {:?}", end.actuators[i].state())
-        });
+        row.check(
+            end.actuators[i].state() == Some(ActuatorState::Enabled),
+            || format!("not Enabled at the end: {:?}", end.actuators[i].state()),
+        );
     }
     // Frames lost: the target's missing TPDOs from the fault on, and sead's unsent frames.
     let dropped = end.actuators[i].dropped_commands - before.actuators[i].dropped_commands;

@@ -218,7 +218,7 @@ impl Watch for SoakWatch {
         }
         let i = 3 * b + usize::from(node) - 1;
         let function = s.id & !0x7F;
-        if ![0x180, 0x080, 0x700, 0x580].contains(&function) {
+        if ![0x180, 0x080, 0x700, 0x580, 0x600].contains(&function) {
             return;
         }
         let (kind, format) = if BUSES[b].2 {
@@ -317,7 +317,10 @@ fn robot_text() -> String {
 
 fn spawn_slot(rig: &Rig, j: usize) -> Result<ClientProc, String> {
     let mut c = ClientProc::spawn(rig);
-    let list: Vec<String> = (0..12).filter(|&i| slot_of(i) == j).map(|i| i.to_string()).collect();
+    let list: Vec<String> = (0..12)
+        .filter(|&i| slot_of(i) == j)
+        .map(|i| i.to_string())
+        .collect();
     c.cmd(&format!("claim {}", list.join(",")))?;
     for i in (0..12).filter(|&i| slot_of(i) == j) {
         c.cmd(&format!("force {i} {}", force(i)))?;
@@ -327,7 +330,10 @@ fn spawn_slot(rig: &Rig, j: usize) -> Result<ClientProc, String> {
 
 /// Parses the emulator's exit line: (received, sent).
 fn sim_counts(output: &str) -> Option<(u64, u64)> {
-    let line = output.lines().rev().find(|l| l.contains("frames received"))?;
+    let line = output
+        .lines()
+        .rev()
+        .find(|l| l.contains("frames received"))?;
     let num = |key: &str| -> Option<u64> {
         let rest = &line[line.find(key)? + key.len()..];
         rest.trim_start()
@@ -355,7 +361,9 @@ fn vcan_soak() {
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(1, |d| d.as_nanos() as u64)
         });
-    eprintln!("soak: seed {seed} (SEA_SOAK_SEED={seed} repeats it), {duration} s of guest wall time");
+    eprintln!(
+        "soak: seed {seed} (SEA_SOAK_SEED={seed} repeats it), {duration} s of guest wall time"
+    );
     let mut rng = Rng(seed);
     let sched = schedule(&mut rng);
     let sims: Vec<SimSpec> = (0..4)
@@ -368,16 +376,18 @@ fn vcan_soak() {
                 .collect(),
         })
         .collect();
-    let obs = Observer::start(
-        &BUSES.map(|b| b.1.to_string()),
-        SoakWatch::default(),
-    );
+    let obs = Observer::start(&BUSES.map(|b| b.1.to_string()), SoakWatch::default());
     let mut rig = Rig::start("atk-soak", &robot_text(), &sims);
     let mut watcher = rig.client();
     rig.wait_ready(&mut watcher);
     eprintln!("soak: 12 actuators Ready");
     let env = rig.client_env();
-    let get = |k: &str| env.iter().find(|(n, _)| *n == k).map(|(_, v)| v.clone()).unwrap_or_default();
+    let get = |k: &str| {
+        env.iter()
+            .find(|(n, _)| *n == k)
+            .map(|(_, v)| v.clone())
+            .unwrap_or_default()
+    };
     let mut forger = Forger::open(
         &get("SEA_INSTANCE"),
         std::path::Path::new(&get(sea_client::connection::ROOT_ENV)),
@@ -406,6 +416,7 @@ fn vcan_soak() {
     let mut last_refusal: [String; 12] = Default::default();
     let mut done_sched = vec![false; sched.len()];
     let mut blocked_reported = [false; 12];
+    let mut restarted_sims = [false; 4];
 
     let mut next_report = start;
     while Instant::now() < end {
@@ -454,7 +465,8 @@ fn vcan_soak() {
                 {
                     last_try[i] = now;
                     let r = if faulted {
-                        c.cmd(&format!("clear {i}")).and_then(|()| c.cmd(&format!("enable {i}")))
+                        c.cmd(&format!("clear {i}"))
+                            .and_then(|()| c.cmd(&format!("enable {i}")))
                     } else {
                         c.cmd(&format!("enable {i}"))
                     };
@@ -513,6 +525,15 @@ fn vcan_soak() {
             set_link(BUSES[b].1, true);
             bus_up_at = None;
             last_disturbance[3 * b..3 * b + 3].fill(now);
+            // The emulator must ride the outage out, as a drive does.
+            if let Some(dead) = rig.sim_exited(b) {
+                violations.push(format!(
+                    "{}: the emulator died with its interface: {dead}",
+                    BUSES[b].1
+                ));
+                rig.power_cycle_sim(b, &sims[b]);
+                restarted_sims[b] = true;
+            }
         }
         // Slots: stopped clients resume, absent ones come back.
         for (j, place) in slots.iter_mut().enumerate() {
@@ -646,11 +667,16 @@ fn vcan_soak() {
     }
     drop(forger);
     drop(watcher);
-    let stopped = rig.stop();
+    let (stopped, exits) = rig.stop_reporting();
     let (watch, health) = obs.finish();
+    for e in exits {
+        violations.push(format!("exit: {e}"));
+    }
 
     // Panics.
-    for (who, out) in std::iter::once(("sead", &stopped.sead_output)).chain(stopped.sim_outputs.iter().map(|o| ("sea-sim", o))) {
+    for (who, out) in std::iter::once(("sead", &stopped.sead_output))
+        .chain(stopped.sim_outputs.iter().map(|o| ("sea-sim", o)))
+    {
         if out.contains("panicked") {
             violations.push(format!("{who} panicked:\n{out}"));
         }
@@ -659,7 +685,11 @@ fn vcan_soak() {
     for &(b, g0, g1) in &watch.gaps {
         for i in 3 * b..3 * b + 3 {
             let tr = &watch.transitions[i];
-            let oe_at_g0 = tr.iter().take_while(|t| t.0 <= g0).last().is_some_and(|t| t.2);
+            let oe_at_g0 = tr
+                .iter()
+                .take_while(|t| t.0 <= g0)
+                .last()
+                .is_some_and(|t| t.2);
             if !oe_at_g0 {
                 continue;
             }
@@ -678,7 +708,11 @@ fn vcan_soak() {
     // Unsafe state 1, second half: enabled while its actuator is faulted.
     for &(i, t, syncs, bits) in &fault_onsets {
         let tr = &watch.transitions[i];
-        let oe = tr.iter().take_while(|x| x.0 <= t).last().is_some_and(|x| x.2);
+        let oe = tr
+            .iter()
+            .take_while(|x| x.0 <= t)
+            .last()
+            .is_some_and(|x| x.2);
         if !oe {
             continue;
         }
@@ -697,10 +731,17 @@ fn vcan_soak() {
         let a = &last[i];
         counter_rows.push(format!(
             "| s{i:02} | {} | {} | {} | {} | {} |",
-            a.foreign_setpoints, forged[i], a.rejected_frames, watch.rejected[i], a.dropped_commands
+            a.foreign_setpoints,
+            forged[i],
+            a.rejected_frames,
+            watch.rejected[i],
+            a.dropped_commands
         ));
         if a.foreign_setpoints != forged[i] {
-            violations.push(format!("s{i:02}: foreign_setpoints {} ≠ {} forged", a.foreign_setpoints, forged[i]));
+            violations.push(format!(
+                "s{i:02}: foreign_setpoints {} ≠ {} forged",
+                a.foreign_setpoints, forged[i]
+            ));
         }
         if a.rejected_frames != watch.rejected[i] {
             violations.push(format!(
@@ -714,9 +755,15 @@ fn vcan_soak() {
         let c = sim_counts(&stopped.sim_outputs[b]);
         bus_rows.push(format!(
             "| {} | {} | {:?} | {} | {} | {} |",
-            BUSES[b].1, watch.data_frames[b], c, watch.error_frames[b], watch.downs[b], health[b].dropped
+            BUSES[b].1,
+            watch.data_frames[b],
+            c,
+            watch.error_frames[b],
+            watch.downs[b],
+            health[b].dropped
         ));
         match c {
+            _ if restarted_sims[b] => {}
             Some((rx, tx)) if rx + tx == watch.data_frames[b] => {}
             other => violations.push(format!(
                 "{}: {} data frames on the wire ≠ the emulator's sent + received {other:?}",
@@ -724,7 +771,10 @@ fn vcan_soak() {
             )),
         }
         if health[b].dropped != 0 {
-            violations.push(format!("the observer dropped {} frames on {}", health[b].dropped, BUSES[b].1));
+            violations.push(format!(
+                "the observer dropped {} frames on {}",
+                health[b].dropped, BUSES[b].1
+            ));
         }
     }
     let mut text = format!(
@@ -745,8 +795,16 @@ fn vcan_soak() {
         counter_rows.join("\n"),
         bus_rows.join("\n"),
         violations.len(),
-        violations.iter().map(|v| format!("\n- {v}")).collect::<String>()
+        violations
+            .iter()
+            .map(|v| format!("\n- {v}"))
+            .collect::<String>()
     );
     publish("soak.md", &text);
-    assert!(violations.is_empty(), "soak: {} violations (seed {seed}):\n{}", violations.len(), violations.join("\n"));
+    assert!(
+        violations.is_empty(),
+        "soak: {} violations (seed {seed}):\n{}",
+        violations.len(),
+        violations.join("\n")
+    );
 }

@@ -343,9 +343,14 @@ impl Stack {
         for &i in which {
             let spec = self.layout.spec(i);
             self.obs
-                .wait_for(WAIT, |r| DriveWire::of(&r.seen, spec).first_enabled_after(t0))
+                .wait_for(WAIT, |r| {
+                    DriveWire::of(&r.seen, spec).first_enabled_after(t0)
+                })
                 .ok_or_else(|| {
-                    format!("{} never in operation enabled on the wire", self.layout.acts[i].name)
+                    format!(
+                        "{} never in operation enabled on the wire",
+                        self.layout.acts[i].name
+                    )
                 })?;
         }
         Ok(refusals)

@@ -21,9 +21,9 @@ pub enum Bound {
 impl Bound {
     fn text(&self) -> String {
         match self {
-            Self::Wall(s, _) => format!("≤ {s} s"),
+            Self::Wall(s, _) => format!("≤ {s:.1} s"),
             Self::Cycles(c, _) => format!("≤ {c} cyc"),
-            Self::Both(s, c, _) => format!("≤ {s} s, ≤ {c} cyc"),
+            Self::Both(s, c, _) => format!("≤ {s:.1} s, ≤ {c} cyc"),
             Self::None(_) => "—".into(),
         }
     }
@@ -138,7 +138,7 @@ pub struct Metric {
 impl Metric {
     fn text(&self) -> String {
         format!(
-            "{} {:.1} {} (≤ {} {})",
+            "{} {:.1} {} (≤ {:.1} {})",
             self.name, self.value, self.unit, self.bound, self.unit
         )
     }
@@ -179,10 +179,7 @@ impl Row {
             f.push(m.text());
         }
         if self.lost > self.lost_bound.0 {
-            f.push(format!(
-                "frames lost {} > {}",
-                self.lost, self.lost_bound.0
-            ));
+            f.push(format!("frames lost {} > {}", self.lost, self.lost_bound.0));
         }
         f
     }
@@ -221,7 +218,11 @@ pub fn render(title: &str, rows: &[Row]) -> String {
         );
     }
     let passed = rows.iter().filter(|r| r.passed()).count();
-    let _ = writeln!(t, "\n{passed} of {} rows pass.\n\nBounds and failures:\n", rows.len());
+    let _ = writeln!(
+        t,
+        "\n{passed} of {} rows pass.\n\nBounds and failures:\n",
+        rows.len()
+    );
     for (i, r) in rows.iter().enumerate() {
         let _ = writeln!(
             t,

@@ -89,11 +89,7 @@ impl ClientProc {
         writeln!(stdin, "{line}").map_err(|e| e.to_string())?;
         stdin.flush().map_err(|e| e.to_string())?;
         let answer = self.next_line()?;
-        if answer == "ok" {
-            Ok(())
-        } else {
-            Err(answer)
-        }
+        if answer == "ok" { Ok(()) } else { Err(answer) }
     }
 
     /// [`cmd`](Self::cmd) that must succeed.

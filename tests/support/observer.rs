@@ -332,7 +332,10 @@ fn receive<W: Watch>(
                     len: 0,
                     data: [0; 64],
                 };
-                watch.lock().unwrap_or_else(PoisonError::into_inner).seen(&s);
+                watch
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .seen(&s);
                 continue;
             }
             Err(e) => panic!("observer on {name}: {e}"),
@@ -358,7 +361,12 @@ fn receive<W: Watch>(
         let id = if can_id & EFF_FLAG != 0 {
             can_id & 0x1FFF_FFFF
         } else {
-            can_id & if kind == SeenKind::Error { 0x1FFF_FFFF } else { 0x7FF }
+            can_id
+                & if kind == SeenKind::Error {
+                    0x1FFF_FFFF
+                } else {
+                    0x7FF
+                }
         };
         let s = Seen {
             t: since(epoch, stamp.unwrap_or_else(SystemTime::now)),
@@ -368,6 +376,9 @@ fn receive<W: Watch>(
             len,
             data,
         };
-        watch.lock().unwrap_or_else(PoisonError::into_inner).seen(&s);
+        watch
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .seen(&s);
     }
 }

@@ -322,6 +322,19 @@ impl Rig {
         self.wait_sim_open(i);
     }
 
+    /// If bus `i`'s emulator has exited: its status and the last lines of its output.
+    pub fn sim_exited(&mut self, i: usize) -> Option<String> {
+        let p = &mut self.sims[i];
+        match p.child.try_wait() {
+            Ok(Some(status)) => Some(format!(
+                "{} exited ({status}): {}",
+                p.name,
+                tail(&p.output(), 3)
+            )),
+            _ => None,
+        }
+    }
+
     /// The environment a client process needs to reach this rig's sead (`SEA_INSTANCE`,
     /// `SEA_IPC_ROOT`, `SEA_IPC_PREFIX`, as `sea` reads them).
     pub fn client_env(&self) -> Vec<(&'static str, String)> {
@@ -470,7 +483,31 @@ impl Rig {
         self.stop_all(true)
     }
 
+    /// [`Rig::stop`] that returns what went wrong (a non-zero exit, with the process's
+    /// output) instead of panicking: for a long run that reports everything at its end.
+    pub fn stop_reporting(mut self) -> (Stopped, Vec<String>) {
+        let (stopped, failures) = self.stop_collect();
+        if failures.is_empty() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+        (stopped, failures)
+    }
+
     fn stop_all(&mut self, check: bool) -> Stopped {
+        let (stopped, failures) = self.stop_collect();
+        if check {
+            assert!(
+                failures.is_empty(),
+                "sea-hil: {}; sead's output:\n{}",
+                failures.join("; "),
+                stopped.sead_output
+            );
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+        stopped
+    }
+
+    fn stop_collect(&mut self) -> (Stopped, Vec<String>) {
         let mut failures = Vec::new();
         let mut sead_output = String::new();
         if let Some(mut s) = self.sead.take() {
@@ -488,19 +525,12 @@ impl Rig {
             }
             sim_outputs.push(s.output());
         }
-        if check {
-            assert!(
-                failures.is_empty(),
-                "sea-hil: {}; sead's output:\n{sead_output}",
-                failures.join("; ")
-            );
-            let _ = std::fs::remove_dir_all(&self.dir);
-        }
-        Stopped {
+        let stopped = Stopped {
             sead_output,
             sim_outputs,
             recording: self.recording.clone(),
-        }
+        };
+        (stopped, failures)
     }
 }
 

@@ -79,8 +79,9 @@ pub struct DriveWire {
     pub syncs: Vec<f64>,
     /// Times of its TPDO1s, in order.
     pub tpdos: Vec<f64>,
-    /// Frames on its transmit COB-IDs (TPDO1, EMCY, heartbeat, SDO response) that the strict
-    /// decoders reject (what sead must count in `rejected_frames`), with their times.
+    /// Frames on its COB-IDs that the strict decoders reject (what sead counts in
+    /// `rejected_frames`: a decode error naming the node — EMCY, heartbeat, SDO either way —
+    /// or a TPDO1 its map refuses), with their times.
     pub rejected: Vec<f64>,
 }
 
@@ -118,53 +119,50 @@ impl DriveWire {
                 continue;
             }
             let transmit = [0x180 + node, 0x080 + node, 0x700 + node, 0x580 + node];
-            let mine = transmit.contains(&id) || id == 0x200 + node;
+            let mine = transmit.contains(&id) || id == 0x200 + node || id == 0x600 + node;
             if !mine {
                 continue;
             }
             let Some(frame) = s.frame() else {
-                if transmit.contains(&id) {
-                    w.rejected.push(s.t);
-                }
+                w.rejected.push(s.t);
                 continue;
             };
-            let evidence = match decode(&frame) {
-                Ok(Message::Pdo(_)) if id == 0x180 + node => {
-                    match Feedback::decode(&map, spec.kind, s.payload()) {
-                        Ok(fb) => {
-                            w.tpdos.push(s.t);
-                            Some(Evidence::Tpdo {
-                                state: fb.statusword.state().ok(),
-                                force: spec.stiffness * fb.spring_deflection,
-                                position: fb.motor_position,
-                            })
-                        }
-                        Err(_) => {
-                            w.rejected.push(s.t);
-                            None
+            let evidence =
+                match decode(&frame) {
+                    Ok(Message::Pdo(_)) if id == 0x180 + node => {
+                        match Feedback::decode(&map, spec.kind, s.payload()) {
+                            Ok(fb) => {
+                                w.tpdos.push(s.t);
+                                Some(Evidence::Tpdo {
+                                    state: fb.statusword.state().ok(),
+                                    force: spec.stiffness * fb.spring_deflection,
+                                    position: fb.motor_position,
+                                })
+                            }
+                            Err(_) => {
+                                w.rejected.push(s.t);
+                                None
+                            }
                         }
                     }
-                }
-                Ok(Message::Pdo(_)) => Command::decode(&rpdo_map, spec.kind, s.payload())
-                    .ok()
-                    .map(|c| Evidence::Rpdo {
-                        controlword: c.controlword.raw(),
-                        command: c.command,
-                    }),
-                Ok(Message::Emcy { emcy, .. }) => Some(Evidence::Emcy(emcy.error_code)),
-                Ok(Message::Heartbeat {
-                    state: NmtState::BootUp,
-                    ..
-                }) => Some(Evidence::BootUp),
-                Ok(Message::Heartbeat { state, .. }) => Some(Evidence::Heartbeat(state)),
-                Ok(_) => None,
-                Err(_) => {
-                    if transmit.contains(&id) {
+                    Ok(Message::Pdo(_)) => Command::decode(&rpdo_map, spec.kind, s.payload())
+                        .ok()
+                        .map(|c| Evidence::Rpdo {
+                            controlword: c.controlword.raw(),
+                            command: c.command,
+                        }),
+                    Ok(Message::Emcy { emcy, .. }) => Some(Evidence::Emcy(emcy.error_code)),
+                    Ok(Message::Heartbeat {
+                        state: NmtState::BootUp,
+                        ..
+                    }) => Some(Evidence::BootUp),
+                    Ok(Message::Heartbeat { state, .. }) => Some(Evidence::Heartbeat(state)),
+                    Ok(_) => None,
+                    Err(_) => {
                         w.rejected.push(s.t);
+                        None
                     }
-                    None
-                }
-            };
+                };
             if let Some(e) = evidence {
                 w.events.push((s.t, e));
             }
@@ -301,6 +299,27 @@ impl DriveWire {
                 _ => None,
             })
             .collect()
+    }
+
+    /// The evidence of `[t0, t1]` as text, times relative to `t0` (at most 16 entries, the
+    /// drive's TPDOs only where their state changes): for a failure message.
+    pub fn describe_between(&self, t0: f64, t1: f64) -> String {
+        let mut out = Vec::new();
+        let mut last_state = None;
+        for (t, e) in self.events.iter().filter(|(t, _)| *t >= t0 && *t <= t1) {
+            if let Evidence::Tpdo { state, .. } = e {
+                if last_state == Some(*state) {
+                    continue;
+                }
+                last_state = Some(*state);
+            }
+            out.push(format!("+{:.3} {}", t - t0, e.describe()));
+            if out.len() == 16 {
+                out.push("…".into());
+                break;
+            }
+        }
+        out.join(", ")
     }
 
     /// Frames rejected in `[t0, t1)`.

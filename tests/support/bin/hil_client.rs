@@ -92,7 +92,11 @@ fn run(lines: &Receiver<String>) -> Result<(), String> {
         ..ConnectOptions::from_env()
     };
     let client = Client::connect(&instance, &options).map_err(|e| e.to_string())?;
-    reply(&format!("ready {} {}", client.client_id(), std::process::id()));
+    reply(&format!(
+        "ready {} {}",
+        client.client_id(),
+        std::process::id()
+    ));
     let mut c = Controller {
         client,
         held: Vec::new(),
