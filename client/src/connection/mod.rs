@@ -25,6 +25,7 @@
 //! ```
 
 mod error;
+mod watch;
 
 use std::ops::Deref;
 use std::os::fd::RawFd;
@@ -32,7 +33,6 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use iceoryx2::config::Config;
 use iceoryx2::port::client::Client as RrClient;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
@@ -42,29 +42,36 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
+use sea_ipc::{Ipc, Service as Transport};
+use sea_protocol::shm::auth::{ClaimKey, KeyPair, Role, Signed};
 use sea_protocol::shm::control::{
-    ControlRequest, ControlRequestKind, ControlResponse, ControlResult, DaemonInfo, Gains,
-    GainsRejection, NO_ACTUATOR,
+    ControlRequest, ControlRequestKind, ControlResponse, ControlResult, CredentialRejection,
+    DaemonInfo, Gains, GainsRejection, NO_ACTUATOR,
 };
 use sea_protocol::shm::names::{MAX_SERVICE_NAME_LEN, Service as ServiceKind, service_name};
-use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointFrame};
+use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds, SetpointFrame};
 use sea_protocol::shm::telemetry::TelemetryFrame;
-use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, validate_name};
+use sea_protocol::shm::{ActuatorMask, CONTRACT_VERSION, MAX_ACTUATORS, validate_name};
 
+use crate::validate::{self, UNBOUNDED_GAINS, UNBOUNDED_SETPOINT};
 pub use error::{ClientError, ConnectError};
+pub use watch::DaemonLiveness;
 
-/// Environment variable naming iceoryx2's root directory; must match the daemon's
-/// (`sead.service` sets `/run/sea`; default: iceoryx2's `/tmp/iceoryx2/`).
-pub const ROOT_ENV: &str = "SEA_IPC_ROOT";
-/// Environment variable naming the prefix of iceoryx2's files (default `iox2_`).
-pub const PREFIX_ENV: &str = "SEA_IPC_PREFIX";
+/// Environment variable naming the prefix of the IPC files (default
+/// [`sea_ipc::DEFAULT_PREFIX`]).
+pub use sea_ipc::PREFIX_ENV;
+/// Environment variable naming the root directory of sead's IPC files; must match the
+/// daemon's (default: `/run/sea` when this user may use it, else the user's own private
+/// root, where an unprivileged `sead --sim` of the same user is; see [`sea_ipc::root`]).
+pub use sea_ipc::ROOT_ENV;
 
 /// How to reach the daemon.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ConnectOptions {
-    /// iceoryx2's root directory (`None`: its default).
+    /// The root directory of the IPC files (`None`: see [`ROOT_ENV`]).
     pub root: Option<PathBuf>,
-    /// The prefix of its files (`None`: its default).
+    /// The prefix of its files (`None`: [`sea_ipc::DEFAULT_PREFIX`]).
     pub prefix: Option<String>,
     /// How long to wait for each control answer.
     pub timeout: Duration,
@@ -96,29 +103,17 @@ impl ConnectOptions {
         }
     }
 
-    fn iceoryx_config(&self) -> Result<Config, ConnectError> {
-        let mut config = Config::default();
-        if let Some(root) = &self.root {
-            let mut s = root.to_string_lossy().into_owned();
-            if !s.ends_with('/') {
-                s.push('/');
-            }
-            let path = Path::new(s.as_bytes())
-                .map_err(|e| ConnectError::Ipc(format!("root {}: {e:?}", root.display())))?;
-            config.global.set_root_path(&path);
-        }
-        if let Some(prefix) = &self.prefix {
-            config.global.prefix = FileName::new(prefix.as_bytes())
-                .map_err(|e| ConnectError::Ipc(format!("prefix {prefix}: {e:?}")))?;
-        }
-        Ok(config)
+    /// The checked root directory and the iceoryx2 configuration in it.
+    fn transport(&self) -> Result<Ipc, ConnectError> {
+        Ipc::new(self.root.as_deref(), self.prefix.as_deref())
+            .map_err(|e| ConnectError::Ipc(e.to_string()))
     }
 }
 
 /// One telemetry frame, read in place in shared memory (no copy): derefs to
 /// [`TelemetryFrame`].
 pub struct Telemetry {
-    sample: Sample<ipc::Service, TelemetryFrame, ()>,
+    sample: Sample<Transport, TelemetryFrame, ()>,
 }
 
 impl Deref for Telemetry {
@@ -129,17 +124,25 @@ impl Deref for Telemetry {
 }
 
 struct Ports {
-    setpoints: Publisher<ipc::Service, SetpointFrame, ()>,
-    telemetry: Subscriber<ipc::Service, TelemetryFrame, ()>,
-    cycle: Listener<ipc::Service>,
-    control: RrClient<ipc::Service, ControlRequest, (), ControlResponse, ()>,
+    setpoints: Publisher<Transport, SetpointFrame, ()>,
+    telemetry: Subscriber<Transport, TelemetryFrame, ()>,
+    cycle: Listener<Transport>,
+    control: RrClient<Transport, ControlRequest, (), ControlResponse, ()>,
+    // The telemetry service itself: who publishes on it and whether that process lives.
+    telemetry_service: PubSubService<Transport, TelemetryFrame, ()>,
     // Declared last: dropped after its ports.
-    _node: Node<ipc::Service>,
+    _node: Node<Transport>,
 }
 
 /// A connection to one sead instance: claims, control requests, setpoints, telemetry and the
 /// cycle event. Not `Send` (iceoryx2 ports belong to the thread that made them): create it
 /// on the thread that uses it. Dropping it releases what it claimed.
+///
+/// Its first claim agrees on a claim key with the daemon (X25519, `sea_protocol::shm::auth`);
+/// from then on it signs every setpoint frame and request with it and checks the daemon's
+/// signature on every successful answer, until it holds nothing any more. The key never
+/// leaves the process: another process that knows this client's id (telemetry shows it)
+/// cannot command its actuators (issue 13 finding 2).
 pub struct Client {
     instance: String,
     options: ConnectOptions,
@@ -149,17 +152,28 @@ pub struct Client {
     sequence: u64,
     request_id: u64,
     claimed: ActuatorMask,
+    /// The claim key, while the daemon holds one for this client.
+    claim_key: Option<ClaimKey>,
+    // What `publish` checks each actuator's setpoint against (validate.rs).
+    setpoint_bounds: [SetpointBounds; MAX_ACTUATORS],
+    // When the last telemetry frame arrived (or the connection was made).
+    last_frame: Instant,
 }
 
+/// A client id: the process id in the upper 32 bits (so `sea status` can name the process of
+/// an owner it has no info for), random lower bits (so another process cannot take the id
+/// first: a claim under an id that holds a key needs that key).
 fn new_client_id() -> u64 {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let id =
-        (u64::from(std::process::id()) << 32) | ((n & 0xFFFF) << 16) | u64::from(nanos & 0xFFFF);
-    id.max(1)
+    let low = getrandom::u32().unwrap_or_else(|_| {
+        // No random bytes: distinct per connection at least.
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        ((n as u32 & 0xFFFF) << 16) | (nanos & 0xFFFF)
+    });
+    ((u64::from(std::process::id()) << 32) | u64::from(low)).max(1)
 }
 
 /// CLOCK_MONOTONIC now, ns (the daemon's clock for setpoint ages).
@@ -203,11 +217,20 @@ fn pubsub_err(instance: &str, what: &str, e: PublishSubscribeOpenError) -> Conne
 }
 
 fn open_ports(instance: &str, options: &ConnectOptions) -> Result<Ports, ConnectError> {
-    let config = options.iceoryx_config()?;
+    let transport = options.transport()?;
+    let ports = create_ports(instance, &transport);
+    // What this client just created in the root, group-only, also when the daemon is absent
+    // (the directories it made stay for the daemon, which cannot change their modes). A file
+    // it cannot fix keeps iceoryx2's mode inside the closed root: nothing to report.
+    transport.secure();
+    ports
+}
+
+fn create_ports(instance: &str, transport: &Ipc) -> Result<Ports, ConnectError> {
     let node = NodeBuilder::new()
-        .config(&config)
+        .config(transport.config())
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<Transport>()
         .map_err(|e| ConnectError::Ipc(format!("node: {e:?}")))?;
     let control = node
         .service_builder(&service(instance, ServiceKind::Control)?)
@@ -267,6 +290,7 @@ fn open_ports(instance: &str, options: &ConnectOptions) -> Result<Ports, Connect
             .client_builder()
             .create()
             .map_err(|e| port("control", &e))?,
+        telemetry_service: telemetry,
         _node: node,
     })
 }
@@ -311,6 +335,9 @@ impl Client {
             sequence: 0,
             request_id: 0,
             claimed: ActuatorMask::EMPTY,
+            claim_key: None,
+            setpoint_bounds: [UNBOUNDED_SETPOINT; MAX_ACTUATORS],
+            last_frame: Instant::now(),
         };
         client.handshake()?;
         Ok(client)
@@ -345,11 +372,20 @@ impl Client {
     }
 
     /// Drops every port, opens them again and repeats the handshake (after a daemon restart).
-    /// Claims are not renewed: the restarted daemon owns nothing for this client.
+    /// Claims are not renewed: a restarted daemon owns nothing for this client (and knows no
+    /// key of it). The same daemon run still holds them, and they stay.
     pub fn reconnect(&mut self) -> Result<(), ConnectError> {
-        self.ports = open_ports(&self.instance, &self.options)?;
-        self.claimed = ActuatorMask::EMPTY;
-        self.handshake()
+        let old_epoch = self.info.daemon_epoch;
+        let result = open_ports(&self.instance, &self.options).and_then(|ports| {
+            self.ports = ports;
+            self.last_frame = Instant::now();
+            self.handshake()
+        });
+        if result.is_err() || self.info.daemon_epoch != old_epoch {
+            self.claimed = ActuatorMask::EMPTY;
+            self.claim_key = None;
+        }
+        result
     }
 
     /// The daemon, as of the last answer.
@@ -383,18 +419,31 @@ impl Client {
         request.version = self.options.contract_version;
         request.client_pid = std::process::id();
         request.gains = gains;
+        // A holder signs what it asks; a first claim brings a public key.
+        let mut pair = None;
+        match self.claim_key {
+            Some(key) if kind != ControlRequestKind::GetInfo => request.sign(&key),
+            None if kind == ControlRequestKind::Claim => {
+                let p = KeyPair::generate().map_err(|e| {
+                    ClientError::Ipc(format!("no random bytes for the claim's key ({e:?})"))
+                })?;
+                request.public_key = p.public_key();
+                pair = Some(p);
+            }
+            _ => {}
+        }
         let pending = self
             .ports
             .control
             .send_copy(request)
             .map_err(|e| ClientError::Ipc(format!("send request: {e:?}")))?;
         let deadline = Instant::now() + self.options.timeout;
-        loop {
+        let response = loop {
             match pending.receive() {
                 Ok(Some(response)) => {
                     let r = *response.payload();
                     if r.request_id == request.request_id {
-                        return Ok(r);
+                        break r;
                     }
                 }
                 Ok(None) => {}
@@ -405,7 +454,46 @@ impl Client {
             }
             // iceoryx2 0.10 has no blocking receive for responses: poll.
             std::thread::sleep(Duration::from_micros(100));
+        };
+        self.check_signature(&request, &response, pair)?;
+        Ok(response)
+    }
+
+    /// A successful answer to a signed request must be signed with the claim key; one to a
+    /// first claim carries the daemon's public key and is signed with the key agreed from it
+    /// (which the client keeps). Refusals are not checked: believing one is safe.
+    fn check_signature(
+        &mut self,
+        request: &ControlRequest,
+        response: &ControlResponse,
+        pair: Option<KeyPair>,
+    ) -> Result<(), ClientError> {
+        if response.result() != Some(ControlResult::Ok) {
+            return Ok(());
         }
+        let unsigned = || {
+            ClientError::BadResponse(
+                "the daemon's answer is not signed with this client's claim key: another \
+                 process may be rewriting the control service's shared memory"
+                    .into(),
+            )
+        };
+        match (pair, self.claim_key) {
+            (Some(pair), _) => {
+                let key = pair
+                    .claim_key(&response.public_key, Role::Client)
+                    .map_err(|e| ClientError::BadResponse(format!("daemon public key: {e:?}")))?;
+                if !response.verify(&key) {
+                    return Err(unsigned());
+                }
+                self.claim_key = Some(key);
+            }
+            (None, Some(key)) if request.mac != 0 && !response.verify(&key) => {
+                return Err(unsigned());
+            }
+            _ => {}
+        }
+        Ok(())
     }
 
     /// Sends a request and checks the answer: same daemon run (else reports
@@ -419,17 +507,29 @@ impl Client {
     ) -> Result<ControlResponse, ClientError> {
         let response = match self.exchange(kind, actuators, gains) {
             Err(ClientError::Timeout) => {
-                // The daemon may have died: one reconnection attempt says which.
+                // The daemon may have died or restarted: one reconnection attempt says
+                // which. If it fails, a dead daemon is named as such (its stale services
+                // make the attempt look like a daemon "starting").
                 return match self.reconnect() {
                     Ok(()) => Err(ClientError::Timeout),
-                    Err(e) => Err(ClientError::Disconnected(e)),
+                    Err(e) => Err(self.gone_error().unwrap_or(ClientError::Disconnected(e))),
                 };
             }
             other => other?,
         };
         let old_epoch = self.info.daemon_epoch;
         if response.info.daemon_epoch != old_epoch {
-            self.claimed = ActuatorMask::EMPTY;
+            // The new run knows nothing of this client, unless this very request was a claim
+            // it granted (then it holds those actuators under the key just agreed).
+            let granted = kind == ControlRequestKind::Claim && outcome(&response).is_ok();
+            self.claimed = if granted {
+                actuators
+            } else {
+                ActuatorMask::EMPTY
+            };
+            if !granted {
+                self.claim_key = None;
+            }
             self.info = response.info;
             return Err(ClientError::DaemonRestarted {
                 old_epoch,
@@ -437,6 +537,16 @@ impl Client {
             });
         }
         self.info = response.info;
+        if response.result() == Some(ControlResult::BadCredential)
+            && CredentialRejection::from_raw(response.detail)
+                == Some(CredentialRejection::NoPublicKey)
+        {
+            // A signed claim the daemon took for a first one: it holds no key for this
+            // client any more, so it holds none of its actuators (it released them itself,
+            // e.g. having taken the client for dead). Neither does the client now.
+            self.claim_key = None;
+            self.claimed = ActuatorMask::EMPTY;
+        }
         outcome(&response)?;
         Ok(response)
     }
@@ -444,16 +554,35 @@ impl Client {
     /// Becomes the owner of `actuators` (all or none). Refused with
     /// [`ControlResult::OwnedByOtherClient`] and the owner's client id and pid if another
     /// client holds one of them.
+    ///
+    /// The first claim agrees on the claim key; later ones are signed with it. If the daemon
+    /// turns out to hold no key for this client any more (it released its actuators on its
+    /// own), the claim is repeated once as a first claim.
     pub fn claim(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
-        self.request(ControlRequestKind::Claim, actuators, Gains::default())?;
+        let signed = self.claim_key.is_some();
+        match self.request(ControlRequestKind::Claim, actuators, Gains::default()) {
+            Err(ClientError::Refused {
+                result: ControlResult::BadCredential,
+                ..
+            }) if signed && self.claim_key.is_none() => {
+                self.request(ControlRequestKind::Claim, actuators, Gains::default())?;
+            }
+            other => {
+                other?;
+            }
+        }
         self.claimed.bits |= actuators.bits;
         Ok(())
     }
 
     /// Gives `actuators` up; the daemon puts them in their safe state (zero force, loop off).
+    /// Once nothing is held, the claim key is gone on both sides.
     pub fn release(&mut self, actuators: ActuatorMask) -> Result<(), ClientError> {
         self.request(ControlRequestKind::Release, actuators, Gains::default())?;
         self.claimed.bits &= !actuators.bits;
+        if self.claimed.is_empty() {
+            self.claim_key = None;
+        }
         Ok(())
     }
 
@@ -493,6 +622,7 @@ impl Client {
     /// Sets the force-loop gains of owned `actuators` (checked against the configured bounds
     /// by the daemon: [`ControlResult::InvalidGains`] says which gain and why).
     pub fn set_gains(&mut self, actuators: ActuatorMask, gains: Gains) -> Result<(), ClientError> {
+        validate::gains(&gains, &UNBOUNDED_GAINS).map_err(ClientError::Invalid)?;
         self.request(ControlRequestKind::SetGains, actuators, gains)
             .map(drop)
     }
@@ -510,7 +640,11 @@ impl Client {
     /// Writes one setpoint frame in place in shared memory and publishes it: `fill` gets a
     /// frame with an empty mask and sets the actuators it commands
     /// ([`SetpointFrame::set`]); the header (version, client id, sequence, timestamp) is
-    /// filled here.
+    /// filled and the frame signed with the claim key here (without a claim it is unsigned:
+    /// the daemon applies nothing of it).
+    /// filled here. A setpoint outside what the client knows to be allowed (non-finite, a
+    /// negative gain, outside [`set_setpoint_bounds`](Self::set_setpoint_bounds)) is not
+    /// sent: [`ClientError::Invalid`] names it (the daemon would drop the frame's entry).
     pub fn publish(&mut self, fill: impl FnOnce(&mut SetpointFrame)) -> Result<(), ClientError> {
         let sample = self
             .ports
@@ -520,11 +654,19 @@ impl Client {
         let mut sample = sample.write_payload(SetpointFrame::new(self.client_id));
         let frame = sample.payload_mut();
         fill(frame);
+        for i in frame.mask.iter() {
+            if let (Some(s), Some(b)) = (frame.actuators.get(i), self.setpoint_bounds.get(i)) {
+                validate::setpoint(Some(i), s, b).map_err(ClientError::Invalid)?;
+            }
+        }
         self.sequence += 1;
         frame.version = self.options.contract_version;
         frame.client_id = self.client_id;
         frame.sequence = self.sequence;
         frame.timestamp_ns = monotonic_ns();
+        if let Some(key) = &self.claim_key {
+            frame.sign(key);
+        }
         sample
             .send()
             .map(drop)
@@ -546,6 +688,7 @@ impl Client {
         let Some(sample) = newest else {
             return Ok(None);
         };
+        self.last_frame = Instant::now();
         let epoch = sample.payload().daemon_epoch;
         if epoch != self.info.daemon_epoch {
             let old_epoch = self.info.daemon_epoch;
@@ -590,7 +733,7 @@ impl Client {
 
 impl Drop for Client {
     fn drop(&mut self) {
-        if !self.claimed.is_empty() {
+        if !self.claimed.is_empty() && !self.daemon_gone() {
             // Best effort: if the daemon is gone it no longer holds the claims anyway.
             let _ = self.exchange(ControlRequestKind::Release, self.claimed, Gains::default());
         }

@@ -21,6 +21,8 @@
 
 #![allow(dead_code)] // Each test binary uses a different part of the fixture.
 
+pub mod adversary;
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -28,6 +30,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 use sea_client::{Client, ClientError, ConnectError, ConnectOptions};
+use sea_protocol::shm::setpoint::ActuatorSetpoint;
 use sea_protocol::shm::telemetry::{ActuatorState, TelemetryFrame};
 
 /// The instance `sead --sim` serves (examples/sim-robot.toml).
@@ -93,6 +96,14 @@ impl IpcEnv {
             root,
             prefix: format!("se{pid}x{n}_"),
             instance: INSTANCE.to_string(),
+        }
+    }
+
+    /// The same root and prefix for the daemon's IPC layer (and raw iceoryx2 ports).
+    pub fn ipc_options(&self) -> sead::ipc::IpcOptions {
+        sead::ipc::IpcOptions {
+            root: Some(self.root.clone()),
+            prefix: Some(self.prefix.clone()),
         }
     }
 
@@ -168,7 +179,7 @@ pub struct SimDaemon {
 /// descheduled that long on a loaded two-core machine (a host-stage run of `tests/run` saw
 /// `sea sweep` faulted with SETPOINT_STALE) would otherwise fault the actuator for a reason
 /// that is not the test's. None of these tests is about staleness (sead's rt tests are).
-fn sim_robot_for_tests() -> String {
+pub fn sim_robot_for_tests() -> String {
     let text = std::fs::read_to_string(workspace_path("examples/sim-robot.toml"))
         .expect("read examples/sim-robot.toml");
     let patched = text.replace(
@@ -184,7 +195,7 @@ fn sim_robot_for_tests() -> String {
 }
 
 /// Waits for the machine-wide `sead --sim` test slot (see [`SimDaemon`]).
-fn serial_slot() -> File {
+pub fn serial_slot() -> File {
     let path = std::env::temp_dir().join("sea-client-tests-sead-sim.lock");
     let f = File::options()
         .create(true)
@@ -353,23 +364,12 @@ impl SimDaemon {
     /// SIGKILLs it and panics if it hangs.
     pub fn stop(&mut self) -> std::process::ExitStatus {
         let mut child = self.child.take().expect("sead is running");
-        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
-        let deadline = Instant::now() + EXIT_PATIENCE;
-        loop {
-            if let Some(status) = child.try_wait().expect("try_wait sead") {
-                return status;
-            }
-            if Instant::now() >= deadline {
-                let _ = child.kill();
-                let _ = child.wait();
-                panic!(
-                    "sead did not exit within {EXIT_PATIENCE:?} of SIGTERM (SIGKILLed); its log:\n{}",
-                    self.log()
-                );
-            }
-            std::thread::sleep(POLL);
-        }
+        terminate(&mut child, EXIT_PATIENCE).unwrap_or_else(|| {
+            panic!(
+                "sead did not exit within {EXIT_PATIENCE:?} of SIGTERM (SIGKILLed); its log:\n{}",
+                self.log()
+            )
+        })
     }
 }
 
@@ -381,14 +381,7 @@ impl Drop for SimDaemon {
         if std::thread::panicking() {
             // Already failing: stop it without a second panic.
             if let Some(mut child) = self.child.take() {
-                let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-                let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
-                let deadline = Instant::now() + EXIT_PATIENCE;
-                while child.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
-                    std::thread::sleep(POLL);
-                }
-                let _ = child.kill();
-                let _ = child.wait();
+                let _ = terminate(&mut child, EXIT_PATIENCE);
             }
             return;
         }
@@ -399,6 +392,74 @@ impl Drop for SimDaemon {
             self.log()
         );
     }
+}
+
+/// SIGTERM to `child`, then waits up to `patience` for it to exit: its status, or `None`
+/// if it hung (it is then SIGKILLed and reaped).
+pub fn terminate(child: &mut Child, patience: Duration) -> Option<std::process::ExitStatus> {
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+    let deadline = Instant::now() + patience;
+    loop {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        if Instant::now() >= deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(POLL);
+    }
+}
+
+/// Reads telemetry (publishing `setpoint` for em, index 0, every cycle if given) until `f`
+/// holds; fails after [`PATIENCE`] with the last frame.
+pub fn wait_for(
+    client: &mut Client,
+    setpoint: Option<ActuatorSetpoint>,
+    what: &str,
+    f: impl Fn(&TelemetryFrame) -> bool,
+) -> TelemetryFrame {
+    let deadline = Instant::now() + PATIENCE;
+    let mut last = None;
+    loop {
+        assert!(
+            Instant::now() < deadline,
+            "{what}: not seen within {PATIENCE:?}; last frame: {}",
+            last.as_ref().map_or("none".into(), describe_frame)
+        );
+        if let Some(s) = setpoint {
+            client
+                .publish(|frame| {
+                    frame.set(0, s);
+                })
+                .unwrap();
+        }
+        client.wait_cycle(Duration::from_millis(100)).unwrap();
+        if let Some(t) = client.telemetry().unwrap() {
+            if f(&t) {
+                return *t;
+            }
+            last = Some(*t);
+        }
+    }
+}
+
+/// Runs `sea args` in `env` (which has no daemon) and returns its JSON error, checked to be
+/// `daemon_absent` with exit status 3.
+pub fn absent_error(env: &IpcEnv, args: &[&str]) -> serde_json::Value {
+    let out = env.sea(args);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "sea {args:?}: {}",
+        describe(&out)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("sea {args:?}: no JSON on stdout ({e}): {}", describe(&out)));
+    assert_eq!(v["error"]["kind"], "daemon_absent", "sea {args:?}: {v}");
+    v["error"].clone()
 }
 
 /// A process's status, stdout and stderr, for assertion messages.

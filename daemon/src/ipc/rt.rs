@@ -4,22 +4,24 @@
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use iceoryx2::config::Config;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use sea_ipc::{Ipc, Service as Transport};
 use sea_protocol::shm::FixedName;
 use sea_protocol::shm::setpoint::SetpointFrame;
 use sea_protocol::shm::telemetry::TelemetryFrame;
 
-use super::{IpcCounters, IpcError, cycle_service, make_node, setpoint_service, telemetry_service};
+use super::{
+    IpcCounters, IpcError, cycle_service, make_node, secure, setpoint_service, telemetry_service,
+};
 use crate::ports::{MAX_CLIENTS, SetpointSource, TelemetrySink};
 
 /// The RT thread's part of the IPC layer before it is opened: `Send`, so it can be handed to
 /// the RT thread, which then calls [`open`](Self::open) on itself.
 pub struct RtIpc {
-    config: Config,
+    transport: Ipc,
     instance: FixedName,
     epoch: u64,
     counters: Arc<IpcCounters>,
@@ -27,13 +29,13 @@ pub struct RtIpc {
 
 impl RtIpc {
     pub(super) fn new(
-        config: Config,
+        transport: Ipc,
         instance: FixedName,
         epoch: u64,
         counters: Arc<IpcCounters>,
     ) -> Self {
         Self {
-            config,
+            transport,
             instance,
             epoch,
             counters,
@@ -43,7 +45,7 @@ impl RtIpc {
     /// Creates the RT thread's node and ports; call it on the RT thread (the results are
     /// `!Send`), before the first cycle (it allocates).
     pub fn open(self) -> Result<(IpcSetpointSource, IpcTelemetrySink), IpcError> {
-        let node = Arc::new(make_node(&self.config, "sead-rt")?);
+        let node = Arc::new(make_node(self.transport.config(), "sead-rt")?);
         let port_err = |name: &str, e: &dyn std::fmt::Debug| IpcError::Port {
             name: name.to_string(),
             reason: format!("{e:?}"),
@@ -64,10 +66,13 @@ impl RtIpc {
             .notifier_builder()
             .create()
             .map_err(|e| port_err("cycle", &e))?;
+        // The files just created, group-only before the first cycle.
+        secure(&self.transport, &self.counters);
         Ok((
             IpcSetpointSource {
                 subscriber,
                 newest: Box::new([SetpointFrame::new(0); MAX_CLIENTS]),
+                origins: [0; MAX_CLIENTS],
                 _node: Arc::clone(&node),
                 counters: Arc::clone(&self.counters),
             },
@@ -84,14 +89,20 @@ impl RtIpc {
 
 /// The setpoint subscriber as a [`SetpointSource`]: each [`drain`](SetpointSource::drain)
 /// receives every frame waiting (at most [`SETPOINT_BUFFER`](super::SETPOINT_BUFFER) per
-/// publisher), keeps the newest per client id in preallocated slots, and hands those on (at
-/// most [`MAX_CLIENTS`]; frames of further clients are dropped and counted in
-/// [`IpcCounters::setpoints_dropped`]). `receive` does not allocate (measured by
-/// `ipc::alloc_tests`: 0 allocations per drain).
+/// publisher), keeps the newest per publisher port in preallocated slots, and hands those on
+/// (at most [`MAX_CLIENTS`], the service's publisher limit; frames of further publishers are
+/// dropped and counted in [`IpcCounters::setpoints_dropped`]). Per publisher, not per client
+/// id: the id in a frame is the writer's claim, and another process's frame carrying the
+/// owner's id must not replace the owner's (issue 13 finding 2; the RT loop checks which of
+/// the two is authentic). `receive` does not allocate (measured by `ipc::alloc_tests`: 0
+/// allocations per drain).
 pub struct IpcSetpointSource {
-    subscriber: Subscriber<ipc::Service, SetpointFrame, ()>,
+    subscriber: Subscriber<Transport, SetpointFrame, ()>,
     newest: Box<[SetpointFrame; MAX_CLIENTS]>,
-    _node: Arc<Node<ipc::Service>>,
+    /// The publisher port of each slot of `newest` (iceoryx2's id of the connection the
+    /// sample came through, not anything the sender wrote).
+    origins: [u128; MAX_CLIENTS],
+    _node: Arc<Node<Transport>>,
     counters: Arc<IpcCounters>,
 }
 
@@ -108,11 +119,15 @@ impl SetpointSource for IpcSetpointSource {
                         .setpoints_received
                         .fetch_add(1, Ordering::Relaxed);
                     let frame: &SetpointFrame = sample.payload();
-                    let slots = &mut self.newest[..used];
-                    if let Some(slot) = slots.iter_mut().find(|s| s.client_id == frame.client_id) {
+                    let origin = sample.origin().value();
+                    let seen = self.origins.iter().take(used).position(|&o| o == origin);
+                    if let Some(slot) = seen.and_then(|k| self.newest.get_mut(k)) {
                         *slot = *frame;
-                    } else if let Some(slot) = self.newest.get_mut(used) {
+                    } else if let (Some(slot), Some(o)) =
+                        (self.newest.get_mut(used), self.origins.get_mut(used))
+                    {
                         *slot = *frame;
+                        *o = origin;
                         used += 1;
                     } else {
                         self.counters
@@ -144,10 +159,10 @@ impl SetpointSource for IpcSetpointSource {
 /// zero-allocation test therefore runs with the in-memory sink, and this one bounded,
 /// constant-size allocation per cycle is the documented exception.
 pub struct IpcTelemetrySink {
-    publisher: Publisher<ipc::Service, TelemetryFrame, ()>,
-    notifier: Notifier<ipc::Service>,
+    publisher: Publisher<Transport, TelemetryFrame, ()>,
+    notifier: Notifier<Transport>,
     epoch: u64,
-    _node: Arc<Node<ipc::Service>>,
+    _node: Arc<Node<Transport>>,
     counters: Arc<IpcCounters>,
 }
 

@@ -166,9 +166,8 @@ struct BusRt<B> {
     received: usize,
     /// Consecutive cycles that looked bus-off.
     off_cycles: u32,
-    /// When sead's heartbeat last went out on this bus: core time (s) and CLOCK_MONOTONIC
-    /// (ns).
-    heartbeat_sent: Option<(f64, u64)>,
+    /// When sead's heartbeat last went out on this bus, core time (s).
+    heartbeat_sent: Option<f64>,
 }
 
 impl<B: CanBus> BusRt<B> {
@@ -191,18 +190,22 @@ impl<B: CanBus> BusRt<B> {
     }
 
     /// The bus's health after this cycle's sends and receives. Evidence first: a bus that
-    /// delivered a frame this cycle is on the bus, whatever an error frame claimed (an
-    /// error frame can be forged by any local process with a raw socket, and a real
-    /// bus-off controller receives nothing). Bus-off: the controller said so, or the SYNC
-    /// could not be queued, and nothing arrived. Down: the kernel said so and nothing got
-    /// through since. Error-warning or -passive (or a bus-off report contradicted by
-    /// arriving frames) is degraded: frames flow, the timeouts watch for losses.
+    /// takes our frames and delivers others' is on the bus, whatever an error frame claimed
+    /// (an error frame can be forged by any local process with a raw socket, and a real
+    /// bus-off controller receives nothing). Bus-off: for [`BUS_OFF_CYCLES`] cycles in a
+    /// row the SYNC could not be queued, or the controller said bus-off and nothing
+    /// arrived. Down: the kernel said so and nothing got through since. Error-warning or
+    /// -passive (or a bus-off report contradicted by arriving frames) is degraded: frames
+    /// flow, the timeouts watch for losses.
     fn judge(&mut self) -> BusHealth {
         if self.received > 0 {
             self.down = false;
         }
         let state = self.bus.status().state;
-        self.off_cycles = if self.received == 0 && (self.blocked || state == BusState::BusOff) {
+        // Nothing gets out (the SYNC was refused), or the controller says bus-off and
+        // nothing comes in: either, for BUS_OFF_CYCLES in a row.
+        let silent_off = state == BusState::BusOff && self.received == 0;
+        self.off_cycles = if self.blocked || silent_off {
             self.off_cycles.saturating_add(1)
         } else {
             0
@@ -292,6 +295,7 @@ struct ActuatorRt {
     rejected_setpoints: u64,
     rejected_frames: u64,
     missed_frames: u64,
+    /// Setpoint entries for this actuator, owned, that did not come from the owner.
     foreign_setpoints: u64,
     dropped_commands: u64,
 }
@@ -781,11 +785,12 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
     }
 
     /// Sends sead's heartbeat, which every drive watches (0x1016), on the buses where it is
-    /// due: a period has passed in the core's time (lockstep: cycles) or on the wall clock
-    /// (a slow lockstep loop must not starve a drive that watches with its own clock). After
+    /// due: a period has passed in the core's time (realtime: the monotonic clock; lockstep:
+    /// cycles, so a lockstep run is the same frame for frame on any bus — a lockstep loop
+    /// slower than real time must give its drives consumer times to match). After
     /// the RPDOs, so it never delays a TPDO in the sync window (its identifier, 0x700 +
     /// node, loses arbitration to theirs anyway, but not a frame already on the wire).
-    fn send_heartbeats(&mut self, now_ns: u64) {
+    fn send_heartbeats(&mut self) {
         if self.stage == ShutdownStage::Stopped {
             return;
         }
@@ -794,16 +799,15 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             state: NmtState::Operational,
         });
         let period_s = self.heartbeat_period_s;
-        let period_ns = (period_s * 1e9) as u64;
         let now_s = self.now_s;
         for b in &mut self.buses {
-            let due = b.heartbeat_sent.is_none_or(|(at_s, at_ns)| {
-                now_s - at_s >= period_s - 1e-9 || now_ns.saturating_sub(at_ns) >= period_ns
-            });
+            let due = b
+                .heartbeat_sent
+                .is_none_or(|at_s| now_s - at_s >= period_s - 1e-9);
             if due {
                 let result = b.bus.send(&heartbeat);
                 if result.is_ok() {
-                    b.heartbeat_sent = Some((now_s, now_ns));
+                    b.heartbeat_sent = Some(now_s);
                 }
                 b.note_send(result);
             }
@@ -813,16 +817,26 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
     fn take_setpoints(&mut self) {
         let actuators = &mut self.actuators;
         let ownership = &self.ports.ownership;
+        let auth = &mut self.ports.setpoint_auth;
         let now = self.now_s;
         let count = actuators.len();
         self.setpoints.drain(&mut |frame: &SetpointFrame| {
             let header = frame.check_header(count);
+            // One MAC per frame: all of an owner's actuators share its claim key.
+            let authentic = header.is_ok() && auth.authenticate(ownership, frame);
             for i in frame.mask.iter().take(MAX_ACTUATORS) {
                 let Some(a) = actuators.get_mut(i) else {
                     continue;
                 };
+                let owner = ownership.owner(i);
+                if header.is_ok() && owner != 0 && !(authentic && owner == frame.client_id) {
+                    // Owned, but not from the claim holder (another id, no or a wrong MAC, a
+                    // copy of an earlier frame): counted, never applied.
+                    a.foreign_setpoints = a.foreign_setpoints.saturating_add(1);
+                    continue;
+                }
                 let accepted = header.is_ok()
-                    && ownership.owner(i) == frame.client_id
+                    && owner != 0
                     && frame.actuators.get(i).is_some_and(|s: &ActuatorSetpoint| {
                         match s.validate(&a.bounds) {
                             Ok(sp) => {
@@ -954,7 +968,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 }
             }
         }
-        self.send_heartbeats(self.wake_ns);
+        self.send_heartbeats();
         let sent_ns = clock::now_ns();
         self.advance_shutdown();
         // This cycle's timing, then the frame that reports it.
@@ -1042,7 +1056,10 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             setpoint_age,
             drive_fault,
             bus_ok,
-            emcy: a.emcy,
+            // A drive that booted has no error pending (CiA 301: its error register starts
+            // at 0), though it sends no EMCY 0x0000 to say so: the EMCY it sent before (its
+            // lost-master watchdog's, say) is no cause any more.
+            emcy: if a.observed.booted { Some(0) } else { a.emcy },
         });
         if out_sv.reset_law {
             a.law.reset();
