@@ -9,7 +9,6 @@ use std::os::fd::{AsFd, AsRawFd};
 use std::path::Path;
 use std::process::Command;
 
-use iceoryx2::config::Config;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
 use nix::errno::Errno;
@@ -84,27 +83,20 @@ pub fn set_link(interface: &str, up: bool) {
 
 /// A publisher on the daemon's setpoint service that is not the claim's holder.
 pub struct Forger {
-    publisher: Publisher<ipc::Service, SetpointFrame, ()>,
+    publisher: Publisher<sea_ipc::Service, SetpointFrame, ()>,
     // Declared last: dropped after its port.
-    _node: Node<ipc::Service>,
+    _node: Node<sea_ipc::Service>,
 }
 
 impl Forger {
     /// Opens `sea/<instance>/setpoints` under iceoryx2 root `root` and prefix `prefix` (what
     /// any process that can read the root directory can do).
     pub fn open(instance: &str, root: &Path, prefix: &str) -> Result<Self, String> {
-        let mut config = Config::default();
-        let mut r = root.to_string_lossy().into_owned();
-        if !r.ends_with('/') {
-            r.push('/');
-        }
-        let path = iceoryx2::prelude::Path::new(r.as_bytes()).map_err(|e| format!("{e:?}"))?;
-        config.global.set_root_path(&path);
-        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| format!("{e:?}"))?;
+        let ipc = sea_ipc::Ipc::new(Some(root), Some(prefix)).map_err(|e| e.to_string())?;
         let node = NodeBuilder::new()
-            .config(&config)
+            .config(ipc.config())
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+            .create::<sea_ipc::Service>()
             .map_err(|e| format!("node: {e:?}"))?;
         let mut buf = [0u8; MAX_SERVICE_NAME_LEN];
         let name = service_name(instance, ServiceKind::Setpoints, &mut buf)
