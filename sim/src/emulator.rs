@@ -35,12 +35,19 @@ pub enum DriveClock {
     /// The process's monotonic clock (`std::time::Instant`) since the emulator started, in
     /// either pacing: a drive's timers run whatever its master does, and a master that falls
     /// silent sends no SYNC to move lockstep time on. The default, and the `sea-sim`
-    /// process's.
+    /// process's in realtime pacing.
     #[default]
     Monotonic,
     /// A clock that only [`Emulator::advance_drive_clock`] moves, from 0: for deterministic
     /// tests of the watchdogs (and harnesses that step a master by hand).
     Manual,
+    /// Lockstep pacing's: one period per SYNC plus the wall time since the last SYNC (the
+    /// monotonic clock until the first SYNC). While the master sends SYNCs its
+    /// heartbeat is watched on the master's own time base, on which it produces it (a
+    /// lockstep master slower than real time is not lost for being slow); once it falls
+    /// silent the watchdogs run on wall time. At a SYNC after a gap of more than one
+    /// period the clock steps back by the excess, never by more than that one gap.
+    Lockstep,
 }
 
 /// How the emulator runs, beyond the robot file.
@@ -214,6 +221,8 @@ pub struct Emulator<B: CanBus> {
     drive_clock: DriveClock,
     /// The manual drive clock's time, s.
     manual_clock: f64,
+    /// The lockstep drive clock's reading at the last SYNC and that SYNC's instant.
+    sync_clock: Option<(f64, Instant)>,
     last_sync: Option<Instant>,
     residual: f64,
     counters: Counters,
@@ -356,6 +365,7 @@ impl<B: CanBus> Emulator<B> {
             sim_time: 0.0,
             drive_clock: options.drive_clock,
             manual_clock: 0.0,
+            sync_clock: None,
             last_sync: None,
             residual: 0.0,
             counters: Counters::default(),
@@ -418,9 +428,27 @@ impl<B: CanBus> Emulator<B> {
     pub fn drive_time(&self) -> f64 {
         match (self.drive_clock, self.started) {
             (DriveClock::Manual, _) => self.manual_clock,
-            (DriveClock::Monotonic, Some(start)) => start.elapsed().as_secs_f64(),
-            (DriveClock::Monotonic, None) => 0.0,
+            (DriveClock::Monotonic | DriveClock::Lockstep, _) => self
+                .drive_instant_base()
+                .map_or(0.0, |(base, at)| base + at.elapsed().as_secs_f64()),
         }
+    }
+
+    /// A wall-clock drive clock's reading at an instant and that instant: the last SYNC for
+    /// the lockstep clock once there was one, else the start; `None` before the start or
+    /// for the manual clock.
+    fn drive_instant_base(&self) -> Option<(f64, Instant)> {
+        match (self.drive_clock, self.sync_clock) {
+            (DriveClock::Manual, _) => None,
+            (DriveClock::Lockstep, Some(c)) => Some(c),
+            (DriveClock::Monotonic | DriveClock::Lockstep, _) => Some((0.0, self.started?)),
+        }
+    }
+
+    /// The instant the drive clock reads `t` (a wall-clock drive clock only).
+    fn drive_instant(&self, t: f64) -> Option<Instant> {
+        let (base, at) = self.drive_instant_base()?;
+        Some(at + Duration::from_secs_f64((t - base).max(0.0)))
     }
 
     /// Moves a manual drive clock on by `dt` s; the drives see the new time at the next
@@ -575,15 +603,17 @@ impl<B: CanBus> Emulator<B> {
         } else {
             None
         };
-        let watchdogs = if self.drive_clock == DriveClock::Monotonic {
-            self.nodes
-                .iter()
-                .filter_map(Node::next_watchdog)
-                .fold(None, |a, t| earliest(a, Some(t + 1e-6)))
-        } else {
-            None
-        };
-        earliest(timers, watchdogs).map(|t| start + Duration::from_secs_f64(t.max(0.0)))
+        let timers = timers.map(|t| start + Duration::from_secs_f64(t.max(0.0)));
+        let watchdogs = self
+            .nodes
+            .iter()
+            .filter_map(Node::next_watchdog)
+            .fold(None, |a, t| earliest(a, Some(t + 1e-6)))
+            .and_then(|t| self.drive_instant(t));
+        match (timers, watchdogs) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
     }
 
     fn process(&mut self, frame: &Frame) {
@@ -617,6 +647,13 @@ impl<B: CanBus> Emulator<B> {
         if self.pacing == Pacing::Lockstep {
             self.sim_time = self.counters.syncs as f64 * self.period;
         }
+        // The lockstep drive clock: one period on from the last SYNC (the first SYNC: the
+        // clock as it reads then).
+        let base = match self.sync_clock {
+            Some((base, _)) => base + self.period,
+            None => self.drive_time(),
+        };
+        self.sync_clock = Some((base, Instant::now()));
         self.counters.syncs += 1;
         let now = self.time();
         let clock = self.drive_time();

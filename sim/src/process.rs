@@ -189,9 +189,14 @@ pub fn run(args: &Args, stop: &dyn Fn() -> bool, program: &str) -> Result<Counte
         )
     })?;
     let mut options = Options::new(args.pacing.unwrap_or(config.rt().pacing));
-    // The drives' watchdogs on the wall clock in either pacing: a master that falls silent
-    // sends no SYNC, and lockstep time stands still without one.
-    options.drive_clock = DriveClock::Monotonic;
+    // The drives' watchdogs on the wall clock: a master that falls silent sends no SYNC, and
+    // lockstep time stands still without one. In lockstep on the master's SYNCs while they
+    // come: its heartbeat period is lockstep time, which runs slower than wall time when the
+    // master does (a loaded machine).
+    options.drive_clock = match options.pacing {
+        Pacing::Lockstep => DriveClock::Lockstep,
+        Pacing::Realtime => DriveClock::Monotonic,
+    };
     options.faults = args.faults.clone();
     options.coupled = args.coupled.clone();
     if let Some(seed) = args.seed {

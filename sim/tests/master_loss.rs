@@ -240,7 +240,9 @@ fn finding_1_the_rpdo_deadline_is_monitored_once_operational() {
     let mut sent = Vec::new();
     for k in 0..200 {
         if k % 20 == 0 {
-            sent.extend(rig.cycle(1, EM, 0x0F, HELD));
+            let rpdo = rig.rpdo(1, EM, 0x0F, HELD);
+        sent.extend(rig.exchange(rpdo));
+        sent.extend(rig.sync());
         } else {
             sent.extend(rig.sync());
         }
@@ -368,4 +370,86 @@ fn finding_1_the_monotonic_clock_expires_without_sync_in_lockstep() {
         3,
         "the bring-up's SYNCs only"
     );
+}
+
+/// A lockstep master slower than real time: SYNC every `wall_per_cycle` of wall time, its
+/// heartbeat every `cycles_per_heartbeat` SYNCs (on its own, lockstep, time base), for
+/// `beats` heartbeats, with RPDO1 holding the drive enabled; the frames node 1 sent.
+fn slow_master(
+    rig: &mut Rig,
+    wall_per_cycle: Duration,
+    cycles_per_heartbeat: usize,
+    beats: usize,
+) -> Vec<Frame> {
+    let mut sent = Vec::new();
+    for k in 0..cycles_per_heartbeat * beats {
+        if k % cycles_per_heartbeat == 0 {
+            sent.extend(rig.exchange(heartbeat(MASTER)));
+        }
+        std::thread::sleep(wall_per_cycle);
+        let rpdo = rig.rpdo(1, EM, 0x0F, HELD);
+        sent.extend(rig.exchange(rpdo));
+        sent.extend(rig.sync());
+    }
+    sent
+}
+
+#[test]
+fn lockstep_drive_clock_keeps_a_master_slower_than_real_time() {
+    // sead in lockstep produces its heartbeat every consumer time / 4 of lockstep time; on a
+    // loaded machine its cycles take several times T of wall time, and a drive watching
+    // the heartbeat on wall time alone lost a master that was only slow (every drive of
+    // the attack suite in the TCG guest faulted with EMCY 0x8130). The master here: 200 ms
+    // consumer time, a heartbeat every 50 SYNCs (50 ms of lockstep time), a SYNC every
+    // 5 ms of wall time (250 ms between heartbeats on the wall clock).
+    let consumer = Duration::from_millis(200);
+    let start = |clock: DriveClock| {
+        let mut options = Options::new(Pacing::Lockstep);
+        options.drive_clock = clock;
+        let mut rig = Rig::new(&robot(false, PDO_SENSOR), options);
+        rig.boot();
+        let entry = (u32::from(MASTER) << 16) | consumer.as_millis() as u32;
+        assert_eq!(rig.write(1, 0x1016, 1, SdoData::u32(entry)), ok(0x1016, 1));
+        assert_eq!(rig.write(1, 0x6007, 0, SdoData::i16(1)), ok(0x6007, 0));
+        rig.bring_up(1, EM);
+        rig
+    };
+    let lost = |frames: &[Frame]| {
+        emcys(frames, 1)
+            .iter()
+            .any(|e| e.error_code == emcy::HEARTBEAT_ERROR)
+    };
+    // The stimulus is real: on the wall clock the same master is lost.
+    let mut wall = start(DriveClock::Monotonic);
+    let frames = slow_master(&mut wall, Duration::from_millis(5), 50, 3);
+    assert!(lost(&frames), "the wall clock loses the slow master");
+    // On the lockstep clock it is kept: no EMCY, the drive holds its command.
+    let mut rig = start(DriveClock::Lockstep);
+    let frames = slow_master(&mut rig, Duration::from_millis(5), 50, 3);
+    assert!(!lost(&frames), "a slow master is not a lost one");
+    let s = snapshot(&rig);
+    assert_eq!(
+        (s.drive_state, s.applied_command),
+        (DriveState::OperationEnabled, HELD)
+    );
+    // Silenced (no SYNC, no heartbeat after a last one), the lockstep clock runs on wall
+    // time and the drive faults by itself after the consumer time.
+    rig.exchange(heartbeat(MASTER));
+    let sent = Instant::now();
+    // A second is the failure bound on a loaded 2-core machine, not the expected time.
+    let give_up = sent + Duration::from_secs(2);
+    let mut seen = None;
+    while seen.is_none() && Instant::now() < give_up {
+        rig.emulator
+            .run_until(Instant::now() + Duration::from_millis(50))
+            .unwrap();
+        while let Ok(f) = rig.master.try_recv() {
+            if lost(&[f]) {
+                seen = Some(sent.elapsed());
+            }
+        }
+    }
+    let after = seen.expect("EMCY 0x8130 once the master is silent");
+    assert!(after >= consumer, "not before the consumer time: {after:?}");
+    assert_eq!(snapshot(&rig).drive_state, DriveState::Fault);
 }
