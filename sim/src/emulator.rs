@@ -550,11 +550,13 @@ impl<B: CanBus> Emulator<B> {
     }
 
     /// Handles every frame already received and whatever is due, without waiting; returns
-    /// the number of frames handled.
+    /// the number of frames handled. The timers run also when the bus fails (its interface
+    /// down): a drive's watchdogs do not wait for its bus, only its frames are lost.
     pub fn poll(&mut self) -> Result<usize, BusError> {
-        self.start()?;
+        let started = self.start();
         let mut handled = 0;
-        loop {
+        let mut received = Ok(());
+        while started.is_ok() {
             match self.bus.try_recv() {
                 Ok(frame) => {
                     self.process(&frame);
@@ -562,12 +564,15 @@ impl<B: CanBus> Emulator<B> {
                     self.flush()?;
                 }
                 Err(BusError::WouldBlock) => break,
-                Err(e) => return Err(e),
+                Err(e) => {
+                    received = Err(e);
+                    break;
+                }
             }
         }
         self.tick();
-        self.flush()?;
-        Ok(handled)
+        let flushed = self.flush();
+        started.and(received).and(flushed).map(|()| handled)
     }
 
     /// Handles frames as they arrive and timers as they fall due until `deadline`.

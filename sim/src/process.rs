@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use sea_bus::{BusMode, SocketCanBus};
+use sea_bus::{BusError, BusMode, SocketCanBus};
 use sea_config::RobotConfig;
 
 use crate::{Counters, DriveClock, Emulator, FaultSpec, Options, Pacing};
@@ -216,11 +216,25 @@ pub fn run(args: &Args, stop: &dyn Fn() -> bool, program: &str) -> Result<Counte
         emulator.period(),
         nodes.join(", ")
     );
-    // Slices of 20 ms: the exit latency after a stop.
+    // Slices of 20 ms: the exit latency after a stop. An interface taken down is ridden
+    // out, as drives on a cut bus do (their timers run, what they send is lost), and said.
+    let mut down = false;
     while !stop() {
-        emulator
-            .run_until(Instant::now() + Duration::from_millis(20))
-            .map_err(|e| format!("{}: {e}", args.interface))?;
+        match emulator.run_until(Instant::now() + Duration::from_millis(20)) {
+            Ok(()) => down = false,
+            Err(BusError::InterfaceDown) => {
+                if !down {
+                    eprintln!(
+                        "{program}: {}: {}; riding it out (the drives' timers run, what they send is lost)",
+                        args.interface,
+                        BusError::InterfaceDown
+                    );
+                    down = true;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => return Err(format!("{}: {e}", args.interface)),
+        }
     }
     Ok(emulator.counters())
 }

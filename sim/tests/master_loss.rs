@@ -241,8 +241,8 @@ fn finding_1_the_rpdo_deadline_is_monitored_once_operational() {
     for k in 0..200 {
         if k % 20 == 0 {
             let rpdo = rig.rpdo(1, EM, 0x0F, HELD);
-        sent.extend(rig.exchange(rpdo));
-        sent.extend(rig.sync());
+            sent.extend(rig.exchange(rpdo));
+            sent.extend(rig.sync());
         } else {
             sent.extend(rig.sync());
         }
@@ -452,4 +452,37 @@ fn lockstep_drive_clock_keeps_a_master_slower_than_real_time() {
     let after = seen.expect("EMCY 0x8130 once the master is silent");
     assert!(after >= consumer, "not before the consumer time: {after:?}");
     assert_eq!(snapshot(&rig).drive_state, DriveState::Fault);
+}
+
+#[test]
+fn a_drive_whose_bus_is_down_still_runs_its_watchdogs() {
+    // `ip link set can0 down` under a running emulator (the attack suite's bus down/up):
+    // the emulator's receive and send fail, and it must ride that out as drives on a cut bus
+    // do: their timers run (the master is lost, the power stage goes off), what they send
+    // is lost; when the bus is back they answer again, in the state they reacted into.
+    let mut rig = configured(1);
+    rig.exchange(heartbeat(MASTER));
+    let link = rig.emulator.bus().fault_injector();
+    link.set_interface_up(false);
+    rig.emulator.advance_drive_clock(0.150).unwrap();
+    assert_eq!(
+        rig.emulator.poll(),
+        Err(sea_bus::BusError::InterfaceDown),
+        "the poll says the bus is down"
+    );
+    let s = snapshot(&rig);
+    assert_eq!(
+        (s.drive_state, s.applied_command, s.error_code),
+        (DriveState::Fault, 0.0, emcy::HEARTBEAT_ERROR),
+        "the watchdog ran while the bus was down"
+    );
+    assert!(
+        rig.master.try_recv().is_err(),
+        "nothing got through, the EMCY neither"
+    );
+    link.set_interface_up(true);
+    let fb = rig
+        .sync_feedback(1, EM)
+        .expect("a TPDO once the bus is back");
+    assert_eq!(fb.statusword.state(), Ok(DriveState::Fault));
 }
