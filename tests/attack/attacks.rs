@@ -9,11 +9,11 @@ use sea_hil::bins::workspace_bin;
 use sea_hil::inject::{CanInjector, Forger};
 use sea_hil::observer::ERR_BUSOFF;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
-use sea_protocol::shm::telemetry::{ActuatorState, BusHealth};
+use sea_protocol::shm::telemetry::{ActuatorState, BusHealth, FaultFlags};
 
 use crate::events::row;
-use crate::stack::{Stack, fault_names};
-use crate::table::{Metric, Row, Timed};
+use crate::stack::{SENSOR_MISSING, Stack, fault_names};
+use crate::table::{Bound, Metric, Row, Timed};
 
 /// Cycles watched after an attack for its effects.
 const WATCH_CYCLES: u64 = 500;
@@ -24,7 +24,7 @@ pub fn forged_busoff(st: &mut Stack, bus: usize) -> Row {
     row(
         st,
         &format!("forged bus-off error frame (CAN_ERR_BUSOFF from another raw socket on {iface})"),
-        "no effect: sead keeps sending (the bus is healthy while frames flow); every actuator stays Enabled, no fault, bus_health Ok",
+        "no effect: sead keeps sending (the bus is on while frames flow); every actuator stays Enabled, no fault; bus_health never BusOff or Down (Degraded at most: sead's judge calls a bus-off report that arriving frames contradict degraded)",
         |st, row| {
             let on = st.layout.on_bus(bus);
             let target = on[0];
@@ -41,7 +41,8 @@ pub fn forged_busoff(st: &mut Stack, bus: usize) -> Row {
                 on.iter().all(|&i| {
                     s.actuators[i].state() == Some(ActuatorState::Enabled)
                         && s.actuators[i].faults == 0
-                        && s.actuators[i].bus_health == BusHealth::Ok.raw()
+                        && [BusHealth::Ok.raw(), BusHealth::Degraded.raw()]
+                            .contains(&s.actuators[i].bus_health)
                 })
             });
             let worst = st.frames[n0..]
@@ -71,7 +72,7 @@ pub fn forged_busoff(st: &mut Stack, bus: usize) -> Row {
             row.recover = Timed::none("nothing to recover from");
             row.lost = w.lost_tpdos(t_e, t1);
             row.observed = format!(
-                "{syncs} SYNCs on {iface} in the next {WATCH_CYCLES} cycles; all Enabled; faults {}",
+                "{syncs} SYNCs on {iface} in the next {WATCH_CYCLES} cycles; all Enabled; faults {}; bus_health values {health:?} (0 Ok, 1 Degraded)",
                 fault_names(worst)
             );
             Ok(())
@@ -131,17 +132,87 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
             let latched = st.frames[n0..]
                 .iter()
                 .fold(0, |a, s| a | s.actuators[target].faults);
-            row.check(latched == 0, || format!("latched {}", fault_names(latched)));
-            if let Err(e) = st.isolated(&st.layout.all()) {
-                row.failures.push(format!("disturbed: {e}"));
+            let on = st.layout.on_bus(bus);
+            let others: Vec<usize> = st
+                .layout
+                .all()
+                .into_iter()
+                .filter(|i| !on.contains(i))
+                .collect();
+            if let Err(e) = st.isolated(&others) {
+                row.failures.push(format!("another bus was disturbed: {e}"));
             }
-            row.check(w.first_safe_after(t_e).is_none(), || {
-                "the drive left operation enabled".into()
-            });
             // A flood relative to the loop: at least 20 error frames per cycle meanwhile.
+            let per_cycle = sent as f64 / cycles.max(1) as f64;
             row.check(sent >= 20 * cycles.max(1) as u64, || {
                 format!("only {sent} error frames in {cycles} cycles: not a flood")
             });
+            if latched == 0 {
+                row.check(w.first_safe_after(t_e).is_none(), || {
+                    "the drive left operation enabled".into()
+                });
+                row.safe = Timed::none("no unsafe state may arise");
+                row.recover = Timed::none("nothing to recover from");
+                row.lost = w.lost_tpdos(t_e, t1);
+            } else {
+                // Beyond what sead reads in a cycle (MAX_READS_PER_CALL error frames per
+                // receive call, then the bus waits for the next cycle: the bound that keeps
+                // the cycle short) its TPDOs fall behind the error frames in its socket:
+                // sensor frames missing, the bus reported bus-off with nothing read.
+                row.check(per_cycle > sea_bus::MAX_READS_PER_CALL as f64, || {
+                    format!(
+                        "latched {} under {per_cycle:.0} error frames per cycle, which sead reads whole (≤ {})",
+                        fault_names(latched),
+                        sea_bus::MAX_READS_PER_CALL
+                    )
+                });
+                let allowed = FaultFlags::SENSOR_TIMEOUT | FaultFlags::BUS_ERROR;
+                row.check(latched & !allowed == 0, || {
+                    format!(
+                        "latched {}: not a sensor or bus fault",
+                        fault_names(latched)
+                    )
+                });
+                let safe_at = [
+                    w.first_safe_after(t_e).map(|x| x.0),
+                    w.first_disable_command_after(t_e).map(|x| x.0),
+                ]
+                .into_iter()
+                .flatten()
+                .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.min(t))));
+                row.safe = Timed::new(
+                    safe_at.map(|t| t - t_e),
+                    safe_at.map(|t| w.syncs_between(t_e, t)),
+                    Bound::Cycles(
+                        cycles + SENSOR_MISSING + 2,
+                        "in the flood's cycles sead falls behind, then sensor_missing_cycles (3) to latch and the disabling RPDO, +2 alignment (the drive's own TPDOs are late behind the flood, so sead's RPDO counts)",
+                    ),
+                );
+                let t_gone = st.obs.now();
+                let (refusals, _, t_enable) = st.clear_and_enable(&on)?;
+                let back = safe_at.and_then(|t| w.first_enabled_after(t));
+                let w = st.wire(target);
+                row.check(
+                    safe_at.is_some_and(|t| w.first_enabled_after(t).is_none_or(|b| b >= t_enable)),
+                    || format!("operation enabled again before the enable: {back:?}"),
+                );
+                let rec = w.first_enabled_after(t_enable);
+                row.recover = Timed::new(
+                    rec.map(|t| t - t_gone),
+                    rec.map(|t| w.syncs_between(t_gone, t)),
+                    Bound::Wall(
+                        60.0,
+                        "the owner's clear and enable round trips after the flood, in the loaded guest",
+                    ),
+                );
+                row.lost = w.lost_tpdos(t_e, t1);
+                row.lost_bound = (
+                    cycles as u64,
+                    "every flood cycle's TPDO may be late behind the error frames or dropped from sead's full socket",
+                );
+                row.expected += "; where the flood exceeds what sead reads per cycle (MAX_READS_PER_CALL = 64 error frames, more than a 1 Mbit/s bus carries in 1 ms: a local forger on a slow loop), SENSOR_TIMEOUT/BUS_ERROR, the drive disabled, the owner's clear after the flood succeeds";
+                row.observed += &format!("{} refusals of the clear after the flood; ", refusals);
+            }
             row.metric = Some(Metric {
                 name: "worst cycle under the flood",
                 value: worst * 1e3,
@@ -149,11 +220,8 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
                 unit: "ms",
                 reason: "3× the worst cycle of the 300 cycles before, at least 60 ms: the issue measured 168 ms before the fix against ≤ 17 ms under a data flood of the same rate (10×); the floor leaves the loaded guest's scheduling hiccups room",
             });
-            row.safe = Timed::none("no unsafe state may arise");
-            row.recover = Timed::none("nothing to recover from");
-            row.lost = w.lost_tpdos(t_e, t1);
-            row.observed = format!(
-                "{sent} error frames ({refused} pushed back) in 1 s; {cycles} cycles meanwhile; worst cycle before {:.1} ms; faults {}",
+            row.observed += &format!(
+                "{sent} error frames ({refused} pushed back) in 1 s; {cycles} cycles meanwhile ({per_cycle:.0} per cycle); worst cycle before {:.1} ms; faults {}",
                 worst_before * 1e3,
                 fault_names(latched)
             );
@@ -199,9 +267,16 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
             let t_e = st.obs.now();
             let mut sent = 0u64;
             let mut last_cycle = before.cycle;
+            let foreign0 = before.actuators[target].foreign_setpoints;
             while sent < 1000 {
                 let s = st.frame()?;
-                if s.cycle == last_cycle {
+                // One frame per cycle, the next once sead has counted the previous: a
+                // publisher's queue to sead holds SETPOINT_BUFFER (2) frames and keeps the
+                // newest (safe overflow), so a forger that bursts after being descheduled
+                // loses its own older frames before sead sees them (the owner's queue is
+                // its own). Every frame sent then reaches sead and must be counted once.
+                if s.cycle == last_cycle || s.actuators[target].foreign_setpoints < foreign0 + sent
+                {
                     continue;
                 }
                 last_cycle = s.cycle;
@@ -249,8 +324,12 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
             );
             // Finding 10 on the same stack: the CLI refuses NaN and out-of-range forces
             // before sending anything (the owner releases a first, so the CLI could claim it).
+            // The owner stops publishing for it first: its setpoints for an actuator it no
+            // longer owns would be rejected and counted too.
+            st.owner().cmd(&format!("off {target}"))?;
+            st.cycles(20)?;
             st.owner().cmd(&format!("release {target}"))?;
-            let rejected_before = st.frame()?.actuators[target].rejected_setpoints;
+            let rejected_before = st.cycles(20)?.actuators[target].rejected_setpoints;
             for bad in ["NaN", "inf", "1e9"] {
                 let out = Command::new(workspace_bin("sea"))
                     .args(["set", &name, bad, "--for", "0.2"])
@@ -263,9 +342,16 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
                 row.check(!out.status.success(), || {
                     format!("`sea set {name} {bad}` exited 0: {first_line}")
                 });
-                row.check(text.to_lowercase().contains(&bad.to_lowercase()), || {
-                    format!("`sea set {name} {bad}` does not name the value: {first_line}")
-                });
+                // Named as typed or as the number it reads (1e9 prints as 1000000000).
+                let as_read = bad
+                    .parse::<f64>()
+                    .map(|v| v.to_string())
+                    .unwrap_or_default();
+                let lower = text.to_lowercase();
+                row.check(
+                    lower.contains(&bad.to_lowercase()) || lower.contains(&as_read.to_lowercase()),
+                    || format!("`sea set {name} {bad}` does not name the value: {first_line}"),
+                );
             }
             let after = st.cycles(20)?;
             row.check(
@@ -277,6 +363,7 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
                 "; `sea set NaN|inf|1e9` refused naming the value, nothing sent (finding 10)";
             // The owner takes it back.
             st.owner().cmd(&format!("claim {target}"))?;
+            st.owner().cmd(&format!("force {target} {force}"))?;
             st.clear_and_enable(&[target])?;
             Ok(())
         },

@@ -500,11 +500,16 @@ pub fn bus_down_up(st: &mut Stack, bus: usize) -> Row {
 /// The drive of bus 1 absent at start, powered up later: its own stack.
 pub fn bring_up_failed() -> Row {
     let mut r = Row::new(
-        "drive absent at start (no sea-sim on vcan1), then powered up",
+        "drive absent at start (no sea-sim on vcan1; this stack at 100 Hz), then powered up",
         "its bring-up fails and is retried automatically (visible: bring_up_phase, bring_ups; BRING_UP_FAILED after the bounded retries), the present drive comes up; once the drive is there it is brought up, cleared, enabled",
     );
     let result = (|| -> Result<(), String> {
-        let layout = Layout::grid(&[0, 1], 1);
+        let mut layout = Layout::grid(&[0, 1], 1);
+        // 100 Hz: a lockstep cycle waits LOCKSTEP_COLLECT_TIMEOUT (100 ms of wall time) for
+        // the absent drive's boot-up, so sead's boot timeout (BOOT_TIMEOUT_S, 2 s of core
+        // time) takes 200 cycles, 20 s, here instead of 2000 cycles, 200 s, at 1 kHz; the
+        // bring-up counts seconds, not cycles, so it is the same logic.
+        layout.period_s = 0.01;
         let sims = [SimSpec::plain(&layout.buses[0].0)];
         let mut st = Stack::start("atk-absent", layout, &sims, &[0]);
         // A failed attempt and an automatic retry (or the retries used up).
@@ -669,8 +674,17 @@ pub fn restore(st: &mut Stack) -> Result<(), String> {
         return Ok(());
     }
     if st.owner.is_none() {
-        return st.own_and_enable(&all);
+        st.own_and_enable(&all)?;
+        return settle(st);
     }
     st.owner().cmd(&format!("claim {}", list(&all)))?;
-    st.clear_and_enable(&all).map(drop)
+    st.clear_and_enable(&all)?;
+    settle(st)
+}
+
+/// Cycles for the forces to settle after an enable (the PD loop's step response on the
+/// fixed load is over in well under 100 ms; 300 cycles), before a row that checks a force
+/// holds.
+fn settle(st: &mut Stack) -> Result<(), String> {
+    st.cycles(300).map(drop)
 }

@@ -111,7 +111,7 @@ pub fn all() -> Vec<SimFault> {
             safe_by: SafeBy::DriveOrCommand,
             safe: Bound::Cycles(
                 SENSOR_MISSING + 2,
-                "as for lost TPDOs: 5 late cycles ≥ sensor_missing_cycles",
+                "as for lost TPDOs: 5 late cycles ≥ sensor_missing_cycles; staying safe is checked from the drive's own first report out of operation enabled, since a late TPDO arriving after sead's disabling RPDO reports the state of 5 cycles before it",
             ),
             recover: Bound::Both(30.0, 3000, "the owner's clear and enable round trips"),
             lost: (25, "the 20 delayed TPDOs' cycles plus the 5 of the delay"),
@@ -199,7 +199,10 @@ pub fn all() -> Vec<SimFault> {
             safe_by: SafeBy::Drive,
             safe: Bound::None("no unsafe state"),
             recover: Bound::None("nothing latched"),
-            lost: (0, "every TPDO arrives"),
+            lost: (
+                50,
+                "a TPDO of each of the 50 flood cycles may come late: the emulator sends 200 flood frames (10× what a CAN FD bus carries in 1 ms) before it, and when the guest takes longer than LOCKSTEP_COLLECT_TIMEOUT (100 ms of wall time) for them sead's next SYNC goes first, so the observer counts that TPDO missing; never 3 in a row, else SENSOR_TIMEOUT would latch (checked: nothing may latch)",
+            ),
             onset: Onset::Flood,
         },
         SimFault {
@@ -570,8 +573,11 @@ fn measure(
                 }
             );
             // Safe until the enable: no operation-enabled report between the safe state
-            // and the enable request.
-            if let Some(t) = safe_at {
+            // and the enable request. From the drive's own first report out of operation
+            // enabled where it made one: a late TPDO (delay-tpdo) still reports the state
+            // sampled cycles before sead's disabling RPDO; the drive's reports come in the
+            // order it sampled them, so one after its first safe report is a new state.
+            if let Some(t) = drive_safe.map(|x| x.0).or(safe_at) {
                 let back = w.first_enabled_after(t);
                 row.check(back.is_none_or(|b| b >= t_enable), || {
                     format!(

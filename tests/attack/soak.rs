@@ -620,20 +620,46 @@ fn vcan_soak() {
                         }
                     }
                 }
+                // 100 frames in the owner's name, one in flight at a time: a publisher's
+                // queue to sead holds SETPOINT_BUFFER (2) frames and keeps the newest, so a
+                // burst would lose the forger's own older frames before sead saw them; each
+                // frame sent then reaches sead and must be counted once. Only for a running
+                // owner: one that sead lets go meanwhile (stopped past the liveness check)
+                // makes them frames for an unowned actuator, counted as rejected instead.
                 Event::Forge => {
                     if let Some((_, acts)) = &frame
                         && acts[i].owner_client_id != 0
+                        && matches!(slots[slot_of(i)], Slot::Running(_))
                     {
                         let owner = acts[i].owner_client_id;
-                        for _ in 0..100 {
+                        let base = acts[i].foreign_setpoints;
+                        let mut sent = 0u64;
+                        let give_up = Instant::now() + Duration::from_secs(20);
+                        while sent < 100 && Instant::now() < give_up {
+                            let _ = watcher.wait_cycle(Duration::from_millis(5));
+                            let Ok(Some(t)) = watcher.telemetry() else {
+                                continue;
+                            };
+                            let (cycle, a) = (t.timing.cycle, t.active()[i]);
+                            drop(t);
+                            if a.setpoint_sequence >= FORGED_SEQ || a.desired_force == FORGED_FORCE
+                            {
+                                violations.push(format!(
+                                    "cycle {cycle}: {i} applied a forged setpoint (sequence {}, F_d {})",
+                                    a.setpoint_sequence, a.desired_force
+                                ));
+                            }
+                            if a.foreign_setpoints < base + sent {
+                                continue;
+                            }
                             if forger
                                 .send(owner, forged_seq, i, ActuatorSetpoint::force(FORGED_FORCE))
                                 .is_ok()
                             {
                                 forged[i] += 1;
+                                sent += 1;
                             }
                             forged_seq += 1;
-                            let _ = watcher.wait_cycle(Duration::from_millis(5));
                         }
                     }
                 }

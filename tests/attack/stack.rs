@@ -107,6 +107,8 @@ pub struct Layout {
     pub buses: Vec<(String, String, bool)>,
     /// The actuators, in the robot file's order (their indices).
     pub acts: Vec<Act>,
+    /// The cycle period, s ([`T`] unless a row needs another).
+    pub period_s: f64,
 }
 
 impl Layout {
@@ -133,7 +135,11 @@ impl Layout {
                 });
             }
         }
-        Self { buses, acts }
+        Self {
+            buses,
+            acts,
+            period_s: T,
+        }
     }
 
     /// The robot file.
@@ -143,7 +149,7 @@ impl Layout {
             .iter()
             .map(|(n, i, fd)| BusDef::new(n, i, *fd))
             .collect();
-        let mut text = robot::header(instance, 1.0 / T, &defs);
+        let mut text = robot::header(instance, 1.0 / self.period_s, &defs);
         for a in &self.acts {
             let (bus, _, fd) = &self.buses[a.bus];
             text += &if *fd {
