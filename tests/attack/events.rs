@@ -497,6 +497,21 @@ pub fn bus_down_up(st: &mut Stack, bus: usize) -> Row {
     )
 }
 
+/// The absent-drive row's stack: one EM prototype on each of vcan0 and vcan1, at 100 Hz.
+pub fn absent_layout() -> Layout {
+    let mut layout = Layout::grid(&[0, 1], 1);
+    // 100 Hz: a lockstep cycle waits LOCKSTEP_COLLECT_TIMEOUT (100 ms of wall time) for
+    // the absent drive's boot-up, so sead's boot timeout (BOOT_TIMEOUT_S, 2 s of core
+    // time) takes 200 cycles, 20 s, here instead of 2000 cycles, 200 s, at 1 kHz; the
+    // bring-up counts seconds, not cycles, so it is the same logic.
+    layout.period_s = 0.01;
+    // EM_PD's gains cross over near 30 Hz, unstable with 100 Hz sampling and its two
+    // periods of transport delay; a proportional gain of 0.2 stays below 1 even at the
+    // spring-mass resonance (7.5 Hz, ζ = 0.2): the row checks bring-up, not tracking.
+    layout.em_control = "law = \"pd\", kp = 0.2, kd = 0.0, feedforward = true";
+    layout
+}
+
 /// The drive of bus 1 absent at start, powered up later: its own stack.
 pub fn bring_up_failed() -> Row {
     let mut r = Row::new(
@@ -504,12 +519,7 @@ pub fn bring_up_failed() -> Row {
         "its bring-up fails and is retried automatically (visible: bring_up_phase, bring_ups; BRING_UP_FAILED after the bounded retries), the present drive comes up; once the drive is there it is brought up, cleared, enabled",
     );
     let result = (|| -> Result<(), String> {
-        let mut layout = Layout::grid(&[0, 1], 1);
-        // 100 Hz: a lockstep cycle waits LOCKSTEP_COLLECT_TIMEOUT (100 ms of wall time) for
-        // the absent drive's boot-up, so sead's boot timeout (BOOT_TIMEOUT_S, 2 s of core
-        // time) takes 200 cycles, 20 s, here instead of 2000 cycles, 200 s, at 1 kHz; the
-        // bring-up counts seconds, not cycles, so it is the same logic.
-        layout.period_s = 0.01;
+        let layout = absent_layout();
         let sims = [SimSpec::plain(&layout.buses[0].0)];
         let mut st = Stack::start("atk-absent", layout, &sims, &[0]);
         // A failed attempt and an automatic retry (or the retries used up).

@@ -228,3 +228,17 @@ fn vcan_attack_table() {
         failed.join("\n")
     );
 }
+
+#[test]
+fn every_robot_file_of_the_suite_is_valid() {
+    // Checked without vcan, so a bad file fails here and not minutes into a guest run.
+    for (name, text) in [
+        ("atk", layout().robot("atk")),
+        ("atk-absent", events::absent_layout().robot("atk-absent")),
+        ("atk-soak", soak::robot_text()),
+    ] {
+        if let Err(e) = sea_config::RobotConfig::parse(&text, name) {
+            panic!("{name}: {e}");
+        }
+    }
+}

@@ -297,7 +297,8 @@ const EVENTS: [Event; 8] = [
     Event::Forge,
 ];
 
-fn robot_text() -> String {
+/// The soak's robot file.
+pub(crate) fn robot_text() -> String {
     let buses: Vec<BusDef> = BUSES
         .iter()
         .map(|(n, i, fd)| BusDef::new(n, i, *fd))

@@ -59,13 +59,17 @@ fn timeouts() -> String {
 
 /// One EM prototype (table 5.1) as `[[actuator]]`, with `limits` and the suite's timeouts.
 pub fn em(name: &str, bus: &str, node: u8, limits: &str) -> String {
+    em_with(name, bus, node, limits, robot::EM_PD)
+}
+
+/// [`em`] with the force loop `control`.
+pub fn em_with(name: &str, bus: &str, node: u8, limits: &str, control: &str) -> String {
     format!(
         "\n[[actuator]]\nname = \"{name}\"\nbus = \"{bus}\"\nnode_id = {node}\nkind = \"em\"\n\
          spring = {{ stiffness = 286000.0 }}\n\
          em = {{ motor_mass = 128.0, damping = 2500.0, force_limit = 1350.0, velocity_limit = 0.25 }}\n\
          limits = {{ {limits} }}\n\
-         control = {{ {} }}\nload = {{ kind = \"fixed\" }}\nsim = {{ sensor_resolution = 0.5e-6 }}\n{}",
-        robot::EM_PD,
+         control = {{ {control} }}\nload = {{ kind = \"fixed\" }}\nsim = {{ sensor_resolution = 0.5e-6 }}\n{}",
         timeouts()
     )
 }
@@ -109,6 +113,9 @@ pub struct Layout {
     pub acts: Vec<Act>,
     /// The cycle period, s ([`T`] unless a row needs another).
     pub period_s: f64,
+    /// The EM prototypes' force loop (`robot::EM_PD`, tuned for 1 kHz, unless a row runs
+    /// at another rate).
+    pub em_control: &'static str,
 }
 
 impl Layout {
@@ -139,6 +146,7 @@ impl Layout {
             buses,
             acts,
             period_s: T,
+            em_control: robot::EM_PD,
         }
     }
 
@@ -155,7 +163,7 @@ impl Layout {
             text += &if *fd {
                 hydro(&a.name, bus, a.node)
             } else {
-                em(&a.name, bus, a.node, &a.limits)
+                em_with(&a.name, bus, a.node, &a.limits, self.em_control)
             };
         }
         text
