@@ -516,7 +516,7 @@ pub fn absent_layout() -> Layout {
 pub fn bring_up_failed() -> Row {
     let mut r = Row::new(
         "drive absent at start (no sea-sim on vcan1; this stack at 100 Hz), then powered up",
-        "its bring-up fails and is retried automatically (visible: bring_up_phase, bring_ups; BRING_UP_FAILED after the bounded retries), the present drive comes up; once the drive is there it is brought up, cleared, enabled",
+        "its bring-up waits for the boot-up, visibly (bring_up_phase), then fails: BRING_UP_FAILED after the boot timeout (BOOT_TIMEOUT_S; automatic retries are for drives that were up: a reboot, a bus back), the present drive comes up; once the drive is there a clear brings it up, then enable",
     );
     let result = (|| -> Result<(), String> {
         let layout = absent_layout();

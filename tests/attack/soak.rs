@@ -67,8 +67,12 @@ const FORGED_FORCE: f64 = 777.0;
 const FORGED_SEQ: u64 = 1 << 60;
 /// Emulator time over which faults are scheduled, s (more than a run reaches).
 const HORIZON_S: f64 = 3000.0;
-/// Mean emulator time between two emulator faults on one bus, s.
-const SIM_FAULT_EVERY_S: f64 = 4.0;
+/// Mean emulator time between two emulator faults on one bus, s: lockstep in the TCG guest
+/// runs 25–50 cycles per second of wall time, so 1.5 s (1500 cycles) is a fault on some
+/// bus every 10–15 s of wall time.
+const SIM_FAULT_EVERY_S: f64 = 1.5;
+/// Emulator time of the first emulator faults, s: after the bring-up and the first enable.
+const SIM_FAULTS_FROM_S: f64 = 2.0;
 /// Mean wall time between two process-level events, s.
 const EVENT_EVERY_S: f64 = 6.0;
 
@@ -130,8 +134,8 @@ struct Scheduled {
 fn schedule(rng: &mut Rng) -> Vec<Scheduled> {
     let mut out = Vec::new();
     for b in 0..4 {
-        // The first faults after bring-up and enabling (≥ 10 s of emulator time).
-        let mut t = 10.0 + rng.exp(SIM_FAULT_EVERY_S);
+        // The first faults after bring-up and enabling.
+        let mut t = SIM_FAULTS_FROM_S + rng.exp(SIM_FAULT_EVERY_S);
         while t < HORIZON_S {
             let actuator = 3 * b + rng.below(3);
             let ms = |rng: &mut Rng, a: f64, b: f64| (rng.range(a, b) * 1000.0).round() / 1000.0;

@@ -202,7 +202,7 @@ pub fn render(title: &str, rows: &[Row]) -> String {
     for (i, r) in rows.iter().enumerate() {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {} | {} | {} | {} (≤ {}) | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} ({}) | {} |",
             i + 1,
             cell(&r.event),
             cell(&r.expected),
@@ -213,7 +213,10 @@ pub fn render(title: &str, rows: &[Row]) -> String {
             r.safe.text(),
             r.recover.text(),
             r.lost,
-            r.lost_bound.0,
+            match r.lost_bound.0 {
+                u64::MAX => "—".to_string(),
+                b => format!("≤ {b}"),
+            },
             if r.passed() { "yes" } else { "**NO**" }
         );
     }
