@@ -333,6 +333,28 @@ fn finding_1_bad_master_loss_settings_are_refused() {
     assert!(e.to_string().contains("forward only"), "{e}");
 }
 
+/// Runs the emulator by itself (no frame, no SYNC arrives) until node 1 sends EMCY 0x8130;
+/// how long after `sent` that was. Bound on the wait: on a loaded 2-core machine a wake can
+/// be late by far more than the consumer times of these tests; two seconds are the failure,
+/// not the expected time.
+fn heartbeat_error_after(rig: &mut Rig, sent: Instant) -> Option<Duration> {
+    let give_up = sent + Duration::from_secs(2);
+    while Instant::now() < give_up {
+        rig.emulator
+            .run_until(Instant::now() + Duration::from_millis(50))
+            .unwrap();
+        while let Ok(f) = rig.master.try_recv() {
+            if emcys(&[f], 1)
+                .iter()
+                .any(|e| e.error_code == emcy::HEARTBEAT_ERROR)
+            {
+                return Some(sent.elapsed());
+            }
+        }
+    }
+    None
+}
+
 #[test]
 fn finding_1_the_monotonic_clock_expires_without_sync_in_lockstep() {
     // The sea-sim process's clock: lockstep pacing, yet the watchdog runs on wall time, and
@@ -344,25 +366,8 @@ fn finding_1_the_monotonic_clock_expires_without_sync_in_lockstep() {
     rig.write(1, 0x1016, 1, SdoData::u32(entry));
     rig.bring_up(1, EM);
     rig.master.send(&heartbeat(MASTER)).unwrap();
-    let sent = Instant::now();
-    // Bound on the wait: on a loaded 2-core machine a wake can be late by far more than
-    // the 20 ms; a second is the failure, not the expected time.
-    let give_up = sent + Duration::from_secs(2);
-    let mut seen = None;
-    while seen.is_none() && Instant::now() < give_up {
-        rig.emulator
-            .run_until(Instant::now() + Duration::from_millis(50))
-            .unwrap();
-        while let Ok(f) = rig.master.try_recv() {
-            if emcys(&[f], 1)
-                .iter()
-                .any(|e| e.error_code == emcy::HEARTBEAT_ERROR)
-            {
-                seen = Some(sent.elapsed());
-            }
-        }
-    }
-    let after = seen.expect("EMCY 0x8130 without any SYNC");
+    let after =
+        heartbeat_error_after(&mut rig, Instant::now()).expect("EMCY 0x8130 without any SYNC");
     assert!(after >= consumer, "not before the consumer time: {after:?}");
     assert_eq!(snapshot(&rig).drive_state, DriveState::Fault);
     assert_eq!(
@@ -435,21 +440,8 @@ fn lockstep_drive_clock_keeps_a_master_slower_than_real_time() {
     // Silenced (no SYNC, no heartbeat after a last one), the lockstep clock runs on wall
     // time and the drive faults by itself after the consumer time.
     rig.exchange(heartbeat(MASTER));
-    let sent = Instant::now();
-    // A second is the failure bound on a loaded 2-core machine, not the expected time.
-    let give_up = sent + Duration::from_secs(2);
-    let mut seen = None;
-    while seen.is_none() && Instant::now() < give_up {
-        rig.emulator
-            .run_until(Instant::now() + Duration::from_millis(50))
-            .unwrap();
-        while let Ok(f) = rig.master.try_recv() {
-            if lost(&[f]) {
-                seen = Some(sent.elapsed());
-            }
-        }
-    }
-    let after = seen.expect("EMCY 0x8130 once the master is silent");
+    let after = heartbeat_error_after(&mut rig, Instant::now())
+        .expect("EMCY 0x8130 once the master is silent");
     assert!(after >= consumer, "not before the consumer time: {after:?}");
     assert_eq!(snapshot(&rig).drive_state, DriveState::Fault);
 }
