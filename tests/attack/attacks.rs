@@ -250,18 +250,7 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
                     st.owner.as_ref().map_or(0, |o| o.client_id)
                 )
             });
-            let env = st.rig.client_env();
-            let get = |k: &str| {
-                env.iter()
-                    .find(|(n, _)| *n == k)
-                    .map(|(_, v)| v.clone())
-                    .unwrap_or_default()
-            };
-            let mut forger = Forger::open(
-                &get("SEA_INSTANCE"),
-                std::path::Path::new(&get(sea_client::connection::ROOT_ENV)),
-                &get(sea_client::connection::PREFIX_ENV),
-            )?;
+            let mut forger = Forger::open_for(&st.rig)?;
             const SEQ: u64 = 1 << 60;
             let n0 = st.frames.len();
             let t_e = st.obs.now();

@@ -386,19 +386,7 @@ fn vcan_soak() {
     let mut watcher = rig.client();
     rig.wait_ready(&mut watcher);
     eprintln!("soak: 12 actuators Ready");
-    let env = rig.client_env();
-    let get = |k: &str| {
-        env.iter()
-            .find(|(n, _)| *n == k)
-            .map(|(_, v)| v.clone())
-            .unwrap_or_default()
-    };
-    let mut forger = Forger::open(
-        &get("SEA_INSTANCE"),
-        std::path::Path::new(&get(sea_client::connection::ROOT_ENV)),
-        &get(sea_client::connection::PREFIX_ENV),
-    )
-    .expect("the forger opens the setpoint service");
+    let mut forger = Forger::open_for(&rig).expect("the forger opens the setpoint service");
     let mut slots: Vec<Slot> = (0..4)
         .map(|j| Slot::Running(spawn_slot(&rig, j).expect("an owner claims")))
         .collect();

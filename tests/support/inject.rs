@@ -89,6 +89,22 @@ pub struct Forger {
 }
 
 impl Forger {
+    /// [`Forger::open`] on `rig`'s instance, root and prefix (what its clients are given).
+    pub fn open_for(rig: &crate::rig::Rig) -> Result<Self, String> {
+        let env = rig.client_env();
+        let get = |k: &str| {
+            env.iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.clone())
+                .unwrap_or_default()
+        };
+        Self::open(
+            &get("SEA_INSTANCE"),
+            Path::new(&get(sea_client::connection::ROOT_ENV)),
+            &get(sea_client::connection::PREFIX_ENV),
+        )
+    }
+
     /// Opens `sea/<instance>/setpoints` under iceoryx2 root `root` and prefix `prefix` (what
     /// any process that can read the root directory can do).
     pub fn open(instance: &str, root: &Path, prefix: &str) -> Result<Self, String> {
