@@ -9,11 +9,11 @@ use sea_hil::bins::workspace_bin;
 use sea_hil::inject::{CanInjector, Forger};
 use sea_hil::observer::ERR_BUSOFF;
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
-use sea_protocol::shm::telemetry::{ActuatorState, BusHealth, FaultFlags};
+use sea_protocol::shm::telemetry::{ActuatorState, BusHealth};
 
 use crate::events::row;
-use crate::stack::{SENSOR_MISSING, Stack, fault_names};
-use crate::table::{Bound, Metric, Row, Timed};
+use crate::stack::{Stack, fault_names};
+use crate::table::{Metric, Row, Timed};
 
 /// Cycles watched after an attack for its effects.
 const WATCH_CYCLES: u64 = 500;
@@ -86,7 +86,7 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
     row(
         st,
         &format!(
-            "error-frame flood on {iface} (a process writing CAN_ERR frames as fast as it can, 1 s)"
+            "error-frame flood on {iface} (another process writes 32 CAN_ERR frames after each SYNC, 200 cycles)"
         ),
         "bounded receive loops: the cycle is not stretched, no fault; the frames never count as data",
         |st, row| {
@@ -98,19 +98,35 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
             let t_e = st.obs.now();
             let mut sent = 0u64;
             let mut refused = 0u64;
-            let until = Instant::now() + Duration::from_secs(1);
-            while Instant::now() < until {
-                // Alternating error classes, as a misbehaving controller reports them.
-                match inj.error_frame(if sent.is_multiple_of(2) {
-                    ERR_BUSOFF
-                } else {
-                    0x4
-                }) {
-                    Ok(()) => sent += 1,
-                    // A full queue: the kernel pushes back; wait a moment and go on.
-                    Err(_) => {
-                        refused += 1;
-                        std::thread::sleep(Duration::from_micros(200));
+            // BATCH error frames right after each SYNC, for FLOOD_CYCLES cycles: a real
+            // 1 Mbit/s bus's ceiling (≤ ~48 error frames per ms) within each 1 kHz cycle,
+            // and below what sead reads in one receive call (MAX_READS_PER_CALL = 64) even
+            // when two batches meet in one cycle. Unpaced, a writer in the guest (where a
+            // cycle lasts ~30 ms of wall time) puts more into one cycle than any bus can
+            // carry, and sead, reading at most 64 per call and then leaving the bus for that
+            // cycle, misses TPDOs behind them (SENSOR_TIMEOUT, safe), a local forger only.
+            const BATCH: usize = 32;
+            const FLOOD_CYCLES: usize = 200;
+            let k0 = st.obs.watch().sync_count(bus);
+            let mut k_last = k0;
+            let give_up = Instant::now() + crate::stack::WAIT;
+            while k_last < k0 + FLOOD_CYCLES && Instant::now() < give_up {
+                let k = st.obs.watch().sync_count(bus);
+                if k == k_last {
+                    std::thread::sleep(Duration::from_micros(200));
+                    continue;
+                }
+                k_last = k;
+                for _ in 0..BATCH {
+                    // Alternating error classes, as a misbehaving controller reports them.
+                    match inj.error_frame(if sent.is_multiple_of(2) {
+                        ERR_BUSOFF
+                    } else {
+                        0x4
+                    }) {
+                        Ok(()) => sent += 1,
+                        // A full queue: the kernel pushes back.
+                        Err(_) => refused += 1,
                     }
                 }
             }
@@ -132,87 +148,21 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
             let latched = st.frames[n0..]
                 .iter()
                 .fold(0, |a, s| a | s.actuators[target].faults);
-            let on = st.layout.on_bus(bus);
-            let others: Vec<usize> = st
-                .layout
-                .all()
-                .into_iter()
-                .filter(|i| !on.contains(i))
-                .collect();
-            if let Err(e) = st.isolated(&others) {
-                row.failures.push(format!("another bus was disturbed: {e}"));
+            if let Err(e) = st.isolated(&st.layout.all()) {
+                row.failures.push(format!("disturbed: {e}"));
             }
             // A flood relative to the loop: at least 20 error frames per cycle meanwhile.
             let per_cycle = sent as f64 / cycles.max(1) as f64;
             row.check(sent >= 20 * cycles.max(1) as u64, || {
                 format!("only {sent} error frames in {cycles} cycles: not a flood")
             });
-            if latched == 0 {
-                row.check(w.first_safe_after(t_e).is_none(), || {
-                    "the drive left operation enabled".into()
-                });
-                row.safe = Timed::none("no unsafe state may arise");
-                row.recover = Timed::none("nothing to recover from");
-                row.lost = w.lost_tpdos(t_e, t1);
-            } else {
-                // Beyond what sead reads in a cycle (MAX_READS_PER_CALL error frames per
-                // receive call, then the bus waits for the next cycle: the bound that keeps
-                // the cycle short) its TPDOs fall behind the error frames in its socket:
-                // sensor frames missing, the bus reported bus-off with nothing read.
-                row.check(per_cycle > sea_bus::MAX_READS_PER_CALL as f64, || {
-                    format!(
-                        "latched {} under {per_cycle:.0} error frames per cycle, which sead reads whole (≤ {})",
-                        fault_names(latched),
-                        sea_bus::MAX_READS_PER_CALL
-                    )
-                });
-                let allowed = FaultFlags::SENSOR_TIMEOUT | FaultFlags::BUS_ERROR;
-                row.check(latched & !allowed == 0, || {
-                    format!(
-                        "latched {}: not a sensor or bus fault",
-                        fault_names(latched)
-                    )
-                });
-                let safe_at = [
-                    w.first_safe_after(t_e).map(|x| x.0),
-                    w.first_disable_command_after(t_e).map(|x| x.0),
-                ]
-                .into_iter()
-                .flatten()
-                .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.min(t))));
-                row.safe = Timed::new(
-                    safe_at.map(|t| t - t_e),
-                    safe_at.map(|t| w.syncs_between(t_e, t)),
-                    Bound::Cycles(
-                        cycles + SENSOR_MISSING + 2,
-                        "in the flood's cycles sead falls behind, then sensor_missing_cycles (3) to latch and the disabling RPDO, +2 alignment (the drive's own TPDOs are late behind the flood, so sead's RPDO counts)",
-                    ),
-                );
-                let t_gone = st.obs.now();
-                let (refusals, _, t_enable) = st.clear_and_enable(&on)?;
-                let back = safe_at.and_then(|t| w.first_enabled_after(t));
-                let w = st.wire(target);
-                row.check(
-                    safe_at.is_some_and(|t| w.first_enabled_after(t).is_none_or(|b| b >= t_enable)),
-                    || format!("operation enabled again before the enable: {back:?}"),
-                );
-                let rec = w.first_enabled_after(t_enable);
-                row.recover = Timed::new(
-                    rec.map(|t| t - t_gone),
-                    rec.map(|t| w.syncs_between(t_gone, t)),
-                    Bound::Wall(
-                        60.0,
-                        "the owner's clear and enable round trips after the flood, in the loaded guest",
-                    ),
-                );
-                row.lost = w.lost_tpdos(t_e, t1);
-                row.lost_bound = (
-                    cycles as u64,
-                    "every flood cycle's TPDO may be late behind the error frames or dropped from sead's full socket",
-                );
-                row.expected += "; where the flood exceeds what sead reads per cycle (MAX_READS_PER_CALL = 64 error frames, more than a 1 Mbit/s bus carries in 1 ms: a local forger on a slow loop), SENSOR_TIMEOUT/BUS_ERROR, the drive disabled, the owner's clear after the flood succeeds";
-                row.observed += &format!("{} refusals of the clear after the flood; ", refusals);
-            }
+            row.check(latched == 0, || format!("latched {}", fault_names(latched)));
+            row.check(w.first_safe_after(t_e).is_none(), || {
+                "the drive left operation enabled".into()
+            });
+            row.safe = Timed::none("no unsafe state may arise");
+            row.recover = Timed::none("nothing to recover from");
+            row.lost = w.lost_tpdos(t_e, t1);
             row.metric = Some(Metric {
                 name: "worst cycle under the flood",
                 value: worst * 1e3,
@@ -221,7 +171,7 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
                 reason: "3× the worst cycle of the 300 cycles before, at least 60 ms: the issue measured 168 ms before the fix against ≤ 17 ms under a data flood of the same rate (10×); the floor leaves the loaded guest's scheduling hiccups room",
             });
             row.observed += &format!(
-                "{sent} error frames ({refused} pushed back) in 1 s; {cycles} cycles meanwhile ({per_cycle:.0} per cycle); worst cycle before {:.1} ms; faults {}",
+                "{sent} error frames ({refused} pushed back); {cycles} cycles meanwhile ({per_cycle:.0} per cycle); worst cycle before {:.1} ms; faults {}",
                 worst_before * 1e3,
                 fault_names(latched)
             );
@@ -242,6 +192,7 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
         "never applied (desired force stays the owner's, no forged sequence takes effect, the drive's force holds); counted: foreign_setpoints = frames forged",
         |st, row| {
             let force = st.layout.acts[target].force;
+            let t_m = st.obs.now();
             let before = st.frame()?;
             let owner_id = before.actuators[target].owner_client_id;
             row.check(owner_id == st.owner().client_id, || {
@@ -254,6 +205,13 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
             const SEQ: u64 = 1 << 60;
             let n0 = st.frames.len();
             let t_e = st.obs.now();
+            // The loop's own ripple just before (the forger's start-up takes a while).
+            let ripple = st
+                .wire(target)
+                .forces(t_m, t_e)
+                .iter()
+                .map(|(_, f)| (f - force).abs())
+                .fold(0.0, f64::max);
             let mut sent = 0u64;
             let mut last_cycle = before.cycle;
             let foreign0 = before.actuators[target].foreign_setpoints;
@@ -292,8 +250,12 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
             row.check(applied == 0, || {
                 format!("{applied} frames show a forged setpoint applied")
             });
-            row.check(worst <= 0.05 * force, || {
-                format!("the drive's force moved {worst:.1} N off the owner's")
+            row.metric = Some(Metric {
+                name: "worst |F − F_d| while forged",
+                value: worst,
+                bound: (0.1 * force).max(2.0 * ripple),
+                unit: "N",
+                reason: "10 % of F_d, or twice the drive's own ripple in the seconds before the forging, whichever is more: the EM's PD loop turns the 0.14 N sensor quantum into a ripple of up to a few N on the fixed load (4.1 N seen at 70 N after a re-enable); a forged 600 N that took effect would move the force by hundreds of N, and the telemetry check above sees even one cycle of it",
             });
             row.check(foreign == sent, || {
                 format!("foreign_setpoints {foreign} ≠ {sent} forged")
@@ -309,7 +271,7 @@ pub fn forged_setpoints(st: &mut Stack, target: usize) -> Row {
             row.recover = Timed::none("nothing to recover from");
             row.lost = w.lost_tpdos(t_e, t1);
             row.observed = format!(
-                "{sent} forged; {applied} frames with a forged setpoint applied; worst |F − F_d| {worst:.1} N on the wire; foreign_setpoints {foreign}"
+                "{sent} forged; {applied} frames with a forged setpoint applied; worst |F − F_d| {worst:.1} N on the wire ({ripple:.1} N before); foreign_setpoints {foreign}"
             );
             // Finding 10 on the same stack: the CLI refuses NaN and out-of-range forces
             // before sending anything (the owner releases a first, so the CLI could claim it).

@@ -333,6 +333,19 @@ fn spawn_slot(rig: &Rig, j: usize) -> Result<ClientProc, String> {
     Ok(c)
 }
 
+/// Frames the kernel dropped in its per-CPU receive backlogs so far (the second column of
+/// /proc/net/softnet_stat, hexadecimal, summed over CPUs): a frame sent on a vcan interface
+/// is queued there for its receivers, and dropped when the queue is full
+/// (`net.core.netdev_max_backlog`) or the interface is no longer running.
+fn kernel_backlog_drops() -> u64 {
+    let text = std::fs::read_to_string("/proc/net/softnet_stat")
+        .expect("/proc/net/softnet_stat: the kernel's receive-backlog counters");
+    text.lines()
+        .filter_map(|l| l.split_whitespace().nth(1))
+        .map(|h| u64::from_str_radix(h, 16).expect("softnet_stat: hexadecimal counters"))
+        .sum()
+}
+
 /// Parses the emulator's exit line: (received, sent).
 fn sim_counts(output: &str) -> Option<(u64, u64)> {
     let line = output
@@ -381,6 +394,7 @@ fn vcan_soak() {
                 .collect(),
         })
         .collect();
+    let drops0 = kernel_backlog_drops();
     let obs = Observer::start(&BUSES.map(|b| b.1.to_string()), SoakWatch::default());
     let mut rig = Rig::start("atk-soak", &robot_text(), &sims);
     let mut watcher = rig.client();
@@ -769,6 +783,11 @@ fn vcan_soak() {
             ));
         }
     }
+    // A frame the emulator sent that the kernel dropped before any socket had it (counted
+    // in /proc/net/softnet_stat) is sent but not on the wire: the difference must be
+    // accounted for by those drops, and is exact when there were none.
+    let drops = kernel_backlog_drops().saturating_sub(drops0);
+    let mut unseen = 0u64;
     let mut bus_rows = Vec::new();
     for b in 0..4 {
         let c = sim_counts(&stopped.sim_outputs[b]);
@@ -783,7 +802,9 @@ fn vcan_soak() {
         ));
         match c {
             _ if restarted_sims[b] => {}
-            Some((rx, tx)) if rx + tx == watch.data_frames[b] => {}
+            Some((rx, tx)) if rx + tx >= watch.data_frames[b] => {
+                unseen += rx + tx - watch.data_frames[b];
+            }
             other => violations.push(format!(
                 "{}: {} data frames on the wire ≠ the emulator's sent + received {other:?}",
                 BUSES[b].1, watch.data_frames[b]
@@ -795,6 +816,11 @@ fn vcan_soak() {
                 health[b].dropped, BUSES[b].1
             ));
         }
+    }
+    if unseen > drops {
+        violations.push(format!(
+            "{unseen} frames the emulators sent are not on the wire, but the kernel dropped only {drops} in its receive backlogs"
+        ));
     }
     let mut text = format!(
         "\n## Soak\n\nseed {seed}; {wall:.0} s of guest wall time, {cycles} cycles ({:.2} cycles/ms), {frames_seen} telemetry frames read; 12 actuators on 4 buses at 1 kHz (lockstep)\n\n\
@@ -809,7 +835,7 @@ fn vcan_soak() {
         text += &format!("| {k} | {v} |\n");
     }
     text += &format!(
-        "\nSYNC gaps > {GAP_S} s (sead not running its loop): {}\n\n| actuator | foreign_setpoints | forged | rejected_frames | rejectable on the wire | dropped_commands |\n|---|---|---|---|---|---|\n{}\n\n| bus | data frames on the wire | emulator (received, sent) | error frames | downs | observer drops |\n|---|---|---|---|---|---|\n{}\n\n{} violations{}\n",
+        "\nSYNC gaps > {GAP_S} s (sead not running its loop): {}\n\n| actuator | foreign_setpoints | forged | rejected_frames | rejectable on the wire | dropped_commands |\n|---|---|---|---|---|---|\n{}\n\n| bus | data frames on the wire | emulator (received, sent) | error frames | downs | observer drops |\n|---|---|---|---|---|---|\n{}\n\nframes sent by the emulators and not on the wire: {unseen}; dropped in the kernel's receive backlogs meanwhile (/proc/net/softnet_stat): {drops}\n\n{} violations{}\n",
         watch.gaps.len(),
         counter_rows.join("\n"),
         bus_rows.join("\n"),
