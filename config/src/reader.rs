@@ -105,15 +105,15 @@ impl<'a> Reader<'a> {
     /// Reports a TOML syntax error at byte `offset`, unless one was already reported on
     /// that line (the parser's recovery tends to cascade within a line).
     pub(crate) fn syntax_error(&mut self, offset: Option<usize>, message: &str) {
-        let location = offset.map(|o| self.lines.locate(o));
-        if let Some(at) = location
-            && !self.syntax_lines.insert(at.line)
-        {
+        // An error the parser gives no place (its recursion limit) is the whole file's: at
+        // its start, so that every error of a file that was read has a location.
+        let at = self.lines.locate(offset.unwrap_or(0));
+        if !self.syntax_lines.insert(at.line) {
             return;
         }
         self.errors.push(ConfigError::new(
             self.map.file(),
-            location,
+            Some(at),
             "",
             format!("TOML syntax: {message}"),
         ));
@@ -234,6 +234,32 @@ impl<'a> Reader<'a> {
             numbers.push(self.number_value(&element_path, element));
         }
         numbers.into_iter().collect()
+    }
+
+    /// An array of strings; each element's location is recorded as `key[i]`.
+    pub(crate) fn strings(
+        &mut self,
+        section: &mut Section<'a>,
+        key: &'static str,
+    ) -> Option<Vec<String>> {
+        let (path, value) = self.get(section, key)?;
+        let DeValue::Array(array) = value.get_ref() else {
+            self.wrong_type(&path, "an array of strings", value.get_ref());
+            return None;
+        };
+        let mut strings = Vec::with_capacity(array.len());
+        for (i, element) in array.iter().enumerate() {
+            let element_path = format!("{path}[{i}]");
+            self.record(&element_path, element);
+            match element.get_ref() {
+                DeValue::String(s) => strings.push(Some(s.to_string())),
+                other => {
+                    self.wrong_type(&element_path, "a string", other);
+                    strings.push(None);
+                }
+            }
+        }
+        strings.into_iter().collect()
     }
 
     /// A two-element array of numbers, e.g. `[-0.1, 0.1]`.

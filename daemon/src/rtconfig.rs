@@ -27,6 +27,7 @@
 //!   loop the lowest rate that is).
 
 use sea_bus::BusMode;
+use sea_config::profile::{MAX_TPDOS, PdoMapping, Profile, SetupWrite, TimingObject};
 use sea_config::{self as config, ConfigError, ConfigErrors, Pacing, RobotConfig};
 use sea_control::{
     AntiWindup, Calibration, CurvePoint, DerivativeSource, Dither, ForceEstimator, ForceLaw,
@@ -37,11 +38,12 @@ use sea_control::{
 use sea_protocol::cob::NodeId;
 use sea_protocol::frame::FrameKind;
 use sea_protocol::pdo_map::{PdoFormat, PdoMap};
-use sea_protocol::reference_node::{self as rn, DriveKind};
-use sea_protocol::sdo::ObjectAddr;
+use sea_protocol::reference_node::DriveKind;
+use sea_protocol::sdo::{ObjectAddr, SdoData};
 use sea_protocol::shm::control::GainBounds;
 use sea_protocol::shm::setpoint::SetpointBounds;
 use sea_protocol::shm::{FixedName, FixedPath, MAX_ACTUATORS};
+use sea_protocol::signal::{Signal, SignalMap};
 
 use crate::budget::{self, BusTiming, CycleLoad};
 use crate::ports::{ActuatorDescription, DaemonDescription};
@@ -67,17 +69,6 @@ pub const MASTER_HEARTBEATS_PER_TIMEOUT: f64 = 4.0;
 /// through its fault reaction to *fault* (command off), and stays there until a fault reset.
 pub const ABORT_CONNECTION_FAULT: i16 = 1;
 
-/// What the daemon expects in the drive's identity object 0x1018.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Identity {
-    /// 0x1018:01.
-    pub vendor_id: u32,
-    /// 0x1018:02 (the drive kind's code).
-    pub product_code: u32,
-    /// 0x1018:03, major revision (high 16 bits) must match.
-    pub revision_major: u16,
-}
-
 /// One actuator, ready for the RT loop: every sea-control object constructed and checked.
 #[derive(Clone, Debug)]
 pub struct ActuatorPlan {
@@ -95,8 +86,10 @@ pub struct ActuatorPlan {
     pub format: PdoFormat,
     /// The frame kind its PDOs travel in.
     pub frame_kind: FrameKind,
-    /// TPDO1 map (drive → daemon).
-    pub tpdo: PdoMap,
+    /// Which of the drive's objects carries each signal (from its profile).
+    pub signals: SignalMap,
+    /// TPDO1–4 maps (drive → daemon; TPDO1 always).
+    pub tpdos: [Option<PdoMap>; MAX_TPDOS],
     /// RPDO1 map (daemon → drive).
     pub rpdo: PdoMap,
     /// Deflection → force.
@@ -109,8 +102,10 @@ pub struct ActuatorPlan {
     pub supervisor: Supervisor,
     /// The command limit, in the kind's unit.
     pub command_limit: f64,
-    /// What the drive's 0x1018 must say.
-    pub identity: Identity,
+    /// Its drive's profile (identity, set-up, how its maps come to be, mode of operation).
+    pub profile: Profile,
+    /// The writes of the timing objects the profile names, from the rate and sync window.
+    pub timing_writes: Vec<SetupWrite>,
     /// Heartbeat producer time written to the drive's 0x1017, ms.
     pub heartbeat_producer_ms: u16,
     /// Consumer heartbeat timeout, s.
@@ -309,6 +304,34 @@ impl RtPlan {
                 self.buses.get(a.bus).map_or("?", |b| b.name.as_str()),
                 a.node.get(),
             );
+            let steps = crate::rt::drive::BringUp::new(a, self.master_node, self.period_s)
+                .sdo_steps()
+                .len();
+            s += &format!(
+                "    profile {:?} ({}), mode of operation {}, PDO maps {}; {steps} SDO requests at \
+                 bring-up\n",
+                a.profile.name,
+                a.profile.file(),
+                a.profile.mode,
+                match a.profile.mapping {
+                    PdoMapping::Configure => "configured over SDO and read back",
+                    PdoMapping::Fixed => "fixed (read back, not written)",
+                },
+            );
+            let node = u32::from(a.node.get());
+            for (n, t) in (0u32..).zip(&a.tpdos) {
+                if let Some(t) = t {
+                    s += &format!(
+                        "    TPDO{} {}\n",
+                        n + 1,
+                        map_text(t, 0x180 + 0x100 * n + node, &a.signals)
+                    );
+                }
+            }
+            s += &format!(
+                "    RPDO1 {}\n",
+                map_text(&a.rpdo, 0x200 + node, &a.signals)
+            );
         }
         s
     }
@@ -361,13 +384,10 @@ fn bus_plan(bus: &config::Bus, actuators: Vec<usize>, config: &RobotConfig) -> B
         data_bitrate: bus.fd.map(|fd| fd.data_bitrate),
     };
     let format = pdo_format(bus);
-    let lengths: Vec<(usize, usize)> = actuators
+    let lengths: Vec<budget::DrivePdos> = actuators
         .iter()
         .filter_map(|&i| config.actuators().get(i))
-        .map(|a| {
-            let kind = sea_kind(a.kind());
-            (kind.tpdo(format).len(), kind.rpdo(format).len())
-        })
+        .map(|a| map_lengths(&a.profile, format))
         .collect();
     BusPlan {
         name: bus.name.clone(),
@@ -415,17 +435,17 @@ fn check_budget(
         return Ok(());
     }
     let n = plan.actuators.len();
-    let kinds: Vec<DriveKind> = plan
+    let profiles: Vec<&Profile> = plan
         .actuators
         .iter()
         .filter_map(|&i| config.actuators().get(i))
-        .map(|a| sea_kind(a.kind()))
+        .map(|a| &a.profile)
         .collect();
-    let lengths = |format: PdoFormat, count: usize| -> Vec<(usize, usize)> {
-        kinds
+    let lengths = |format: PdoFormat, count: usize| -> Vec<budget::DrivePdos> {
+        profiles
             .iter()
             .take(count)
-            .map(|k| (k.tpdo(format).len(), k.rpdo(format).len()))
+            .map(|p| map_lengths(p, format))
             .collect()
     };
     let format = if plan.timing.data_bitrate.is_some() {
@@ -487,7 +507,8 @@ fn check_budget(
         Some(d) if d < 8_000_000 => Some((8_000_000, "data_bitrate = 8000000")),
         Some(_) => None,
     };
-    if let Some((data_bitrate, setting)) = faster {
+    let all_speak_fd = profiles.iter().all(|p| p.fd.is_some());
+    if let Some((data_bitrate, setting)) = faster.filter(|_| all_speak_fd) {
         let timing = BusTiming {
             bitrate: plan.timing.bitrate,
             data_bitrate: Some(data_bitrate),
@@ -526,6 +547,93 @@ fn check_budget(
     ))
 }
 
+/// One map for people: COB-ID, length, and each entry's signal, object, type and scale.
+fn map_text(map: &PdoMap, cob_id: u32, signals: &SignalMap) -> String {
+    let entries: Vec<String> = map
+        .entries()
+        .iter()
+        .map(|e| {
+            let name = signals.signal_of(e.object).map_or("?", |s| s.name());
+            let ty = format!("{}{}", if e.signed { "i" } else { "u" }, e.width.bits());
+            let scale = if e.scale == 1.0 {
+                String::new()
+            } else {
+                format!(" × {:e}", e.scale)
+            };
+            format!(
+                "{name} {:#06x}:{:02x} {ty}{scale}",
+                e.object.index, e.object.subindex
+            )
+        })
+        .collect();
+    format!(
+        "(COB-ID {cob_id:#05x}, {} bytes): {}",
+        map.len(),
+        entries.join(" | ")
+    )
+}
+
+/// The SDO writes of the timing objects `profile` names, for loop period `period_s` and sync
+/// window `window_s`; an error says which period the drive's object cannot express.
+fn timing_writes(
+    profile: &Profile,
+    period_s: f64,
+    window_s: f64,
+) -> Result<Vec<SetupWrite>, String> {
+    let us = |s: f64| (s * 1e6).round() as u32;
+    let mut out = Vec::new();
+    for t in &profile.timing {
+        match t {
+            TimingObject::CyclePeriod => out.push(SetupWrite {
+                object: ObjectAddr::new(0x1006, 0),
+                data: SdoData::u32(us(period_s)),
+            }),
+            TimingObject::SyncWindow => out.push(SetupWrite {
+                object: ObjectAddr::new(0x1007, 0),
+                data: SdoData::u32(us(window_s)),
+            }),
+            TimingObject::InterpolationPeriod => {
+                // value × 10^index s, value 1–255: the coarsest exact unit (1 ms, 100 µs …).
+                let exact = (-6i8..=0).rev().find_map(|index| {
+                    let value = period_s / 10f64.powi(i32::from(index));
+                    let whole = value.round();
+                    ((1.0..=255.0).contains(&whole) && (value - whole).abs() < 1e-6)
+                        .then_some((whole as u8, index))
+                });
+                let Some((value, index)) = exact else {
+                    return Err(format!(
+                        "the profile \"{}\" sets the drive's interpolation period 0x60C2, which \
+                         cannot express {:.1} µs exactly (value 1–255 × 10^index s): choose a rate \
+                         whose period is a whole number of µs below 255 of some power of ten",
+                        profile.name,
+                        period_s * 1e6
+                    ));
+                };
+                out.push(SetupWrite {
+                    object: ObjectAddr::new(0x60C2, 1),
+                    data: SdoData::u8(value),
+                });
+                out.push(SetupWrite {
+                    object: ObjectAddr::new(0x60C2, 2),
+                    data: SdoData::i8(index),
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The PDO payload lengths of a drive of `profile` on a bus of `format` (none if it has no
+/// maps for that format: its actuator is refused with its own error).
+fn map_lengths(profile: &Profile, format: PdoFormat) -> budget::DrivePdos {
+    profile
+        .maps(format)
+        .map_or_else(budget::DrivePdos::default, |m| budget::DrivePdos {
+            tpdos: m.tpdos().map(|(_, t)| t.len()).collect(),
+            rpdo: m.rpdo.len(),
+        })
+}
+
 /// The protocol's drive kind of a config kind.
 pub fn sea_kind(kind: config::ActuatorKind) -> DriveKind {
     match kind {
@@ -533,6 +641,11 @@ pub fn sea_kind(kind: config::ActuatorKind) -> DriveKind {
         config::ActuatorKind::VelocitySource => DriveKind::VelocitySource,
         config::ActuatorKind::Hydraulic => DriveKind::HydraulicValve,
     }
+}
+
+/// The SI range `object` can carry in whichever of `maps` carries it.
+fn map_range_of(maps: &[Option<PdoMap>], object: ObjectAddr) -> Option<(f64, f64)> {
+    maps.iter().flatten().find_map(|m| map_range(m, object))
 }
 
 /// The SI range an object of `map` can carry, if mapped.
@@ -553,13 +666,34 @@ fn actuator_plan(
     let at = |field: &str| format!("actuator[{i}].{field}");
     let rt = config.rt();
     let period = rt.period_s;
+    let timing_writes = match timing_writes(&a.profile, period, rt.sync_window_s) {
+        Ok(w) => w,
+        Err(message) => return Err(vec![config.error_at(&at("profile"), message)]),
+    };
     let kind = sea_kind(a.kind());
     let Some(bus) = config.bus(a.bus) else {
         return Err(vec![config.error_at(&at("bus"), "no such bus")]);
     };
     let format = pdo_format(bus);
-    let tpdo = kind.tpdo(format);
-    let rpdo = kind.rpdo(format);
+    let Some(maps) = a.profile.maps(format) else {
+        let (has, section) = match format {
+            PdoFormat::Classic => ("CAN FD", "[pdo.classic]"),
+            PdoFormat::Fd => ("classic CAN", "[pdo.fd]"),
+        };
+        return Err(vec![config.error_at(
+            &at("profile"),
+            format!(
+                "the profile \"{}\" ({}) has maps for {has} only, and bus \"{}\" is not: \
+                 add {section} to the profile, or put the actuator on a bus it speaks",
+                a.profile.name,
+                a.profile.file(),
+                bus.name
+            ),
+        )]);
+    };
+    let (tpdos, rpdo) = (maps.tpdos, maps.rpdo);
+    let signals = a.profile.signal_map();
+    let object = |s: Signal| signals.object(s).unwrap_or(ObjectAddr::new(0, 0));
     let frame_kind = match bus.fd {
         Some(fd) => FrameKind::Fd {
             brs: fd.data_bitrate > bus.bitrate,
@@ -572,7 +706,7 @@ fn actuator_plan(
 
     // The command and the deflection must be representable in the PDOs.
     let command_limit = a.limits.command;
-    if let Some((lo, hi)) = map_range(&rpdo, kind.command_object()) {
+    if let Some((lo, hi)) = map_range(&rpdo, object(Signal::Command)) {
         let max = hi.min(-lo);
         if command_limit > max {
             errors.push(config.error_at(
@@ -580,23 +714,24 @@ fn actuator_plan(
                 format!(
                     "{command_limit} {unit} cannot be sent: the RPDO carries at most ±{max} {unit} \
                      ({:#06x}); use limits.command ≤ {max}",
-                    kind.command_object().index,
+                    object(Signal::Command).index,
                     max = num(max),
                     unit = kind.command_unit(),
                 ),
             ));
         }
     }
-    let deflection_range = map_range(&tpdo, rn::SPRING_DEFLECTION);
+    let deflection_range = map_range_of(&tpdos, object(Signal::SpringDeflection));
     if let Some((lo, hi)) = deflection_range {
         let max = hi.min(-lo);
         if a.limits.deflection > max {
             errors.push(config.error_at(
                 &at("limits.deflection"),
                 format!(
-                    "{} m cannot be measured: the TPDO's spring deflection (0x2000) spans ±{max} m; \
+                    "{} m cannot be measured: the TPDO's spring deflection ({:#06x}) spans ±{max} m; \
                      use limits.deflection ≤ {max}",
                     a.limits.deflection,
+                    object(Signal::SpringDeflection).index,
                     max = num(max),
                 ),
             ));
@@ -759,7 +894,7 @@ fn actuator_plan(
     });
 
     // Supervisor.
-    let position_range = map_range(&tpdo, rn::POSITION_ACTUAL).unwrap_or((-1.0, 1.0));
+    let position_range = map_range_of(&tpdos, object(Signal::MotorPosition)).unwrap_or((-1.0, 1.0));
     let motor_position = match a.limits.position {
         Some(w) => Interval::new("motor_position", w.min, w.max),
         None => Interval::new("motor_position", position_range.0, position_range.1),
@@ -903,18 +1038,16 @@ fn actuator_plan(
         kind,
         format,
         frame_kind,
-        tpdo,
+        signals,
+        tpdos,
         rpdo,
         estimator: ForceEstimator::new(calibration, spring, filter),
         law,
         schedule,
         supervisor,
         command_limit,
-        identity: Identity {
-            vendor_id: rn::REFERENCE_VENDOR_ID,
-            product_code: u32::from(kind.raw()),
-            revision_major: (rn::REFERENCE_REVISION >> 16) as u16,
-        },
+        profile: a.profile.clone(),
+        timing_writes,
         heartbeat_producer_ms,
         heartbeat_timeout: a.timeouts.heartbeat_s,
         master_heartbeat_ms,
@@ -928,6 +1061,33 @@ fn actuator_plan(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_interpolation_period_is_the_coarsest_exact_unit() {
+        let mut profile = sea_config::profile::Profile::shipped("sea-reference-em")
+            .unwrap()
+            .unwrap();
+        profile.timing = vec![TimingObject::InterpolationPeriod, TimingObject::SyncWindow];
+        let values = |period: f64| -> Result<Vec<(u16, u8, u32)>, String> {
+            timing_writes(&profile, period, 0.0005).map(|w| {
+                w.iter()
+                    .map(|w| (w.object.index, w.object.subindex, w.data.to_u32()))
+                    .collect()
+            })
+        };
+        // 1 kHz: 1 × 10^-3 s; 2.5 kHz: 4 × 10^-4 s (the index as INTEGER8's byte); window µs.
+        assert_eq!(
+            values(0.001),
+            Ok(vec![(0x60C2, 1, 1), (0x60C2, 2, 0xFD), (0x1007, 0, 500)])
+        );
+        assert_eq!(
+            values(0.0004),
+            Ok(vec![(0x60C2, 1, 4), (0x60C2, 2, 0xFC), (0x1007, 0, 500)])
+        );
+        // 3 kHz is 333.3 µs: no value × 10^index.
+        let e = values(1.0 / 3000.0).unwrap_err();
+        assert!(e.contains("cannot express 333.3 µs"), "{e}");
+    }
 
     fn example(name: &str) -> RobotConfig {
         let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -943,7 +1103,7 @@ mod tests {
         let em = &plan.actuators[0];
         assert_eq!(em.kind, DriveKind::EmTorque);
         assert_eq!(em.format, PdoFormat::Classic);
-        assert_eq!(em.tpdo.len(), 8);
+        assert_eq!(em.tpdos[0].map(|t| t.len()), Some(8));
         // Default heartbeat timeout 0.1 s → producer 33 ms.
         assert_eq!(em.heartbeat_producer_ms, 33);
         assert!(em.feedforward);
@@ -951,7 +1111,7 @@ mod tests {
         let hydro = &plan.actuators[1];
         assert_eq!(hydro.format, PdoFormat::Fd);
         assert_eq!(hydro.frame_kind, FrameKind::Fd { brs: true });
-        assert_eq!(hydro.tpdo.len(), 24);
+        assert_eq!(hydro.tpdos[0].map(|t| t.len()), Some(24));
         assert_eq!(plan.buses[1].mode, BusMode::Fd);
         assert_eq!(plan.description().actuators[1].name.as_str(), Ok("hydro"));
         let summary = plan.summary();

@@ -32,6 +32,7 @@ use crate::pdo_map::{
     PdoDecodeError, PdoEncodeError, PdoEntry, PdoFormat, PdoMap, PdoMapError, Width,
 };
 use crate::sdo::ObjectAddr;
+use crate::signal::{Signal, SignalMap};
 
 /// 0x1000 device type.
 pub const DEVICE_TYPE: ObjectAddr = ObjectAddr::new(0x1000, 0);
@@ -390,52 +391,115 @@ pub enum CyclicEncodeError {
     UnknownObject(ObjectAddr),
 }
 
-impl Feedback {
-    /// Decodes a TPDO payload through `map` (objects found by address, so any map that
-    /// carries at least statusword, deflection and motor position works).
-    pub fn decode(map: &PdoMap, kind: DriveKind, data: &[u8]) -> Result<Self, CyclicDecodeError> {
+/// One cycle's feedback gathered from the TPDOs that carry it (one, or up to four when one
+/// frame cannot carry every signal): each payload adds its signals, then
+/// [`feedback`](Self::feedback) needs statusword, deflection and motor position among them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FeedbackParts {
+    /// Per signal ([`Signal::ALL`]'s order): SI value, or the raw integer of a word.
+    values: [Option<f64>; Signal::ALL.len()],
+}
+
+impl FeedbackParts {
+    /// Adds the signals of a TPDO payload decoded through `map` (an entry whose object is no
+    /// signal of `signals` is skipped); nothing is added if the payload does not fit.
+    pub fn add(
+        &mut self,
+        map: &PdoMap,
+        signals: &SignalMap,
+        data: &[u8],
+    ) -> Result<(), CyclicDecodeError> {
         let v = map.decode(data).map_err(CyclicDecodeError::Pdo)?;
-        let need = |o| v.si_of(map, o).ok_or(CyclicDecodeError::MissingObject(o));
-        let status = v
-            .raw_of(map, STATUSWORD)
-            .ok_or(CyclicDecodeError::MissingObject(STATUSWORD))?;
-        Ok(Self {
-            statusword: Statusword::new(status as u16),
-            spring_deflection: need(SPRING_DEFLECTION)?,
-            motor_position: need(POSITION_ACTUAL)?,
-            motor_velocity: v.si_of(map, VELOCITY_ACTUAL),
-            load_position: v.si_of(map, LOAD_POSITION),
-            load_velocity: v.si_of(map, LOAD_VELOCITY),
-            effort: v.si_of(map, kind.effort_object()),
-            error_code: v.raw_of(map, ERROR_CODE).map(|c| c as u16),
+        for e in map.entries() {
+            let Some(s) = signals.signal_of(e.object) else {
+                continue;
+            };
+            let value = if s.is_word() {
+                v.raw_of(map, e.object).map(|r| r as f64)
+            } else {
+                v.si_of(map, e.object)
+            };
+            if let Some(slot) = Signal::ALL
+                .iter()
+                .position(|&t| t == s)
+                .and_then(|k| self.values.get_mut(k))
+            {
+                *slot = value;
+            }
+        }
+        Ok(())
+    }
+
+    fn get(&self, s: Signal) -> Option<f64> {
+        Signal::ALL
+            .iter()
+            .position(|&t| t == s)
+            .and_then(|k| self.values.get(k).copied().flatten())
+    }
+
+    /// The feedback, if the parts carry the signals the loop needs (else the object of the
+    /// first missing one, as `signals` names it).
+    pub fn feedback(&self, signals: &SignalMap) -> Result<Feedback, CyclicDecodeError> {
+        let need = |s: Signal| {
+            self.get(s).ok_or(CyclicDecodeError::MissingObject(
+                signals.object(s).unwrap_or(ObjectAddr::new(0, 0)),
+            ))
+        };
+        Ok(Feedback {
+            statusword: Statusword::new(need(Signal::Statusword)? as u16),
+            spring_deflection: need(Signal::SpringDeflection)?,
+            motor_position: need(Signal::MotorPosition)?,
+            motor_velocity: self.get(Signal::MotorVelocity),
+            load_position: self.get(Signal::LoadPosition),
+            load_velocity: self.get(Signal::LoadVelocity),
+            effort: self.get(Signal::Effort),
+            error_code: self.get(Signal::ErrorCode).map(|c| c as u16),
+        })
+    }
+}
+
+impl Feedback {
+    /// Decodes a TPDO payload through `map`, finding each signal by the object `signals`
+    /// says carries it (so any map that carries at least statusword, deflection and motor
+    /// position works, whatever the drive's objects).
+    pub fn decode(
+        map: &PdoMap,
+        signals: &SignalMap,
+        data: &[u8],
+    ) -> Result<Self, CyclicDecodeError> {
+        let mut parts = FeedbackParts::default();
+        parts.add(map, signals, data)?;
+        parts.feedback(signals)
+    }
+
+    /// This feedback's value of `signal` (the drive side); `None` for a command signal.
+    fn value(&self, signal: Signal) -> Option<f64> {
+        Some(match signal {
+            Signal::Statusword => f64::from(self.statusword.raw()),
+            Signal::SpringDeflection => self.spring_deflection,
+            Signal::MotorPosition => self.motor_position,
+            Signal::MotorVelocity => self.motor_velocity.unwrap_or(0.0),
+            Signal::LoadPosition => self.load_position.unwrap_or(0.0),
+            Signal::LoadVelocity => self.load_velocity.unwrap_or(0.0),
+            Signal::Effort => self.effort.unwrap_or(0.0),
+            Signal::ErrorCode => f64::from(self.error_code.unwrap_or(0)),
+            Signal::Controlword | Signal::Command => return None,
         })
     }
 
     /// Encodes through `map` (the drive side, for the emulator). A mapped optional field
     /// that is `None` is sent as 0.
-    pub fn encode(&self, map: &PdoMap, kind: DriveKind) -> Result<PdoPayload, CyclicEncodeError> {
+    pub fn encode(
+        &self,
+        map: &PdoMap,
+        signals: &SignalMap,
+    ) -> Result<PdoPayload, CyclicEncodeError> {
         let mut values = [0.0; crate::pdo_map::MAX_PDO_ENTRIES];
         for (slot, e) in values.iter_mut().zip(map.entries()) {
-            let o = e.object;
-            *slot = if o == STATUSWORD {
-                f64::from(self.statusword.raw())
-            } else if o == SPRING_DEFLECTION {
-                self.spring_deflection
-            } else if o == POSITION_ACTUAL {
-                self.motor_position
-            } else if o == VELOCITY_ACTUAL {
-                self.motor_velocity.unwrap_or(0.0)
-            } else if o == LOAD_POSITION {
-                self.load_position.unwrap_or(0.0)
-            } else if o == LOAD_VELOCITY {
-                self.load_velocity.unwrap_or(0.0)
-            } else if o == kind.effort_object() {
-                self.effort.unwrap_or(0.0)
-            } else if o == ERROR_CODE {
-                f64::from(self.error_code.unwrap_or(0))
-            } else {
-                return Err(CyclicEncodeError::UnknownObject(o));
-            };
+            *slot = signals
+                .signal_of(e.object)
+                .and_then(|s| self.value(s))
+                .ok_or(CyclicEncodeError::UnknownObject(e.object))?;
         }
         let (used, _) = values.split_at(map.entries().len());
         map.encode(used).map_err(CyclicEncodeError::Pdo)
@@ -444,12 +508,19 @@ impl Feedback {
 
 impl Command {
     /// Decodes an RPDO payload through `map` (the drive side, for the emulator).
-    pub fn decode(map: &PdoMap, kind: DriveKind, data: &[u8]) -> Result<Self, CyclicDecodeError> {
+    pub fn decode(
+        map: &PdoMap,
+        signals: &SignalMap,
+        data: &[u8],
+    ) -> Result<Self, CyclicDecodeError> {
         let v = map.decode(data).map_err(CyclicDecodeError::Pdo)?;
-        let cw = v
-            .raw_of(map, CONTROLWORD)
-            .ok_or(CyclicDecodeError::MissingObject(CONTROLWORD))?;
-        let o = kind.command_object();
+        let object = |s: Signal| signals.object(s).unwrap_or(ObjectAddr::new(0, 0));
+        let cw =
+            v.raw_of(map, object(Signal::Controlword))
+                .ok_or(CyclicDecodeError::MissingObject(object(
+                    Signal::Controlword,
+                )))?;
+        let o = object(Signal::Command);
         Ok(Self {
             controlword: Controlword::new(cw as u16),
             command: v.si_of(map, o).ok_or(CyclicDecodeError::MissingObject(o))?,
@@ -457,15 +528,17 @@ impl Command {
     }
 
     /// Encodes through `map`: rounds the command to the map's resolution, range-checked.
-    pub fn encode(&self, map: &PdoMap, kind: DriveKind) -> Result<PdoPayload, CyclicEncodeError> {
+    pub fn encode(
+        &self,
+        map: &PdoMap,
+        signals: &SignalMap,
+    ) -> Result<PdoPayload, CyclicEncodeError> {
         let mut values = [0.0; crate::pdo_map::MAX_PDO_ENTRIES];
         for (slot, e) in values.iter_mut().zip(map.entries()) {
-            *slot = if e.object == CONTROLWORD {
-                f64::from(self.controlword.raw())
-            } else if e.object == kind.command_object() {
-                self.command
-            } else {
-                return Err(CyclicEncodeError::UnknownObject(e.object));
+            *slot = match signals.signal_of(e.object) {
+                Some(Signal::Controlword) => f64::from(self.controlword.raw()),
+                Some(Signal::Command) => self.command,
+                _ => return Err(CyclicEncodeError::UnknownObject(e.object)),
             };
         }
         let (used, _) = values.split_at(map.entries().len());
@@ -573,7 +646,9 @@ use DataType::{
 /// The object dictionary of the reference node (all kinds; objects a kind does not use,
 /// such as 0x2100 on an EM drive, answer SDO abort 0x0602_0000 on the other kinds — see
 /// [`has_object`]). PDO mapping objects 0x1600/0x1A00 hold the default maps of the bus
-/// format ([`DriveKind::rpdo`], [`DriveKind::tpdo`]); RPDO/TPDO 2–4 are not implemented.
+/// format ([`DriveKind::rpdo`], [`DriveKind::tpdo`]); TPDO2 (0x1801/0x1A01) is there,
+/// invalid and empty until a master maps it (for signals one frame cannot carry); RPDO2–4
+/// and TPDO3–4 are not implemented.
 pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
     obj(
         0x1000,
@@ -837,6 +912,114 @@ pub const OBJECT_DICTIONARY: &[ObjectEntry] = &[
         Rw,
         false,
         Value::PerKind,
+    ),
+    obj(
+        0x1801,
+        0,
+        "TPDO2 comm: highest subindex",
+        U8,
+        Const,
+        false,
+        Value::Fixed(2),
+    ),
+    obj(
+        0x1801,
+        1,
+        "TPDO2 COB-ID (invalid until configured)",
+        U32,
+        Rw,
+        false,
+        Value::NodeIdPlus(0x8000_0280),
+    ),
+    obj(
+        0x1801,
+        2,
+        "TPDO2 transmission type",
+        U8,
+        Rw,
+        false,
+        Value::Fixed(1),
+    ),
+    obj(
+        0x1A01,
+        0,
+        "TPDO2 mapping: number of entries",
+        U8,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        1,
+        "TPDO2 mapping entry 1",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        2,
+        "TPDO2 mapping entry 2",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        3,
+        "TPDO2 mapping entry 3",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        4,
+        "TPDO2 mapping entry 4",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        5,
+        "TPDO2 mapping entry 5",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        6,
+        "TPDO2 mapping entry 6",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        7,
+        "TPDO2 mapping entry 7",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
+    ),
+    obj(
+        0x1A01,
+        8,
+        "TPDO2 mapping entry 8",
+        U32,
+        Rw,
+        false,
+        Value::Fixed(0),
     ),
     obj(
         0x2000,
@@ -1177,8 +1360,9 @@ mod tests {
                     }),
                     error_code: fd.then_some(0x2310),
                 };
-                let p = fb.encode(&map, kind).unwrap();
-                let back = Feedback::decode(&map, kind, p.as_bytes()).unwrap();
+                let p = fb.encode(&map, &SignalMap::reference(kind)).unwrap();
+                let back =
+                    Feedback::decode(&map, &SignalMap::reference(kind), p.as_bytes()).unwrap();
                 assert_eq!(back.statusword, fb.statusword);
                 assert!(
                     (back.spring_deflection - fb.spring_deflection).abs() <= DEFLECTION_SCALE / 2.0
@@ -1199,17 +1383,24 @@ mod tests {
             controlword: Controlword::new(0x000F),
             command: 123.45,
         };
-        let p = cmd.encode(&map, DriveKind::EmTorque).unwrap();
+        let p = cmd
+            .encode(&map, &SignalMap::reference(DriveKind::EmTorque))
+            .unwrap();
         // 123.45 N / 0.1 N = 1234.5 → 1235 (half away from zero) = 0x04D3.
         assert_eq!(p.as_bytes(), &[0x0F, 0x00, 0xD3, 0x04]);
-        let back = Command::decode(&map, DriveKind::EmTorque, p.as_bytes()).unwrap();
+        let back = Command::decode(
+            &map,
+            &SignalMap::reference(DriveKind::EmTorque),
+            p.as_bytes(),
+        )
+        .unwrap();
         assert!((back.command - 123.5).abs() < 1e-9);
         let too_big = Command {
             command: 5000.0,
             ..cmd
         };
         assert_eq!(
-            too_big.encode(&map, DriveKind::EmTorque),
+            too_big.encode(&map, &SignalMap::reference(DriveKind::EmTorque)),
             Err(CyclicEncodeError::Pdo(PdoEncodeError::OutOfRange {
                 entry: 1
             }))
@@ -1219,18 +1410,22 @@ mod tests {
             ..cmd
         };
         assert_eq!(
-            nan.encode(&map, DriveKind::EmTorque),
+            nan.encode(&map, &SignalMap::reference(DriveKind::EmTorque)),
             Err(CyclicEncodeError::Pdo(PdoEncodeError::NotFinite {
                 entry: 1
             }))
         );
         // The wrong kind's map has no command object for this kind.
         assert_eq!(
-            cmd.encode(&map, DriveKind::VelocitySource),
+            cmd.encode(&map, &SignalMap::reference(DriveKind::VelocitySource)),
             Err(CyclicEncodeError::UnknownObject(TARGET_TORQUE))
         );
         assert_eq!(
-            Command::decode(&map, DriveKind::HydraulicValve, p.as_bytes()),
+            Command::decode(
+                &map,
+                &SignalMap::reference(DriveKind::HydraulicValve),
+                p.as_bytes()
+            ),
             Err(CyclicDecodeError::MissingObject(TARGET_VALVE_CURRENT))
         );
     }

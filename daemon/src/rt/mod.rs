@@ -31,19 +31,20 @@ use std::time::{Duration, Instant};
 
 use sea_bus::{BusError, BusState, CanBus};
 use sea_config::Pacing;
+use sea_config::profile::MAX_TPDOS;
 use sea_control::{
     CycleInput, Directive, FaultKind, FaultSet, ForceEstimator, ForceLaw, GainSchedule, LawInput,
     LawKind, PGains, PdGains, PiGains, SensorReading, State, Supervisor, load_position,
 };
 use sea_protocol::cia402::{ControlCommand, Controlword, DriveState, Goal, next_step};
-use sea_protocol::cob::{NodeId, PdoChannel, PdoNumber};
+use sea_protocol::cob::{NodeId, PdoChannel, PdoDirection, PdoNumber};
 use sea_protocol::frame::FrameKind;
 use sea_protocol::heartbeat::NmtState;
 use sea_protocol::message::{Message, decode, encode};
 use sea_protocol::nmt::{NmtCommand, NmtCommandSpecifier, NmtTarget};
 use sea_protocol::pdo::Pdo;
 use sea_protocol::pdo_map::PdoMap;
-use sea_protocol::reference_node::{Command, DriveKind, Feedback};
+use sea_protocol::reference_node::{Command, Feedback, FeedbackParts};
 use sea_protocol::shm::MAX_ACTUATORS;
 use sea_protocol::shm::control::{ControlResult, Gains};
 use sea_protocol::shm::setpoint::{
@@ -53,6 +54,7 @@ use sea_protocol::shm::telemetry::{
     ActuatorState, ActuatorTelemetry, BringUpPhase, BusHealth, DRIVE_STATE_UNKNOWN, FaultFlags,
     TelemetryFrame,
 };
+use sea_protocol::signal::SignalMap;
 use sea_protocol::sync::Sync;
 
 use crate::ports::{
@@ -61,7 +63,7 @@ use crate::ports::{
 };
 use crate::rtconfig::RtPlan;
 
-use drive::{BringUp, Event, Observed, Phase, ready_controlword};
+use drive::{BringUp, BringUpError, Event, Observed, Phase, ready_controlword};
 
 /// Consecutive cycles a bus must look bus-off (nothing received, and the controller reported
 /// bus-off or the SYNC could not be queued) before it counts as bus-off: one full transmit
@@ -246,9 +248,18 @@ struct ActuatorRt {
     node: NodeId,
     /// Index of its bus.
     bus: usize,
-    kind: DriveKind,
+    /// Which of the drive's objects carries each signal (its profile).
+    signals: SignalMap,
+    /// A bring-up failure of this cycle, for the status the non-RT threads report.
+    failed: Option<BringUpError>,
     frame_kind: FrameKind,
-    tpdo: PdoMap,
+    /// TPDO1–4 maps (TPDO1 always).
+    tpdos: [Option<PdoMap>; MAX_TPDOS],
+    /// Which TPDOs the drive sends each cycle (bit n − 1 for TPDOn).
+    tpdo_mask: u8,
+    /// This cycle's TPDOs so far: their signals, and which arrived.
+    parts: FeedbackParts,
+    tpdos_arrived: u8,
     rpdo: PdoMap,
     estimator: ForceEstimator,
     law: ForceLaw,
@@ -386,9 +397,16 @@ impl ActuatorRt {
         Self {
             node: plan.node,
             bus: plan.bus,
-            kind: plan.kind,
+            signals: plan.signals,
+            failed: None,
             frame_kind: plan.frame_kind,
-            tpdo: plan.tpdo,
+            tpdos: plan.tpdos,
+            tpdo_mask: (0u8..)
+                .zip(&plan.tpdos)
+                .filter(|(_, t)| t.is_some())
+                .fold(0, |m, (n, _)| m | 1 << n),
+            parts: FeedbackParts::default(),
+            tpdos_arrived: 0,
             rpdo: plan.rpdo,
             estimator: plan.estimator,
             law: plan.law,
@@ -496,12 +514,22 @@ impl ActuatorRt {
     /// outstanding bring-up request (so lockstep bring-up advances with the drive, not with
     /// the wall clock; in realtime both wait within the sync window only).
     fn awaited(&self) -> usize {
-        usize::from(self.expects_tpdo()) + usize::from(self.bring_up.awaits_answer())
+        let tpdos = if self.expects_tpdo() {
+            self.tpdo_mask.count_ones() as usize
+        } else {
+            0
+        };
+        tpdos + usize::from(self.bring_up.awaits_answer())
     }
 
     /// Of [`awaited`](Self::awaited), how many have arrived.
     fn arrived(&self) -> usize {
-        usize::from(self.expects_tpdo() && self.feedback.is_some())
+        let tpdos = if self.expects_tpdo() {
+            (self.tpdos_arrived & self.tpdo_mask).count_ones() as usize
+        } else {
+            0
+        };
+        tpdos
             + usize::from(
                 self.bring_up.awaits_answer()
                     && (self.observed.booted || self.observed.sdo.is_some()),
@@ -524,8 +552,24 @@ impl ActuatorRt {
                 }
             }
             Message::SdoResponse { response, .. } => self.observed.sdo = Some(response),
-            Message::Pdo(ref pdo) if pdo.channel() == PdoChannel::tpdo(PdoNumber::One) => {
-                match Feedback::decode(&self.tpdo, self.kind, pdo.payload().as_bytes()) {
+            Message::Pdo(ref pdo) if pdo.channel().direction == PdoDirection::Transmit => {
+                let n = pdo.channel().number.get() - 1;
+                let Some(map) = self.tpdos.get(usize::from(n)).copied().flatten() else {
+                    // A TPDO the profile does not use: not ours to judge.
+                    return;
+                };
+                let added = self
+                    .parts
+                    .add(&map, &self.signals, pdo.payload().as_bytes());
+                if added.is_err() {
+                    self.rejected_frames = self.rejected_frames.saturating_add(1);
+                    return;
+                }
+                self.tpdos_arrived |= 1 << n;
+                if self.tpdos_arrived & self.tpdo_mask != self.tpdo_mask {
+                    return;
+                }
+                match self.parts.feedback(&self.signals) {
                     Ok(fb) => {
                         self.feedback = Some(fb);
                         self.last_feedback = Some(fb);
@@ -536,7 +580,7 @@ impl ActuatorRt {
                     Err(_) => self.rejected_frames = self.rejected_frames.saturating_add(1),
                 }
             }
-            // Other PDOs of this node (RPDOs of another master, TPDO2–4) and requests.
+            // Other PDOs of this node (RPDOs of another master) and requests.
             _ => {}
         }
     }
@@ -544,6 +588,8 @@ impl ActuatorRt {
     fn clear_cycle_inputs(&mut self) {
         self.observed = Observed::default();
         self.feedback = None;
+        self.parts = FeedbackParts::default();
+        self.tpdos_arrived = 0;
         self.emcy = None;
     }
 
@@ -941,6 +987,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         let now = self.now_s;
         let period = self.period_s;
         let stage = self.stage;
+        let status = &self.ports.status;
         for b in &mut self.buses {
             let was_ok = carries_frames(b.health);
             let bus_ok = carries_frames(b.judge());
@@ -959,6 +1006,9 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     a.start_recovery(false);
                 }
                 let send = Self::actuator_cycle(a, now, period, stage, bus_ok);
+                if let Some(e) = a.failed.take() {
+                    status.record_bring_up_failure(usize::from(i), e.to_words());
+                }
                 for message in send.iter().flatten() {
                     let result = b.bus.send(&encode(message));
                     if result.is_err() {
@@ -1023,11 +1073,15 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     // Only fails if the supervisor left BringingUp: nothing to do then.
                     let _ = a.supervisor.bring_up_complete();
                 }
-                Some(Event::Failed(_)) if a.recovery_attempts_left > 0 => {
+                Some(Event::Failed(e)) if a.recovery_attempts_left > 0 => {
+                    a.failed = Some(e);
                     a.recovery_attempts_left -= 1;
                     a.retry_at = Some(now + RECOVERY_RETRY_S);
                 }
-                Some(Event::Failed(_)) => a.supervisor.report(FaultKind::BringUpFailed),
+                Some(Event::Failed(e)) => {
+                    a.failed = Some(e);
+                    a.supervisor.report(FaultKind::BringUpFailed);
+                }
                 Some(Event::Configured) | None => {}
             }
         }
@@ -1134,7 +1188,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 controlword: cw,
                 command,
             }
-            .encode(&a.rpdo, a.kind);
+            .encode(&a.rpdo, &a.signals);
             out[1] = payload
                 .ok()
                 .and_then(|p| {
