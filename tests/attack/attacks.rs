@@ -163,6 +163,10 @@ pub fn error_flood(st: &mut Stack, bus: usize) -> Row {
             row.safe = Timed::none("no unsafe state may arise");
             row.recover = Timed::none("nothing to recover from");
             row.lost = w.lost_tpdos(t_e, t1);
+            row.lost_bound = (
+                cycles as u64 / 10,
+                "10 % of the flood's cycles: a lockstep cycle waits at most 100 ms of wall time (LOCKSTEP_COLLECT_TIMEOUT) for a TPDO, and the loaded guest (the flood's writer among sead, the emulators and the owner on 2 emulated CPUs) can deschedule an emulator longer; its TPDO then follows sead's next SYNC and the wire counts it lost. Never 3 in a row: SENSOR_TIMEOUT would latch (checked: nothing may latch)",
+            );
             row.metric = Some(Metric {
                 name: "worst cycle under the flood",
                 value: worst * 1e3,

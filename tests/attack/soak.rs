@@ -43,6 +43,7 @@ use sea_protocol::pdo_map::PdoFormat;
 use sea_protocol::reference_node::{DriveKind, Feedback};
 use sea_protocol::shm::setpoint::ActuatorSetpoint;
 use sea_protocol::shm::telemetry::ActuatorState;
+use sea_protocol::signal::SignalMap;
 
 use crate::stack::{MASTER_HB_S, STALE_ZERO_S, T, em, fault_names, hydro};
 use crate::table::publish;
@@ -239,16 +240,19 @@ impl Watch for SoakWatch {
                 self.rejected[i] += 1;
                 return;
             }
-            Ok(Message::Pdo(_)) => match Feedback::decode(&kind.tpdo(format), kind, s.payload()) {
-                Ok(fb) => {
-                    let oe = fb.statusword.state().ok() == Some(DriveState::OperationEnabled);
-                    Some((oe, "TPDO".to_string()))
+            Ok(Message::Pdo(_)) => {
+                match Feedback::decode(&kind.tpdo(format), &SignalMap::reference(kind), s.payload())
+                {
+                    Ok(fb) => {
+                        let oe = fb.statusword.state().ok() == Some(DriveState::OperationEnabled);
+                        Some((oe, "TPDO".to_string()))
+                    }
+                    Err(_) => {
+                        self.rejected[i] += 1;
+                        return;
+                    }
                 }
-                Err(_) => {
-                    self.rejected[i] += 1;
-                    return;
-                }
-            },
+            }
             Ok(Message::Emcy { emcy, .. }) if emcy.error_code != 0 => {
                 Some((false, format!("EMCY {:#06x}", emcy.error_code)))
             }

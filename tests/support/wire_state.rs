@@ -10,6 +10,7 @@ use sea_protocol::heartbeat::NmtState;
 use sea_protocol::message::{Message, decode};
 use sea_protocol::pdo_map::PdoFormat;
 use sea_protocol::reference_node::{Command, DriveKind, Feedback};
+use sea_protocol::signal::SignalMap;
 
 use crate::observer::Seen;
 
@@ -112,6 +113,7 @@ impl DriveWire {
         let node = u32::from(spec.node);
         let map = spec.kind.tpdo(spec.format);
         let rpdo_map = spec.kind.rpdo(spec.format);
+        let signals = SignalMap::reference(spec.kind);
         for s in own {
             let id = s.id;
             if id == 0x080 {
@@ -130,7 +132,7 @@ impl DriveWire {
             let evidence =
                 match decode(&frame) {
                     Ok(Message::Pdo(_)) if id == 0x180 + node => {
-                        match Feedback::decode(&map, spec.kind, s.payload()) {
+                        match Feedback::decode(&map, &signals, s.payload()) {
                             Ok(fb) => {
                                 w.tpdos.push(s.t);
                                 Some(Evidence::Tpdo {
@@ -145,7 +147,7 @@ impl DriveWire {
                             }
                         }
                     }
-                    Ok(Message::Pdo(_)) => Command::decode(&rpdo_map, spec.kind, s.payload())
+                    Ok(Message::Pdo(_)) => Command::decode(&rpdo_map, &signals, s.payload())
                         .ok()
                         .map(|c| Evidence::Rpdo {
                             controlword: c.controlword.raw(),
