@@ -1,7 +1,7 @@
 //! The soak: 12 actuators on 4 buses (three EM prototypes on each classic bus, three
 //! hydro-elastic ones on the CAN FD bus) at 1 kHz in lockstep, for `SEA_SOAK_S` seconds of
-//! guest wall time (default 600), under seeded random faults (`SEA_SOAK_SEED`, default
-//! from the clock; printed):
+//! guest wall time (default 60; CI's full run 600), under seeded random faults
+//! (`SEA_SOAK_SEED`, default from the clock; printed):
 //!
 //! - emulator faults on random nodes (lost, late TPDOs, out-of-range sensor, drive fault,
 //!   heartbeat stop, garbage, data flood, reboot, stall), scheduled at start over more
@@ -374,7 +374,7 @@ fn vcan_soak() {
     let duration = std::env::var("SEA_SOAK_S")
         .ok()
         .map(|v| v.parse::<f64>().expect("SEA_SOAK_S: seconds"))
-        .unwrap_or(600.0);
+        .unwrap_or(60.0);
     let seed = std::env::var("SEA_SOAK_SEED")
         .ok()
         .map(|v| v.parse::<u64>().expect("SEA_SOAK_SEED: an integer"))
