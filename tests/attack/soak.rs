@@ -622,12 +622,24 @@ fn vcan_soak() {
                 Event::ForgedBusoff => {
                     let _ = CanInjector::open(BUSES[b].1).error_frame(ERR_BUSOFF);
                 }
+                // 32 error frames after each of 20 SYNCs, as the table's flood: a real bus's
+                // ceiling per 1 ms cycle. Unpaced (as fast as a process writes for 200 ms),
+                // a burst overflowed the emulator's socket (it receives error frames too)
+                // and sead's frames were lost there, uncounted.
                 Event::ErrorBurst => {
                     let inj = CanInjector::open(BUSES[b].1);
-                    let until = Instant::now() + Duration::from_millis(200);
-                    while Instant::now() < until {
-                        if inj.error_frame(ERR_BUSOFF).is_err() {
+                    let k0 = obs.watch().syncs[b];
+                    let mut k_last = k0;
+                    let give_up = Instant::now() + Duration::from_secs(10);
+                    while k_last < k0 + 20 && Instant::now() < give_up {
+                        let k = obs.watch().syncs[b];
+                        if k == k_last {
                             std::thread::sleep(Duration::from_micros(200));
+                            continue;
+                        }
+                        k_last = k;
+                        for _ in 0..32 {
+                            let _ = inj.error_frame(ERR_BUSOFF);
                         }
                     }
                 }
