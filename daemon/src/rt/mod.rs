@@ -168,6 +168,11 @@ struct BusRt<B> {
     received: usize,
     /// Consecutive cycles that looked bus-off.
     off_cycles: u32,
+    /// The controller's bus-off reports (`BusStatus::bus_off_events`) at the last judge.
+    off_reports: u64,
+    /// The bus-off reports that frames received after them contradict: a controller that
+    /// receives is on the bus.
+    off_reports_contradicted: u64,
     /// When sead's heartbeat last went out on this bus, core time (s).
     heartbeat_sent: Option<f64>,
 }
@@ -203,10 +208,21 @@ impl<B: CanBus> BusRt<B> {
         if self.received > 0 {
             self.down = false;
         }
-        let state = self.bus.status().state;
-        // Nothing gets out (the SYNC was refused), or the controller says bus-off and
-        // nothing comes in: either, for BUS_OFF_CYCLES in a row.
-        let silent_off = state == BusState::BusOff && self.received == 0;
+        let status = self.bus.status();
+        let state = status.state;
+        // Frames received in a cycle after the last bus-off report contradict it for good
+        // (the state stays bus-off until a restart report, which a forged report never
+        // gets): a quiet cycle later, a drive rebooting, is no evidence of it.
+        if self.received > 0 && status.bus_off_events == self.off_reports {
+            self.off_reports_contradicted = status.bus_off_events;
+        }
+        self.off_reports = status.bus_off_events;
+        // Nothing gets out (the SYNC was refused), or the controller says bus-off, nothing
+        // came in since it said so, and nothing comes in: either, for BUS_OFF_CYCLES in a
+        // row.
+        let silent_off = state == BusState::BusOff
+            && status.bus_off_events != self.off_reports_contradicted
+            && self.received == 0;
         self.off_cycles = if self.blocked || silent_off {
             self.off_cycles.saturating_add(1)
         } else {
@@ -665,6 +681,8 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     blocked: false,
                     received: 0,
                     off_cycles: 0,
+                    off_reports: 0,
+                    off_reports_contradicted: 0,
                     heartbeat_sent: None,
                 }
             })
@@ -1564,5 +1582,64 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use sea_bus::{BusMode, LoopbackHub, LoopbackPort};
+
+    use super::*;
+
+    fn bus_rt(bus: LoopbackPort) -> BusRt<LoopbackPort> {
+        BusRt {
+            bus,
+            by_node: [NO_ACTUATOR; 128],
+            actuators: [0; MAX_ACTUATORS],
+            count: 0,
+            counters: BusCounters::default(),
+            health: BusHealth::Ok,
+            down: false,
+            blocked: false,
+            received: 0,
+            off_cycles: 0,
+            off_reports: 0,
+            off_reports_contradicted: 0,
+            heartbeat_sent: None,
+        }
+    }
+
+    /// The health after a cycle that received `received` frames and sent its SYNC.
+    fn cycle(b: &mut BusRt<LoopbackPort>, received: usize) -> BusHealth {
+        b.received = received;
+        b.blocked = false;
+        b.judge()
+    }
+
+    #[test]
+    fn finding_1_a_bus_off_report_that_frames_contradict_stays_contradicted() {
+        // The attack suite's soak: a forged CAN_ERR_BUSOFF while frames flow, later a
+        // quiet stretch (a bus's drives rebooting send nothing until they are started):
+        // the quiet cycles counted as bus-off, which stops the bring-up that would end
+        // them, so the actuators stayed faulted for good.
+        let hub = LoopbackHub::new(16);
+        let port = hub.port(BusMode::Classic);
+        let controller = port.fault_injector();
+        let mut b = bus_rt(port);
+        // The controller's state says bus-off (as a forged error frame makes it), frames
+        // keep arriving.
+        controller.set_bus_state(BusState::BusOff);
+        assert_eq!(cycle(&mut b, 2), BusHealth::Degraded);
+        assert_eq!(cycle(&mut b, 2), BusHealth::Degraded);
+        for _ in 0..2 * BUS_OFF_CYCLES {
+            assert_eq!(cycle(&mut b, 0), BusHealth::Degraded, "a quiet bus, on");
+        }
+        // A new report that nothing received contradicts is a bus-off after BUS_OFF_CYCLES.
+        controller.set_bus_state(BusState::ErrorActive);
+        controller.set_bus_state(BusState::BusOff);
+        for _ in 1..BUS_OFF_CYCLES {
+            assert_eq!(cycle(&mut b, 0), BusHealth::Degraded);
+        }
+        assert_eq!(cycle(&mut b, 0), BusHealth::BusOff);
     }
 }
