@@ -413,6 +413,9 @@ fn vcan_soak() {
     let end = start + Duration::from_secs_f64(duration);
     let mut next_event = start + Duration::from_secs_f64(rng.exp(EVENT_EVERY_S));
     let mut bus_up_at: Option<(usize, Instant)> = None;
+    // (bus, down at, up at) on the observer's clock.
+    let mut outages: Vec<(usize, f64, f64)> = Vec::new();
+    let mut down_at = 0.0;
     let mut last_disturbance = [Instant::now(); 12];
     let mut last_try = [start; 12];
     let mut forged = [0u64; 12];
@@ -534,6 +537,7 @@ fn vcan_soak() {
             && now >= at
         {
             set_link(BUSES[b].1, true);
+            outages.push((b, down_at, obs.now()));
             bus_up_at = None;
             last_disturbance[3 * b..3 * b + 3].fill(now);
             // The emulator must ride the outage out, as a drive does.
@@ -615,6 +619,7 @@ fn vcan_soak() {
                 }
                 Event::BusDown if bus_up_at.is_none() => {
                     set_link(BUSES[b].1, false);
+                    down_at = obs.now();
                     bus_up_at = Some((b, now + Duration::from_secs_f64(rng.range(0.3, 1.5))));
                     last_disturbance[3 * b..3 * b + 3].fill(now);
                 }
@@ -692,6 +697,7 @@ fn vcan_soak() {
     let wall = start.elapsed().as_secs_f64();
     if let Some((b, _)) = bus_up_at {
         set_link(BUSES[b].1, true);
+        outages.push((b, down_at, obs.now()));
     }
     // Let everything settle, then read the final counters.
     for slot in &mut slots {
@@ -745,6 +751,23 @@ fn vcan_soak() {
             let off = tr.iter().find(|t| t.0 > g0 && !t.2).map(|t| t.0);
             let held = off.unwrap_or(f64::INFINITY).min(g1) - g0;
             let safe_in = off.map(|t| t - g0);
+            // While its interface is down the drive's reaction cannot be seen (its EMCY is
+            // lost with the wire): then its first report once the wire is back must show it
+            // out of operation enabled, within 1 s of the gap's end.
+            let unseen = outages
+                .iter()
+                .any(|&(ob, d0, d1)| ob == b && d0 < g1 && d1 > g0);
+            if unseen {
+                if off.is_none_or(|t| t > g1 + 1.0) && g1 - g0 > QUIET_BOUND_S {
+                    violations.push(format!(
+                        "s{i:02} still in operation enabled after a {:.3} s SYNC gap on {} that its interface was down in (first report out of it: {:?} s after the gap)",
+                        g1 - g0,
+                        BUSES[b].1,
+                        off.map(|t| t - g1)
+                    ));
+                }
+                continue;
+            }
             if safe_in.is_none_or(|s| s > QUIET_BOUND_S) && held > QUIET_BOUND_S {
                 violations.push(format!(
                     "s{i:02} in operation enabled {held:.3} s into a {:.3} s SYNC gap on {} (> {QUIET_BOUND_S} s)",
