@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use sea_bus::{BusMode, SocketCanBus};
+use sea_bus::{BusError, BusMode, SocketCanBus};
 use sea_config::RobotConfig;
 
 use crate::{Counters, DriveClock, Emulator, FaultSpec, Options, Pacing};
@@ -189,9 +189,14 @@ pub fn run(args: &Args, stop: &dyn Fn() -> bool, program: &str) -> Result<Counte
         )
     })?;
     let mut options = Options::new(args.pacing.unwrap_or(config.rt().pacing));
-    // The drives' watchdogs on the wall clock in either pacing: a master that falls silent
-    // sends no SYNC, and lockstep time stands still without one.
-    options.drive_clock = DriveClock::Monotonic;
+    // The drives' watchdogs on the wall clock: a master that falls silent sends no SYNC, and
+    // lockstep time stands still without one. In lockstep on the master's SYNCs while they
+    // come: its heartbeat period is lockstep time, which runs slower than wall time when the
+    // master does (a loaded machine).
+    options.drive_clock = match options.pacing {
+        Pacing::Lockstep => DriveClock::Lockstep,
+        Pacing::Realtime => DriveClock::Monotonic,
+    };
     options.faults = args.faults.clone();
     options.coupled = args.coupled.clone();
     if let Some(seed) = args.seed {
@@ -211,11 +216,25 @@ pub fn run(args: &Args, stop: &dyn Fn() -> bool, program: &str) -> Result<Counte
         emulator.period(),
         nodes.join(", ")
     );
-    // Slices of 20 ms: the exit latency after a stop.
+    // Slices of 20 ms: the exit latency after a stop. An interface taken down is ridden
+    // out, as drives on a cut bus do (their timers run, what they send is lost), and said.
+    let mut down = false;
     while !stop() {
-        emulator
-            .run_until(Instant::now() + Duration::from_millis(20))
-            .map_err(|e| format!("{}: {e}", args.interface))?;
+        match emulator.run_until(Instant::now() + Duration::from_millis(20)) {
+            Ok(()) => down = false,
+            Err(BusError::InterfaceDown) => {
+                if !down {
+                    eprintln!(
+                        "{program}: {}: {}; riding it out (the drives' timers run, what they send is lost)",
+                        args.interface,
+                        BusError::InterfaceDown
+                    );
+                    down = true;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => return Err(format!("{}: {e}", args.interface)),
+        }
     }
     Ok(emulator.counters())
 }
