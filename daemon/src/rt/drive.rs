@@ -303,19 +303,31 @@ fn is_mapping_entry(addr: ObjectAddr) -> bool {
     addr.subindex >= 1 && matches!(addr.index, 0x1600..=0x17FF | 0x1A00..=0x1BFF)
 }
 
-/// `TPDO1` for 0x1A00, `RPDO3` for 0x1602.
-fn pdo_name(mapping_index: u16) -> String {
-    if mapping_index >= 0x1A00 {
-        format!("TPDO{}", mapping_index - 0x1A00 + 1)
-    } else {
-        format!("RPDO{}", mapping_index - 0x1600 + 1)
+/// An object as people read it: `0x1a00:03`.
+struct Object(ObjectAddr);
+
+impl std::fmt::Display for Object {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#06x}:{:02x}", self.0.index, self.0.subindex)
     }
 }
 
-/// For people (the daemon's status output; never on the RT thread).
+/// The PDO of a mapping object: `TPDO1` for 0x1A00, `RPDO3` for 0x1602.
+struct PdoOf(u16);
+
+impl std::fmt::Display for PdoOf {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0.checked_sub(0x1A00) {
+            Some(n) => write!(f, "TPDO{}", n + 1),
+            None => write!(f, "RPDO{}", self.0.saturating_sub(0x1600) + 1),
+        }
+    }
+}
+
+/// For people (the daemon's status output; never on the RT thread, and allocation-free).
 impl std::fmt::Display for BringUpError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let object = |a: &ObjectAddr| format!("{:#06x}:{:02x}", a.index, a.subindex);
+        let object = |a: &ObjectAddr| Object(*a);
         match self {
             Self::NoBootUp => write!(
                 f,
@@ -332,20 +344,22 @@ impl std::fmt::Display for BringUpError {
                 code,
                 written,
             } => {
-                let what = match written {
-                    None => format!("the upload of {}", object(addr)),
-                    Some(v) if is_mapping_entry(*addr) => format!(
+                f.write_str("the drive refused ")?;
+                match written {
+                    None => write!(f, "the upload of {}", object(addr))?,
+                    Some(v) if is_mapping_entry(*addr) => write!(
+                        f,
                         "mapping object {} ({} bits) into {} ({} ← {v:#010x})",
                         object(&ObjectAddr::new((v >> 16) as u16, (v >> 8) as u8)),
                         v & 0xFF,
-                        pdo_name(addr.index),
+                        PdoOf(addr.index),
                         object(addr)
-                    ),
-                    Some(v) => format!("the download of {v:#x} to {}", object(addr)),
-                };
+                    )?,
+                    Some(v) => write!(f, "the download of {v:#x} to {}", object(addr))?,
+                }
                 write!(
                     f,
-                    "the drive refused {what}: SDO abort {code:#010x}, {}",
+                    ": SDO abort {code:#010x}, {}",
                     sea_protocol::sdo::SdoAbortCode::from_raw(*code).meaning()
                 )
             }

@@ -37,7 +37,7 @@ use sea_control::{
     LawKind, PGains, PdGains, PiGains, SensorReading, State, Supervisor, load_position,
 };
 use sea_protocol::cia402::{ControlCommand, Controlword, DriveState, Goal, next_step};
-use sea_protocol::cob::{NodeId, PdoChannel, PdoDirection, PdoNumber};
+use sea_protocol::cob::{Cob, NodeId, PdoChannel, PdoDirection, PdoNumber};
 use sea_protocol::frame::{CanId, Frame, FrameKind};
 use sea_protocol::heartbeat::NmtState;
 use sea_protocol::message::{Message, decode, encode};
@@ -242,9 +242,11 @@ impl<B: CanBus> BusRt<B> {
 }
 
 /// Whether frames flow on a bus of this health.
-/// Whether `frame` is on an SDO response COB-ID (0x581–0x5FF), classic, of 8 bytes.
+/// Whether `frame` is an SDO server's answer (0x580 + node), classic, of 8 bytes.
 fn is_sdo_response(frame: &Frame) -> bool {
-    matches!(frame.id().raw(), 0x581..=0x5FF) && !frame.is_fd() && frame.data().len() == 8
+    matches!(Cob::from_id(frame.id()), Ok(Cob::SdoTx(_)))
+        && !frame.is_fd()
+        && frame.data().len() == 8
 }
 
 fn carries_frames(health: BusHealth) -> bool {
