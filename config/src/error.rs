@@ -130,6 +130,20 @@ pub struct ConfigErrors {
 pub const MAX_ERRORS: usize = 100;
 
 impl ConfigErrors {
+    /// The errors collected while reading `file`; none at all where reading or validation
+    /// failed would be a bug in this crate, reported as such rather than hidden.
+    pub(crate) fn collected(errors: Vec<ConfigError>, file: &str) -> Self {
+        Self::from_errors(errors).unwrap_or_else(|| {
+            ConfigError::new(
+                file,
+                None,
+                "",
+                "rejected without a reason (a bug in sea-config: please report it)",
+            )
+            .into()
+        })
+    }
+
     /// Wraps errors, sorting them by position in the file (errors without one come first).
     /// Returns `None` when there are none, so an empty `ConfigErrors` cannot exist.
     ///

@@ -134,43 +134,15 @@ impl RobotConfig {
     /// [`MAX_FILE_BYTES`] is refused unread; actuators past [`MAX_ACTUATORS`] and buses past
     /// [`MAX_BUSES`] are not read (one error says how many there are).
     pub fn parse(source: &str, file: &str) -> Result<Self, ConfigErrors> {
-        file::check_len(source.len(), file)?;
-        let (document, syntax_errors) = toml::de::DeTable::parse_recoverable(source);
-        let mut reader = reader::Reader::new(source, file);
-        if !syntax_errors.is_empty() {
-            for e in &syntax_errors {
-                reader.syntax_error(e.span().map(|s| s.start), e.message());
-            }
-            let (_, errors) = reader.into_parts();
-            return Err(ConfigErrors::from_errors(errors)
-                .unwrap_or_else(|| ConfigError::new(file, None, "", "TOML syntax error").into()));
-        }
-        let mut root = reader.root(document.get_ref());
-        let raw = raw::read_robot(&mut reader, &mut root);
-        reader.finish(root);
-        let (map, mut errors) = reader.into_parts();
+        let (raw, map, mut errors) = reader::read_document(source, file, raw::read_robot)?;
         match validate::validate(raw, map) {
             Ok(config) if errors.is_empty() => Ok(config),
-            Ok(_) => Err(Self::collected(errors, file)),
+            Ok(_) => Err(ConfigErrors::collected(errors, file)),
             Err(more) => {
                 errors.extend(more);
-                Err(Self::collected(errors, file))
+                Err(ConfigErrors::collected(errors, file))
             }
         }
-    }
-
-    /// Wraps collected errors; none at all where validation failed would be a bug in this
-    /// crate, reported as such rather than hidden.
-    fn collected(errors: Vec<ConfigError>, file: &str) -> ConfigErrors {
-        ConfigErrors::from_errors(errors).unwrap_or_else(|| {
-            ConfigError::new(
-                file,
-                None,
-                "",
-                "rejected without a reason (a bug in sea-config: please report it)",
-            )
-            .into()
-        })
     }
 
     /// The file name given when the config was read.

@@ -222,20 +222,7 @@ impl Profile {
 
     /// Parses and validates a profile; `file` is the name errors show.
     pub fn parse(source: &str, file: &str) -> Result<Self, ConfigErrors> {
-        crate::file::check_len(source.len(), file)?;
-        let (document, syntax_errors) = toml::de::DeTable::parse_recoverable(source);
-        let mut reader = Reader::new(source, file);
-        if !syntax_errors.is_empty() {
-            for e in &syntax_errors {
-                reader.syntax_error(e.span().map(|s| s.start), e.message());
-            }
-            let (_, errors) = reader.into_parts();
-            return Err(collected(errors, file));
-        }
-        let mut root = reader.root(document.get_ref());
-        let raw = read(&mut reader, &mut root);
-        reader.finish(root);
-        let (map, mut errors) = reader.into_parts();
+        let (raw, map, mut errors) = crate::reader::read_document(source, file, read)?;
         let eds = raw.eds.clone();
         let mut validated = validate(raw, &map, &mut errors);
         if let (Some(p), Some(eds)) = (&mut validated, eds) {
@@ -260,7 +247,7 @@ impl Profile {
                 p.source = map;
                 Ok(p)
             }
-            _ => Err(collected(errors, file)),
+            _ => Err(ConfigErrors::collected(errors, file)),
         }
     }
 
@@ -293,18 +280,6 @@ impl Profile {
             PdoFormat::Fd => self.fd,
         }
     }
-}
-
-fn collected(errors: Vec<ConfigError>, file: &str) -> ConfigErrors {
-    ConfigErrors::from_errors(errors).unwrap_or_else(|| {
-        ConfigError::new(
-            file,
-            None,
-            "",
-            "rejected without a reason (a bug in sea-config)",
-        )
-        .into()
-    })
 }
 
 // ---- the low stage: the file as written ----

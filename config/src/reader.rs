@@ -48,6 +48,31 @@ pub(crate) struct Reader<'a> {
     syntax_lines: std::collections::HashSet<u32>,
 }
 
+/// Reads one TOML file's document with `read` (the low stage of a robot file or a drive
+/// profile), bounded in size: the raw value, where every field was written, and the errors
+/// found so far; or, when `source` is not TOML, every syntax error.
+pub(crate) fn read_document<T>(
+    source: &str,
+    file: &str,
+    read: impl for<'a> FnOnce(&mut Reader<'a>, &mut Section<'a>) -> T,
+) -> Result<(T, SourceMap, Vec<ConfigError>), crate::ConfigErrors> {
+    crate::file::check_len(source.len(), file)?;
+    let (document, syntax_errors) = toml::de::DeTable::parse_recoverable(source);
+    let mut reader = Reader::new(source, file);
+    if !syntax_errors.is_empty() {
+        for e in &syntax_errors {
+            reader.syntax_error(e.span().map(|s| s.start), e.message());
+        }
+        let (_, errors) = reader.into_parts();
+        return Err(crate::ConfigErrors::collected(errors, file));
+    }
+    let mut root = reader.root(document.get_ref());
+    let raw = read(&mut reader, &mut root);
+    reader.finish(root);
+    let (map, errors) = reader.into_parts();
+    Ok((raw, map, errors))
+}
+
 /// Joins a table path and a key: `("", "rt")` → `rt`, `("rt", "rate_hz")` → `rt.rate_hz`.
 pub(crate) fn join(path: &str, key: &str) -> String {
     if path.is_empty() {
