@@ -419,11 +419,7 @@ impl FeedbackParts {
             } else {
                 v.si_of(map, e.object)
             };
-            if let Some(slot) = Signal::ALL
-                .iter()
-                .position(|&t| t == s)
-                .and_then(|k| self.values.get_mut(k))
-            {
+            if let Some(slot) = self.values.get_mut(s.index()) {
                 *slot = value;
             }
         }
@@ -431,10 +427,7 @@ impl FeedbackParts {
     }
 
     fn get(&self, s: Signal) -> Option<f64> {
-        Signal::ALL
-            .iter()
-            .position(|&t| t == s)
-            .and_then(|k| self.values.get(k).copied().flatten())
+        self.values.get(s.index()).copied().flatten()
     }
 
     /// The feedback, if the parts carry the signals the loop needs (else the object of the

@@ -103,7 +103,8 @@ impl Signal {
         matches!(self, Self::Statusword | Self::Controlword | Self::ErrorCode)
     }
 
-    const fn slot(self) -> usize {
+    /// Its position in [`Signal::ALL`] (a slot of per-signal tables).
+    pub const fn index(self) -> usize {
         self as usize
     }
 }
@@ -123,13 +124,13 @@ impl SignalMap {
     /// This map with `signal` carried by `object`.
     #[must_use]
     pub const fn with(mut self, signal: Signal, object: ObjectAddr) -> Self {
-        self.objects[signal.slot()] = Some(object);
+        self.objects[signal.index()] = Some(object);
         self
     }
 
     /// The object carrying `signal`, if any.
     pub const fn object(&self, signal: Signal) -> Option<ObjectAddr> {
-        self.objects[signal.slot()]
+        self.objects[signal.index()]
     }
 
     /// The signal `object` carries, if any.
