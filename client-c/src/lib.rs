@@ -22,8 +22,8 @@ pub use client::*;
 pub use layout::sea_telemetry_layout;
 pub use layout::{Field, NumpyFormat, actuator_fields, frame_fields, layout_json, timing_fields};
 pub use status::{
-    SeaRefusal, SeaStatus, sea_control_result_name, sea_last_error_message, sea_last_refusal,
-    sea_status_name,
+    SeaRefusal, SeaStatus, client_status, connect_status, sea_control_result_name,
+    sea_last_error_message, sea_last_refusal, sea_status_name,
 };
 
 /// The contract version this library speaks (the daemon must speak the same).

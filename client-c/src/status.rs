@@ -70,9 +70,14 @@ impl SeaStatus {
         ALL_STATUSES.into_iter()
     }
 
-    /// The stable name of the kind (`"daemon_absent"`), NUL-terminated: what the Python
-    /// package names its exceptions after and the scenarios compare across languages.
-    pub const fn name(self) -> &'static str {
+    /// The stable name of the kind (`"daemon_absent"`): what the Python package names its
+    /// exceptions after and the scenarios compare across languages.
+    pub fn name(self) -> &'static str {
+        let nul_terminated = self.c_name();
+        nul_terminated.strip_suffix('\0').unwrap_or(nul_terminated)
+    }
+
+    const fn c_name(self) -> &'static str {
         match self {
             Self::SeaOk => "ok\0",
             Self::SeaInvalidArgument => "invalid_argument\0",
@@ -110,7 +115,8 @@ pub struct SeaRefusal {
 }
 
 impl SeaRefusal {
-    const NONE: Self = Self {
+    /// No refusal (actuator `UINT32_MAX`, everything else zero).
+    pub const NONE: Self = Self {
         result: 0,
         actuator: NO_ACTUATOR,
         owner_client_id: 0,
@@ -155,20 +161,25 @@ pub(crate) fn invalid_argument(message: impl Into<String>) -> SeaStatus {
     )
 }
 
-/// Records a connection failure.
-pub(crate) fn connect_error(error: &ConnectError) -> SeaStatus {
-    let status = match error {
+/// The kind of a connection failure.
+pub fn connect_status(error: &ConnectError) -> SeaStatus {
+    match error {
         ConnectError::InvalidInstance(_) => SeaStatus::SeaInvalidInstance,
         ConnectError::DaemonAbsent { .. } => SeaStatus::SeaDaemonAbsent,
         ConnectError::DaemonStarting { .. } => SeaStatus::SeaDaemonStarting,
         ConnectError::VersionMismatch { .. } => SeaStatus::SeaVersionMismatch,
         ConnectError::Ipc(_) => SeaStatus::SeaIpc,
-    };
-    record(status, error.to_string(), SeaRefusal::NONE)
+    }
 }
 
-/// Records a request's or data operation's failure.
-pub(crate) fn client_error(error: &ClientError) -> SeaStatus {
+/// Records a connection failure.
+pub(crate) fn connect_error(error: &ConnectError) -> SeaStatus {
+    record(connect_status(error), error.to_string(), SeaRefusal::NONE)
+}
+
+/// The kind of a request's or data operation's failure, and a refusal's details (none for
+/// other kinds).
+pub fn client_status(error: &ClientError) -> (SeaStatus, SeaRefusal) {
     let mut refusal = SeaRefusal::NONE;
     let status = match error {
         ClientError::Refused {
@@ -196,6 +207,12 @@ pub(crate) fn client_error(error: &ClientError) -> SeaStatus {
         ClientError::BadResponse(_) => SeaStatus::SeaBadResponse,
         ClientError::Ipc(_) => SeaStatus::SeaIpc,
     };
+    (status, refusal)
+}
+
+/// Records a request's or data operation's failure.
+pub(crate) fn client_error(error: &ClientError) -> SeaStatus {
+    let (status, refusal) = client_status(error);
     record(status, error.to_string(), refusal)
 }
 
@@ -239,7 +256,7 @@ pub extern "C" fn sea_status_name(status: u32) -> *const c_char {
     ALL_STATUSES
         .iter()
         .find(|s| **s as u32 == status)
-        .map_or("unknown\0", |s| s.name())
+        .map_or("unknown\0", |s| s.c_name())
         .as_ptr()
         .cast()
 }

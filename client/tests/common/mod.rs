@@ -67,9 +67,16 @@ pub fn sead_binary() -> PathBuf {
     path
 }
 
-/// The `sea` binary of this package.
+/// The `sea` binary next to the test executable (sea-client's tests build it; the fixture is
+/// also used by sea-client-c's tests, where `cargo build -p sea-client` builds it).
 pub fn sea_binary() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_sea"))
+    let path = bin_dir().join("sea");
+    assert!(
+        path.is_file(),
+        "{} is absent: build it: cargo build -p sea-client (with the same CARGO_TARGET_DIR)",
+        path.display()
+    );
+    path
 }
 
 /// Where one test's iceoryx2 files go: a fresh root directory (removed on drop) and file
