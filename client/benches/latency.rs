@@ -8,6 +8,15 @@
 //!   frame's publish timestamp (the daemon has applied it), publish → the client receiving
 //!   that frame (the round trip a controller sees), and in cycles.
 //!
+//! - **Rust and Python side by side** (issue 16): the Python example
+//!   `python/examples/impedance_loop.py` (a 1 kHz impedance loop on the `sea_client`
+//!   package) and its twin here on the Rust client run against the same daemon, one after
+//!   the other: loop rate, wake-up jitter, telemetry receive latency and missed frames;
+//!   then the setpoint → applied measurement above from Python. Printed with the
+//!   Python/Rust ratio of each number. The Python package comes from `python/dev-env` (or
+//!   `SEA_BENCH_PYTHON`) and loads the libseaclient of this build's profile
+//!   (`SEA_CLIENT_LIBRARY`), so both languages run the same optimised client code.
+//!
 //! `cargo bench -p sea-client --bench latency [-- CYCLES]` (default 3000 per measurement).
 //! It starts `sead --sim` from the same target directory (build it first:
 //! `cargo build --release -p sead`, or the debug build is used) with its own iceoryx2 root
@@ -124,8 +133,12 @@ fn connect(instance: &str, options: &ConnectOptions) -> Client {
     panic!("actuator 0 of {instance} did not become ready in 30 s");
 }
 
-/// p50/p90/p99/max of `v` (ns), printed in µs.
-fn report(name: &str, v: &mut [f64], unit_scale: f64, unit: &str) {
+/// p50/p90/p99/max of `v` (ns), printed in µs; returns p50 and p99 (scaled).
+fn report(name: &str, v: &mut [f64], unit_scale: f64, unit: &str) -> (f64, f64) {
+    if v.is_empty() {
+        println!("{name:<44} n     0  (nothing measured)");
+        return (f64::NAN, f64::NAN);
+    }
     v.sort_by(f64::total_cmp);
     let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] * unit_scale;
     println!(
@@ -136,6 +149,7 @@ fn report(name: &str, v: &mut [f64], unit_scale: f64, unit: &str) {
         q(0.99),
         q(1.0),
     );
+    (q(0.5), q(0.99))
 }
 
 fn main() {
@@ -245,13 +259,13 @@ fn main() {
     });
     let _ = client.disable(mask);
     let _ = client.release(mask);
-    report(
+    let rust_applied = report(
         "setpoint publish → applied (frame stamp)",
         &mut to_applied,
         1e-3,
         "µs",
     );
-    report(
+    let rust_seen = report(
         "setpoint publish → client sees it applied",
         &mut to_seen,
         1e-3,
@@ -264,4 +278,238 @@ fn main() {
         "cycles",
     );
     println!("  setpoints replaced by a newer one before a cycle took them: {superseded}");
+
+    // Rust and Python side by side: the same loop, the same daemon, one after the other.
+    let rust_loop = impedance_loop(&mut client, mask, LOOP_SECONDS);
+    drop(client);
+    println!();
+    let python = match python() {
+        Ok(p) => p,
+        Err(why) => {
+            println!("Python side not measured: {why}");
+            return;
+        }
+    };
+    let run = |args: &[&str]| -> Result<serde_json::Value, String> {
+        let mut c = Command::new(&python.0);
+        c.arg(repo().join("python/examples/impedance_loop.py"))
+            .args(["--instance", &instance, "--json"])
+            .args(args)
+            .env("SEA_CLIENT_LIBRARY", &python.1);
+        if let Some(root) = &options.root {
+            c.env("SEA_IPC_ROOT", root);
+        }
+        if let Some(prefix) = &options.prefix {
+            c.env("SEA_IPC_PREFIX", prefix);
+        }
+        let out = c
+            .output()
+            .map_err(|e| format!("run {}: {e}", python.0.display()))?;
+        if !out.status.success() {
+            return Err(format!(
+                "the Python example failed ({}): {}",
+                out.status,
+                String::from_utf8_lossy(&out.stderr)
+            ));
+        }
+        serde_json::from_slice(&out.stdout).map_err(|e| format!("its output: {e}"))
+    };
+    let seconds = LOOP_SECONDS.as_secs_f64().to_string();
+    let (py_loop, py_latency) = match (
+        run(&["--seconds", &seconds]),
+        run(&["--latency", &cycles.to_string()]),
+    ) {
+        (Ok(l), Ok(s)) => (l, s),
+        (Err(e), _) | (_, Err(e)) => {
+            println!("Python side not measured: {e}");
+            return;
+        }
+    };
+    let q = |v: &serde_json::Value, key: &str, p: &str| v[key][p].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "Rust and Python clients, the same 1 kHz impedance loop ({seconds} s each) and setpoint probe, library {}",
+        python.1.display()
+    );
+    println!(
+        "{:<44} {:>10} {:>10} {:>8}",
+        "", "Rust", "Python", "Py/Rust"
+    );
+    let row = |name: &str, rust: f64, py: f64| {
+        println!("{name:<44} {rust:>10.1} {py:>10.1} {:>8.2}", py / rust);
+    };
+    row(
+        "loop rate, Hz",
+        rust_loop.rate_hz,
+        py_loop["rate_hz"].as_f64().unwrap_or(f64::NAN),
+    );
+    row(
+        "wake-up interval p50, µs",
+        rust_loop.interval.0,
+        q(&py_loop, "interval_us", "p50"),
+    );
+    row(
+        "wake-up interval p99, µs",
+        rust_loop.interval.1,
+        q(&py_loop, "interval_us", "p99"),
+    );
+    row(
+        "wake-up interval std (jitter), µs",
+        rust_loop.interval_std_us,
+        py_loop["interval_std_us"].as_f64().unwrap_or(f64::NAN),
+    );
+    row(
+        "telemetry publish → receive p50, µs",
+        rust_loop.receive.0,
+        q(&py_loop, "receive_us", "p50"),
+    );
+    row(
+        "telemetry publish → receive p99, µs",
+        rust_loop.receive.1,
+        q(&py_loop, "receive_us", "p99"),
+    );
+    row(
+        "frames never seen (of the loop's)",
+        rust_loop.missed as f64,
+        py_loop["missed_frames"].as_f64().unwrap_or(f64::NAN),
+    );
+    row(
+        "setpoint publish → applied p50, µs",
+        rust_applied.0,
+        q(&py_latency, "to_applied_us", "p50"),
+    );
+    row(
+        "setpoint publish → applied p99, µs",
+        rust_applied.1,
+        q(&py_latency, "to_applied_us", "p99"),
+    );
+    row(
+        "setpoint publish → seen applied p50, µs",
+        rust_seen.0,
+        q(&py_latency, "to_seen_us", "p50"),
+    );
+    row(
+        "setpoint publish → seen applied p99, µs",
+        rust_seen.1,
+        q(&py_latency, "to_seen_us", "p99"),
+    );
+}
+
+/// How long each language runs the impedance loop.
+const LOOP_SECONDS: Duration = Duration::from_secs(5);
+
+/// What the impedance loop achieved.
+struct LoopStats {
+    rate_hz: f64,
+    /// Wake-up interval p50, p99, µs.
+    interval: (f64, f64),
+    interval_std_us: f64,
+    /// Telemetry publish → receive p50, p99, µs.
+    receive: (f64, f64),
+    missed: u64,
+}
+
+/// The Rust twin of python/examples/impedance_loop.py: every cycle, wait, take the frame,
+/// command a spring (2000 N/m, 20 N·s/m) towards a 10 mm, 1 Hz sinusoid.
+fn impedance_loop(client: &mut Client, mask: ActuatorMask, length: Duration) -> LoopStats {
+    client.claim(mask).expect("claim");
+    client.enable(mask).expect("enable");
+    let (mut intervals, mut receive) = (Vec::new(), Vec::new());
+    let (mut last_wake, mut last_seq, mut missed, mut cycles) = (None, None, 0u64, 0u64);
+    let start = Instant::now();
+    while start.elapsed() < length {
+        if !client.wait_cycle(Duration::from_millis(100)).expect("wait") {
+            continue;
+        }
+        let Some(t) = client.telemetry().expect("telemetry") else {
+            continue;
+        };
+        let woke = monotonic_ns();
+        receive.push(woke.saturating_sub(t.timestamp_ns) as f64);
+        if let Some(last) = last_wake {
+            intervals.push(woke.saturating_sub(last) as f64);
+        }
+        last_wake = Some(woke);
+        if let Some(last) = last_seq
+            && t.sequence > last + 1
+        {
+            missed += t.sequence - last - 1;
+        }
+        last_seq = Some(t.sequence);
+        drop(t);
+        let target = 0.01 * (2.0 * std::f64::consts::PI * start.elapsed().as_secs_f64()).sin();
+        client
+            .publish(|f| {
+                f.set(
+                    0,
+                    ActuatorSetpoint::impedance(0.0, 2000.0, 20.0, target, 0.0),
+                );
+            })
+            .expect("publish");
+        cycles += 1;
+    }
+    let rate_hz = cycles as f64 / start.elapsed().as_secs_f64();
+    let _ = client.disable(mask);
+    let _ = client.release(mask);
+    let mean = intervals.iter().sum::<f64>() / intervals.len().max(1) as f64;
+    let var =
+        intervals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / intervals.len().max(1) as f64;
+    println!("Rust impedance loop ({:.0} s):", length.as_secs_f64());
+    let interval = report("  wake-up interval", &mut intervals, 1e-3, "µs");
+    let receive = report("  telemetry publish → receive", &mut receive, 1e-3, "µs");
+    LoopStats {
+        rate_hz,
+        interval,
+        interval_std_us: var.sqrt() * 1e-3,
+        receive,
+        missed,
+    }
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the workspace")
+        .to_path_buf()
+}
+
+/// The Python with the sea_client package and the libseaclient of this build's profile.
+fn python() -> Result<(PathBuf, PathBuf), String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    // <target>/<profile>/deps/latency-…
+    let profile_dir = exe
+        .ancestors()
+        .nth(2)
+        .ok_or("no target directory")?
+        .to_path_buf();
+    let release = profile_dir.ends_with("release");
+    if release {
+        let status = Command::new(env!("CARGO"))
+            .args(["build", "--release", "--locked", "-p", "sea-client-c"])
+            .current_dir(repo())
+            .status()
+            .map_err(|e| format!("cargo build -p sea-client-c: {e}"))?;
+        if !status.success() {
+            return Err(format!("cargo build --release -p sea-client-c: {status}"));
+        }
+    }
+    let library = profile_dir.join("libseaclient.so");
+    let python = match std::env::var_os("SEA_BENCH_PYTHON") {
+        Some(p) => PathBuf::from(p),
+        None => {
+            let out = Command::new(repo().join("python/dev-env"))
+                .output()
+                .map_err(|e| format!("python/dev-env: {e}"))?;
+            if !out.status.success() {
+                return Err(format!(
+                    "python/dev-env failed: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                ));
+            }
+            PathBuf::from(String::from_utf8_lossy(&out.stdout).trim())
+        }
+    };
+    if !library.is_file() {
+        return Err(format!("{} is absent", library.display()));
+    }
+    Ok((python, library))
 }
