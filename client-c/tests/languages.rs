@@ -7,6 +7,8 @@
 //! The C driver and the C++ example are built the way the README says: `client-c/install`
 //! (here `--debug`, into a temporary prefix) and `pkg-config --cflags --libs sea-client`.
 //! The Python driver runs on the package `python/dev-env` installs with `pip install`.
+//! With `SEA_TEST_WRAPPER` set (e.g. `valgrind --error-exitcode=99 -q`), the C driver runs
+//! under it (tests/run runs the scenarios without timing under memcheck).
 
 #[path = "../../client/tests/common/mod.rs"]
 mod common;
@@ -131,7 +133,18 @@ impl Driver {
                     "driver-c",
                     &["-std=c11"],
                 );
-                let mut c = Command::new(exe);
+                // Under SEA_TEST_WRAPPER (tests/run: valgrind memcheck) when it is set: C
+                // calling the library's unsafe entry points is what memcheck should see.
+                let wrapper = std::env::var("SEA_TEST_WRAPPER").unwrap_or_default();
+                let mut words = wrapper.split_whitespace();
+                let mut c = match words.next() {
+                    Some(program) => {
+                        let mut c = Command::new(program);
+                        c.args(words).arg(exe);
+                        c
+                    }
+                    None => Command::new(exe),
+                };
                 c.env("LD_LIBRARY_PATH", c_prefix().join("lib"));
                 c
             }
