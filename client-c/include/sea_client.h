@@ -169,9 +169,9 @@ typedef enum SeaStatus {
 // holds.
 typedef struct SeaClient SeaClient;
 
-// Limits a setpoint must respect, in the actuator's units (the robot file's limits).
+// Limits a setpoint must respect (from the actuator's configuration).
 typedef struct SeaSetpointBounds {
-  // |force_ff| limit, N or N·m.
+  // |force_ff| limit, N or N·m (the actuator's motion, `DaemonInfo`).
   double force_max;
   // kp limit, N/m or N·m/rad.
   double kp_max;
@@ -308,6 +308,8 @@ typedef struct SeaRefusal {
   // For `Faulted` and `NoFreshSetpoint`: the fault bits the request waits for (0: none).
   uint32_t waiting_for;
 } SeaRefusal;
+// No refusal (actuator `UINT32_MAX`, everything else zero).
+#define SeaRefusal_NONE (SeaRefusal){ .result = 0, .actuator = NO_ACTUATOR, .owner_client_id = 0, .owner_pid = 0, .waiting_for = 0 }
 
 
 

@@ -11,24 +11,6 @@ use sea_client::{Client, ConnectOptions, Telemetry};
 use sea_protocol::shm::control::Gains;
 use sea_protocol::shm::setpoint::{ActuatorSetpoint, SetpointBounds};
 
-/// Limits a setpoint must respect, in the actuator's units (the robot file's limits).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SeaSetpointBounds {
-    /// |force_ff| limit, N or N·m.
-    pub force_max: f64,
-    /// kp limit, N/m or N·m/rad.
-    pub kp_max: f64,
-    /// kd limit, N·s/m or N·m·s/rad.
-    pub kd_max: f64,
-    /// Lowest target position, m or rad.
-    pub position_min: f64,
-    /// Highest target position, m or rad.
-    pub position_max: f64,
-    /// |velocity| limit, m/s or rad/s.
-    pub velocity_max: f64,
-}
-
 use sea_protocol::shm::telemetry::TelemetryFrame;
 use sea_protocol::shm::{ActuatorMask, MAX_ACTUATORS};
 
@@ -392,7 +374,7 @@ pub unsafe extern "C" fn sea_publish(client: *mut SeaClient) -> SeaStatus {
 pub unsafe extern "C" fn sea_set_setpoint_bounds(
     client: *mut SeaClient,
     actuator: u32,
-    bounds: *const SeaSetpointBounds,
+    bounds: *const SetpointBounds,
 ) -> SeaStatus {
     // SAFETY: the caller passes null or a readable pointer.
     let Some(bounds) = (unsafe { bounds.as_ref() }) else {
@@ -402,15 +384,7 @@ pub unsafe extern "C" fn sea_set_setpoint_bounds(
     unsafe {
         with_client(client, |c| match index(actuator) {
             Ok(i) => {
-                let b = SetpointBounds {
-                    force_max: bounds.force_max,
-                    kp_max: bounds.kp_max,
-                    kd_max: bounds.kd_max,
-                    position_min: bounds.position_min,
-                    position_max: bounds.position_max,
-                    velocity_max: bounds.velocity_max,
-                };
-                c.client.set_setpoint_bounds(i, b);
+                c.client.set_setpoint_bounds(i, *bounds);
                 SeaStatus::SeaOk
             }
             Err(status) => status,

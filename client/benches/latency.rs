@@ -334,64 +334,63 @@ fn main() {
         "{:<44} {:>10} {:>10} {:>8}",
         "", "Rust", "Python", "Py/Rust"
     );
-    let row = |name: &str, rust: f64, py: f64| {
+    let f = |v: &serde_json::Value, key: &str| v[key].as_f64().unwrap_or(f64::NAN);
+    let rows = [
+        ("loop rate, Hz", rust_loop.rate_hz, f(&py_loop, "rate_hz")),
+        (
+            "wake-up interval p50, µs",
+            rust_loop.interval.0,
+            q(&py_loop, "interval_us", "p50"),
+        ),
+        (
+            "wake-up interval p99, µs",
+            rust_loop.interval.1,
+            q(&py_loop, "interval_us", "p99"),
+        ),
+        (
+            "wake-up interval std (jitter), µs",
+            rust_loop.interval_std_us,
+            f(&py_loop, "interval_std_us"),
+        ),
+        (
+            "telemetry publish → receive p50, µs",
+            rust_loop.receive.0,
+            q(&py_loop, "receive_us", "p50"),
+        ),
+        (
+            "telemetry publish → receive p99, µs",
+            rust_loop.receive.1,
+            q(&py_loop, "receive_us", "p99"),
+        ),
+        (
+            "frames never seen (of the loop's)",
+            rust_loop.missed as f64,
+            f(&py_loop, "missed_frames"),
+        ),
+        (
+            "setpoint publish → applied p50, µs",
+            rust_applied.0,
+            q(&py_latency, "to_applied_us", "p50"),
+        ),
+        (
+            "setpoint publish → applied p99, µs",
+            rust_applied.1,
+            q(&py_latency, "to_applied_us", "p99"),
+        ),
+        (
+            "setpoint publish → seen applied p50, µs",
+            rust_seen.0,
+            q(&py_latency, "to_seen_us", "p50"),
+        ),
+        (
+            "setpoint publish → seen applied p99, µs",
+            rust_seen.1,
+            q(&py_latency, "to_seen_us", "p99"),
+        ),
+    ];
+    for (name, rust, py) in rows {
         println!("{name:<44} {rust:>10.1} {py:>10.1} {:>8.2}", py / rust);
-    };
-    row(
-        "loop rate, Hz",
-        rust_loop.rate_hz,
-        py_loop["rate_hz"].as_f64().unwrap_or(f64::NAN),
-    );
-    row(
-        "wake-up interval p50, µs",
-        rust_loop.interval.0,
-        q(&py_loop, "interval_us", "p50"),
-    );
-    row(
-        "wake-up interval p99, µs",
-        rust_loop.interval.1,
-        q(&py_loop, "interval_us", "p99"),
-    );
-    row(
-        "wake-up interval std (jitter), µs",
-        rust_loop.interval_std_us,
-        py_loop["interval_std_us"].as_f64().unwrap_or(f64::NAN),
-    );
-    row(
-        "telemetry publish → receive p50, µs",
-        rust_loop.receive.0,
-        q(&py_loop, "receive_us", "p50"),
-    );
-    row(
-        "telemetry publish → receive p99, µs",
-        rust_loop.receive.1,
-        q(&py_loop, "receive_us", "p99"),
-    );
-    row(
-        "frames never seen (of the loop's)",
-        rust_loop.missed as f64,
-        py_loop["missed_frames"].as_f64().unwrap_or(f64::NAN),
-    );
-    row(
-        "setpoint publish → applied p50, µs",
-        rust_applied.0,
-        q(&py_latency, "to_applied_us", "p50"),
-    );
-    row(
-        "setpoint publish → applied p99, µs",
-        rust_applied.1,
-        q(&py_latency, "to_applied_us", "p99"),
-    );
-    row(
-        "setpoint publish → seen applied p50, µs",
-        rust_seen.0,
-        q(&py_latency, "to_seen_us", "p50"),
-    );
-    row(
-        "setpoint publish → seen applied p99, µs",
-        rust_seen.1,
-        q(&py_latency, "to_seen_us", "p99"),
-    );
+    }
 }
 
 /// How long each language runs the impedance loop.

@@ -136,6 +136,8 @@ impl Setpoint {
 }
 
 /// Limits a setpoint must respect (from the actuator's configuration).
+// repr(C): the C API (sea-client-c) takes it as it is.
+#[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SetpointBounds {
     /// |force_ff| limit, N or N·m (the actuator's motion, `DaemonInfo`).
