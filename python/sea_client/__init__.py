@@ -109,9 +109,10 @@ class _Handle:
     def __init__(self, pointer: ctypes.c_void_p):
         self.pointer = pointer
 
-    def __del__(self):
+    def __del__(self, free=_native.lib.sea_client_free):
+        # `free` bound at definition: module globals may be gone at interpreter exit.
         if self.pointer:
-            _native.lib.sea_client_free(self.pointer)
+            free(self.pointer)
             self.pointer = None
 
 

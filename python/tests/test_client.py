@@ -269,3 +269,16 @@ def test_the_example_runs_a_1_khz_impedance_loop_and_releases(sim):
     with sim.connect() as c:
         t = wait_for(c, lambda t: t.actuators["owner_client_id"][EM] == 0, "em released")
         assert t.state(EM) != "enabled"
+
+
+def test_gains_are_set_or_refused_naming_the_gain(sim):
+    with sim.connect() as c:
+        c.claim("em")
+        # sim-robot.toml's own design: accepted.
+        c.set_gains("em", kp=16.0, kd=0.16, feedforward=1.0)
+        with pytest.raises(sea_client.Refused) as e:
+            c.set_gains("em", kp=1e9)
+        assert e.value.result == "InvalidGains"
+        assert "AboveMax(Kp)" in e.value.message
+        with pytest.raises(sea_client.Refused, match="NotOwner"):
+            c.set_gains("hydro", kp=1.0)
