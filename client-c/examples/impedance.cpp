@@ -1,7 +1,9 @@
 // impedance.cpp: a C++ controller on sead through libseaclient (the C API of sea-client).
 //
+//   client-c/install --prefix ~/.local
+//   export PKG_CONFIG_PATH=~/.local/lib/pkgconfig LD_LIBRARY_PATH=~/.local/lib
 //   g++ -std=c++17 -O2 impedance.cpp $(pkg-config --cflags --libs sea-client) -o impedance
-//   SEA_IPC_ROOT=... ./impedance [instance] [actuator] [seconds]      (default: sim 0 2)
+//   ./impedance [instance] [actuator] [seconds]      (default: sim 0 2; SEA_IPC_ROOT as for sea)
 //
 // Claims one actuator, enables its force loop and runs an impedance law every cycle for the
 // given time: a virtual spring (2000 N/m, 20 N·s/m) towards a target that moves 10 mm
@@ -10,7 +12,7 @@
 // frame, the largest |desired − commanded| force seen in telemetry, and the loop's period.
 // Exit status 0 on success, 1 with sead's message on stderr otherwise.
 //
-// A ros2_control SystemInterface maps onto the same calls (README, "From C and C++"):
+// A ros2_control SystemInterface maps onto the same calls (README, "Controllers in Python and C/C++"):
 // on_activate → claim + enable, read → sea_telemetry, write → sea_stage_* + sea_publish,
 // on_deactivate → disable + release.
 

@@ -342,16 +342,19 @@ uint32_t sea_contract_version(void);
 
 // Connects to sead instance `instance` (the IPC root and prefix from `SEA_IPC_ROOT` and
 // `SEA_IPC_PREFIX`, as for the `sea` CLI), checks the contract version and learns the
-// daemon; `timeout_ns` bounds each control answer (0: one second). On success `*out` is the
-// new client.
+// daemon; `timeout_ns` bounds each control answer (0: one second). `*out` is the new client
+// on success and null otherwise. The client belongs to the calling thread: every other
+// function refuses it on another thread (`SEA_INVALID_ARGUMENT`), except
+// [`sea_client_free`].
 //
 // # Safety
 //
 // `instance` is null or a NUL-terminated string; `out` is null or writable.
 enum SeaStatus sea_connect(const char *instance, uint64_t timeout_ns, struct SeaClient **out);
 
-// Releases what the client holds (the daemon puts those actuators in their safe state) and
-// frees it. Null is ignored.
+// Releases what the client holds (the daemon puts those actuators in their safe state;
+// skipped when the daemon is gone, as the Rust client's drop does) and frees it. Null is
+// ignored. Any thread may free a client, as long as no other thread uses it meanwhile.
 //
 // # Safety
 //
@@ -497,8 +500,10 @@ enum SeaStatus sea_wait_cycle(struct SeaClient *client, uint64_t timeout_ns, boo
 enum SeaStatus sea_take_cycle_events(struct SeaClient *client, bool *came);
 
 // A file descriptor that becomes readable when the cycle event arrives, for the caller's
-// `poll`/`epoll`/`select` (then call [`sea_take_cycle_events`]); −1 for a null handle.
-// Valid until the client is freed or reconnects.
+// `poll`/`epoll`/`select` (then call [`sea_take_cycle_events`]); −1 for a null handle or
+// another thread. Valid until the client is freed or reconnects — which [`sea_reconnect`]
+// does, and also a request that timed out (`SEA_TIMEOUT`) and a daemon restart
+// (`SEA_DAEMON_RESTARTED`): after those, fetch it again.
 //
 // # Safety
 //
@@ -523,6 +528,15 @@ enum SeaStatus sea_telemetry(struct SeaClient *client, const struct SeaTelemetry
 //
 // `client` is null or a live handle.
 enum SeaStatus sea_check_publishing(struct SeaClient *client, uint64_t bound_ns);
+
+// Whether the daemon's process is gone (no telemetry for a while and iceoryx2 shows its
+// publisher dead): what the Rust client checks before releasing on drop. False for a null
+// handle or another thread.
+//
+// # Safety
+//
+// `client` is null or a live handle.
+bool sea_daemon_gone(const struct SeaClient *client);
 
 // The number of actuators the daemon runs.
 //
@@ -599,9 +613,9 @@ const char *sea_instance_name(struct SeaClient *client);
 // Python package builds its numpy dtype from. Static storage, never null.
 const char *sea_telemetry_layout(void);
 
-// The message of the calling thread's last error (empty before any): what happened and
-// what to do, the same text as the Rust client's. Valid until this thread's next failing
-// call; never null.
+// The message of the calling thread's last error (empty before any, and while the thread's
+// locals are being torn down): what happened and what to do, the same text as the Rust
+// client's. Valid until this thread's next failing call; never null.
 const char *sea_last_error_message(void);
 
 // Copies the details of the calling thread's last refusal into `*out` (when `out` is not

@@ -29,16 +29,49 @@ pub struct SeaClient {
     /// terminated copies of the daemon's fixed names).
     names: [[u8; 33]; MAX_ACTUATORS],
     instance: [u8; 33],
+    /// The thread that connected (see [`this_thread`]): the only one that may use it.
+    thread: usize,
 }
 
-/// The client behind `client`, or `SeaInvalidArgument` for a null pointer.
+/// This thread's identity: the address of a thread-local without destructor, readable at
+/// any point of the thread's life (also while its other locals are torn down) and distinct
+/// between threads alive at the same time; no syscall, no allocation.
+fn this_thread() -> usize {
+    thread_local! {
+        static MARK: u8 = const { 0 };
+    }
+    MARK.try_with(|m| std::ptr::from_ref(m) as usize)
+        .unwrap_or(0)
+}
+
+/// The client behind `client` if it is not null and this is its thread.
+///
+/// # Safety
+///
+/// `client` is null or a pointer from [`sea_connect`] not yet freed.
+unsafe fn owned<'a>(client: *const SeaClient) -> Option<&'a SeaClient> {
+    // SAFETY: the caller passes null or a live handle.
+    unsafe { client.as_ref() }.filter(|c| c.thread == this_thread())
+}
+
+/// The client behind `client`, or `SeaInvalidArgument` for a null pointer or a call from
+/// another thread than the one that connected (iceoryx2's ports are not thread-safe: two
+/// threads using one client would corrupt it).
 ///
 /// # Safety
 ///
 /// `client` is null or a pointer from [`sea_connect`] not yet freed.
 unsafe fn handle<'a>(client: *mut SeaClient) -> Result<&'a mut SeaClient, SeaStatus> {
-    // SAFETY: the caller passes null or a live handle used by one thread.
-    unsafe { client.as_mut() }.ok_or_else(|| invalid_argument("the client handle is null"))
+    // SAFETY: the caller passes null or a live handle.
+    let c =
+        unsafe { client.as_mut() }.ok_or_else(|| invalid_argument("the client handle is null"))?;
+    if c.thread != this_thread() {
+        return Err(invalid_argument(
+            "this client was connected on another thread: use it only there (iceoryx2's ports \
+             belong to one thread); connect one client per thread",
+        ));
+    }
+    Ok(c)
 }
 
 /// Runs `f` on the client behind `client`.
@@ -75,8 +108,10 @@ fn nanos(timeout_ns: u64) -> Duration {
 
 /// Connects to sead instance `instance` (the IPC root and prefix from `SEA_IPC_ROOT` and
 /// `SEA_IPC_PREFIX`, as for the `sea` CLI), checks the contract version and learns the
-/// daemon; `timeout_ns` bounds each control answer (0: one second). On success `*out` is the
-/// new client.
+/// daemon; `timeout_ns` bounds each control answer (0: one second). `*out` is the new client
+/// on success and null otherwise. The client belongs to the calling thread: every other
+/// function refuses it on another thread (`SEA_INVALID_ARGUMENT`), except
+/// [`sea_client_free`].
 ///
 /// # Safety
 ///
@@ -87,8 +122,13 @@ pub unsafe extern "C" fn sea_connect(
     timeout_ns: u64,
     out: *mut *mut SeaClient,
 ) -> SeaStatus {
-    if instance.is_null() || out.is_null() {
-        return invalid_argument("sea_connect: instance and out must not be null");
+    if out.is_null() {
+        return invalid_argument("sea_connect: out must not be null");
+    }
+    // SAFETY: non-null and writable by the caller's contract; null until success.
+    unsafe { *out = std::ptr::null_mut() };
+    if instance.is_null() {
+        return invalid_argument("sea_connect: the instance name must not be null");
     }
     // SAFETY: non-null and NUL-terminated by the caller's contract.
     let Ok(name) = unsafe { CStr::from_ptr(instance) }.to_str() else {
@@ -106,6 +146,7 @@ pub unsafe extern "C" fn sea_connect(
                 telemetry: None,
                 names: [[0; 33]; MAX_ACTUATORS],
                 instance: [0; 33],
+                thread: this_thread(),
             });
             // SAFETY: `out` is non-null and writable.
             unsafe { *out = Box::into_raw(boxed) };
@@ -115,8 +156,9 @@ pub unsafe extern "C" fn sea_connect(
     }
 }
 
-/// Releases what the client holds (the daemon puts those actuators in their safe state) and
-/// frees it. Null is ignored.
+/// Releases what the client holds (the daemon puts those actuators in their safe state;
+/// skipped when the daemon is gone, as the Rust client's drop does) and frees it. Null is
+/// ignored. Any thread may free a client, as long as no other thread uses it meanwhile.
 ///
 /// # Safety
 ///
@@ -451,16 +493,18 @@ unsafe fn report(
 }
 
 /// A file descriptor that becomes readable when the cycle event arrives, for the caller's
-/// `poll`/`epoll`/`select` (then call [`sea_take_cycle_events`]); −1 for a null handle.
-/// Valid until the client is freed or reconnects.
+/// `poll`/`epoll`/`select` (then call [`sea_take_cycle_events`]); −1 for a null handle or
+/// another thread. Valid until the client is freed or reconnects — which [`sea_reconnect`]
+/// does, and also a request that timed out (`SEA_TIMEOUT`) and a daemon restart
+/// (`SEA_DAEMON_RESTARTED`): after those, fetch it again.
 ///
 /// # Safety
 ///
 /// `client` is null or a live handle.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sea_cycle_fd(client: *mut SeaClient) -> c_int {
-    // SAFETY: the caller passes null or a live handle.
-    unsafe { client.as_ref() }.map_or(-1, |c| c.client.cycle_fd())
+    // SAFETY: forwarded.
+    unsafe { owned(client) }.map_or(-1, |c| c.client.cycle_fd())
 }
 
 /// The newest telemetry frame, read in place in shared memory: `*frame` points to it, or is
@@ -518,6 +562,19 @@ pub unsafe extern "C" fn sea_check_publishing(client: *mut SeaClient, bound_ns: 
     }
 }
 
+/// Whether the daemon's process is gone (no telemetry for a while and iceoryx2 shows its
+/// publisher dead): what the Rust client checks before releasing on drop. False for a null
+/// handle or another thread.
+///
+/// # Safety
+///
+/// `client` is null or a live handle.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sea_daemon_gone(client: *const SeaClient) -> bool {
+    // SAFETY: forwarded.
+    unsafe { owned(client) }.is_some_and(|c| c.client.daemon_gone())
+}
+
 /// Reads a number from the daemon's description (as of the last answer); 0 for null.
 ///
 /// # Safety
@@ -527,8 +584,8 @@ unsafe fn info<T: Default>(
     client: *const SeaClient,
     f: impl FnOnce(&sea_protocol::shm::control::DaemonInfo) -> T,
 ) -> T {
-    // SAFETY: the caller passes null or a live handle.
-    unsafe { client.as_ref() }.map_or_else(T::default, |c| f(c.client.info()))
+    // SAFETY: forwarded.
+    unsafe { owned(client) }.map_or_else(T::default, |c| f(c.client.info()))
 }
 
 /// The number of actuators the daemon runs.
@@ -582,8 +639,8 @@ pub unsafe extern "C" fn sea_daemon_pid(client: *const SeaClient) -> u32 {
 /// `client` is null or a live handle.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sea_client_id(client: *const SeaClient) -> u64 {
-    // SAFETY: the caller passes null or a live handle.
-    unsafe { client.as_ref() }.map_or(0, |c| c.client.client_id())
+    // SAFETY: forwarded.
+    unsafe { owned(client) }.map_or(0, |c| c.client.client_id())
 }
 
 /// The actuators this client holds, as a bit mask.
@@ -593,8 +650,8 @@ pub unsafe extern "C" fn sea_client_id(client: *const SeaClient) -> u64 {
 /// `client` is null or a live handle.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sea_claimed(client: *const SeaClient) -> u64 {
-    // SAFETY: the caller passes null or a live handle.
-    unsafe { client.as_ref() }.map_or(0, |c| c.client.claimed().bits)
+    // SAFETY: forwarded.
+    unsafe { owned(client) }.map_or(0, |c| c.client.claimed().bits)
 }
 
 /// Actuator `actuator`'s motion: 1 linear (N, m), 2 rotary (N·m, rad), 0 none.
@@ -648,8 +705,8 @@ fn c_name(name: &sea_protocol::shm::FixedName, buf: &mut [u8; 33]) -> *const c_c
 /// `client` is null or a live handle.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sea_actuator_name(client: *mut SeaClient, actuator: u32) -> *const c_char {
-    // SAFETY: the caller passes null or a live handle.
-    let Some(c) = (unsafe { client.as_mut() }) else {
+    // SAFETY: forwarded.
+    let Ok(c) = (unsafe { handle(client) }) else {
         return std::ptr::null();
     };
     let Some(name) = c
@@ -674,8 +731,8 @@ pub unsafe extern "C" fn sea_actuator_name(client: *mut SeaClient, actuator: u32
 /// `client` is null or a live handle.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sea_instance_name(client: *mut SeaClient) -> *const c_char {
-    // SAFETY: the caller passes null or a live handle.
-    let Some(c) = (unsafe { client.as_mut() }) else {
+    // SAFETY: forwarded.
+    let Ok(c) = (unsafe { handle(client) }) else {
         return std::ptr::null();
     };
     let name = c.client.info().instance;

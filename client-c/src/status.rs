@@ -146,7 +146,9 @@ fn record(status: SeaStatus, message: String, refusal: SeaRefusal) -> SeaStatus 
         bytes.truncate(end);
         CString::new(bytes).unwrap_or_default()
     });
-    LAST.with(|last| {
+    // try_with: a call made while this thread's locals are torn down (a C++ static
+    // destructor, a thread-exit handler) keeps its status and loses only the message.
+    let _ = LAST.try_with(|last| {
         *last.borrow_mut() = LastError { message, refusal };
     });
     status
@@ -224,12 +226,13 @@ pub(crate) fn from_result<T>(result: Result<T, ClientError>) -> SeaStatus {
     }
 }
 
-/// The message of the calling thread's last error (empty before any): what happened and
-/// what to do, the same text as the Rust client's. Valid until this thread's next failing
-/// call; never null.
+/// The message of the calling thread's last error (empty before any, and while the thread's
+/// locals are being torn down): what happened and what to do, the same text as the Rust
+/// client's. Valid until this thread's next failing call; never null.
 #[unsafe(no_mangle)]
 pub extern "C" fn sea_last_error_message() -> *const c_char {
-    LAST.with(|last| last.borrow().message.as_ptr())
+    LAST.try_with(|last| last.borrow().message.as_ptr())
+        .unwrap_or(c"".as_ptr())
 }
 
 /// Copies the details of the calling thread's last refusal into `*out` (when `out` is not
@@ -241,7 +244,9 @@ pub extern "C" fn sea_last_error_message() -> *const c_char {
 /// `out` is null or points to a writable `SeaRefusal`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sea_last_refusal(out: *mut SeaRefusal) -> bool {
-    let refusal = LAST.with(|last| last.borrow().refusal);
+    let refusal = LAST
+        .try_with(|last| last.borrow().refusal)
+        .unwrap_or(SeaRefusal::NONE);
     // SAFETY: the caller passes null or a valid, writable pointer.
     if let Some(out) = unsafe { out.as_mut() } {
         *out = refusal;

@@ -5,7 +5,8 @@
 
 Claims the actuator, enables its force loop and every cycle commands a virtual spring and
 damper towards a target that moves sinusoidally, reading the load's position and velocity
-from telemetry (numpy views of shared memory). At the end it disables and releases the
+from telemetry (a copy of each frame as numpy arrays; ``telemetry(view=True)`` would read
+shared memory in place). At the end it disables and releases the
 actuator and prints what the loop achieved: its rate, the jitter of its wake-ups, how long a
 frame took from the daemon to this process, and frames it never saw.
 
@@ -13,7 +14,8 @@ frame took from the daemon to this process, and frames it never saw.
 setpoint takes from ``publish()`` to the cycle that applied it (each setpoint carries a
 force no other has, found again in telemetry's ``desired_force``).
 
-``--json`` prints the summary as one JSON line (client-c/benches/languages.rs reads it).
+``--json`` prints the summary as one JSON line (client/benches/latency.rs reads it, to
+compare it with the same loop in Rust).
 """
 
 import argparse

@@ -13,7 +13,7 @@ of the daemon's shared memory::
         while True:
             if not sea.wait_cycle(0.01):
                 continue
-            t = sea.telemetry()
+            t = sea.telemetry()            # a copy; telemetry(view=True): no copy
             if t is None:
                 continue
             x = t.actuators["load_position"][em]
@@ -23,7 +23,8 @@ of the daemon's shared memory::
 The package is a thin layer over libseaclient, the C API of the Rust ``sea-client``: the
 contract (layouts, versions, signatures), ownership and safety rules, the checks and the
 error messages are the Rust client's. Units are SI: N, m, s (rotary actuators: N·m, rad).
-A client belongs to the thread that connected it.
+A client belongs to the thread that connected it: calls from another thread raise
+:class:`InvalidArgument` (connect one client per thread).
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ from __future__ import annotations
 import asyncio
 import ctypes
 import math
+import operator
 import os
+import threading
 from typing import Iterable, Optional, Union
 
 import numpy as np
@@ -97,8 +100,10 @@ Actuators = Union[int, str, Iterable[Union[int, str]]]
 
 
 def _ns(seconds: float) -> int:
-    if not (seconds >= 0.0 and math.isfinite(seconds)):
-        raise InvalidArgument(f"a duration of {seconds!r} s: use a finite number ≥ 0")
+    if not (0.0 <= seconds < 2**64 / 1e9):
+        raise InvalidArgument(
+            f"a duration of {seconds!r} s: use a number from 0 to {2**64 // 10**9} s"
+        )
     return int(seconds * 1e9)
 
 
@@ -117,19 +122,25 @@ class _Handle:
 
 
 class Telemetry:
-    """One telemetry frame, viewed in place in the daemon's shared memory (no copy).
+    """One telemetry frame.
 
     ``frame`` is a 0-d numpy structured array of :data:`FRAME_DTYPE`; ``actuators`` the
     configured actuators' entries (shape ``(actuator_count,)``, :data:`ACTUATOR_DTYPE`), so
-    ``t.actuators["measured_force"]`` is a float64 view of every actuator's force. The
-    views are read-only and stay valid, unchanged, until the next :meth:`Client.telemetry`
-    call on the same client; :meth:`copy` keeps a frame longer. Every field is a view:
-    nothing is copied unless you call :meth:`copy`.
+    ``t.actuators["measured_force"]`` is a float64 array of every actuator's force (a
+    strided view into ``frame``).
+
+    :meth:`Client.telemetry` gives a frame of its own: one copy of the whole frame out of
+    shared memory (10 KiB, a memcpy), after which every field is a view of that copy and
+    the frame stays valid for as long as it is kept. ``Client.telemetry(view=True)`` copies
+    nothing: ``frame`` then views the daemon's shared memory itself, read-only, and is valid
+    only until the next ``telemetry()`` call, ``reconnect()`` or a ``DaemonRestarted``
+    (``valid`` says; its accessors raise once it is not, but an array taken from it earlier
+    would read reused or unmapped memory, which can crash the process).
     """
 
     __slots__ = ("frame", "actuators", "_generation", "_client")
 
-    def __init__(self, frame: np.ndarray, client: "Client", generation: int):
+    def __init__(self, frame: np.ndarray, client: Optional["Client"], generation: int):
         self.frame = frame
         count = int(frame["actuator_count"])
         self.actuators = frame["actuators"][:count]
@@ -138,35 +149,45 @@ class Telemetry:
 
     @property
     def valid(self) -> bool:
-        """Whether the views still show this frame (no newer telemetry() call since)."""
+        """Whether the frame still holds its data (always, for a copy)."""
         return self._client is None or self._client._generation == self._generation
+
+    def _field(self, name: str):
+        if not self.valid:
+            raise InvalidArgument(
+                "this telemetry view was superseded by a newer telemetry() call or a "
+                "reconnection: read views before the next call, or use a copy"
+            )
+        return self.frame[name]
 
     @property
     def sequence(self) -> int:
         """The frame's cycle number."""
-        return int(self.frame["sequence"])
+        return int(self._field("sequence"))
 
     @property
     def timestamp_ns(self) -> int:
         """When it was published, CLOCK_MONOTONIC ns (``time.monotonic_ns()``'s clock)."""
-        return int(self.frame["timestamp_ns"])
+        return int(self._field("timestamp_ns"))
 
     @property
     def daemon_epoch(self) -> int:
         """The daemon run that published it."""
-        return int(self.frame["daemon_epoch"])
+        return int(self._field("daemon_epoch"))
 
     @property
     def timing(self) -> np.ndarray:
-        """The loop timing (a structured view: ``cycle``, ``wake_latency_ns``, …)."""
-        return self.frame["timing"]
+        """The loop timing (a structured array: ``cycle``, ``wake_latency_ns``, …)."""
+        return self._field("timing")
 
     def state(self, actuator: int) -> str:
         """Actuator ``actuator``'s state: off, bringing_up, ready, enabled or fault."""
-        return STATE_NAMES.get(int(self.actuators["state"][actuator]), "unknown")
+        states = self._field("actuators")["state"]
+        return STATE_NAMES.get(int(states[actuator]), "unknown")
 
     def copy(self) -> "Telemetry":
-        """A copy that stays valid after the next telemetry() call."""
+        """A frame of its own, valid for as long as it is kept."""
+        self._field("sequence")  # raises for a superseded view
         return Telemetry(self.frame.copy(), None, self._generation)
 
 
@@ -186,26 +207,43 @@ class Client:
     def __init__(self, instance: Optional[str] = None, timeout: float = 1.0):
         if instance is None:
             instance = os.environ.get("SEA_INSTANCE") or "sim"
+        if "\0" in instance:
+            raise InvalidInstance(
+                f"invalid instance name {instance!r}: use 1-32 characters of A-Z a-z 0-9 _ . -"
+            )
+        if not timeout > 0.0:
+            raise InvalidArgument(f"a timeout of {timeout!r} s: use a number > 0")
         pointer = ctypes.c_void_p()
         check(_native.lib.sea_connect(instance.encode(), _ns(timeout), ctypes.byref(pointer)))
         self._handle: Optional[_Handle] = _Handle(pointer)
         self._generation = 0
+        self._thread = threading.get_ident()
 
     # The connection.
+
+    def _check_thread(self) -> None:
+        if threading.get_ident() != self._thread:
+            raise InvalidArgument(
+                "this client was connected on another thread: use it only there (its "
+                "shared-memory ports belong to one thread); connect one client per thread"
+            )
 
     def _ptr(self) -> ctypes.c_void_p:
         if self._handle is None:
             raise InvalidArgument("the client is closed")
+        self._check_thread()
         return self._handle.pointer
 
     def close(self) -> None:
-        """Releases what the client holds (the daemon makes it safe) and disconnects. Views
-        of telemetry frames keep the shared memory mapped until they are gone."""
+        """Releases what the client holds (the daemon makes it safe) and disconnects, as the
+        Rust client's drop does: a daemon that is gone holds nothing and is not asked.
+        Telemetry views (``view=True``) keep the shared memory mapped until they are gone."""
         if self._handle is not None:
-            claimed = _native.lib.sea_claimed(self._handle.pointer)
-            if claimed:
-                # Best effort, as the Rust client's drop: a gone daemon holds nothing anyway.
-                _native.lib.sea_release(self._handle.pointer, claimed)
+            p = self._handle.pointer
+            claimed = _native.lib.sea_claimed(p)
+            if claimed and not _native.lib.sea_daemon_gone(p):
+                # Best effort: a failure here leaves it to the daemon (client lost → safe).
+                _native.lib.sea_release(p, claimed)
             self._handle = None
 
     def __enter__(self) -> "Client":
@@ -287,7 +325,12 @@ class Client:
                     f"no actuator {actuator!r}: {self.instance} has {', '.join(names)}"
                 )
             return names.index(actuator)
-        i = int(actuator)
+        try:
+            i = operator.index(actuator)
+        except TypeError:
+            raise InvalidArgument(
+                f"actuator {actuator!r}: give its index (an int) or its name"
+            ) from None
         if not 0 <= i < MAX_ACTUATORS:
             raise InvalidArgument(f"actuator index {i}: use 0-{MAX_ACTUATORS - 1}")
         return i
@@ -393,7 +436,10 @@ class Client:
 
     def fileno(self) -> int:
         """A file descriptor readable when the cycle event arrives (``select``, ``selectors``,
-        asyncio's ``add_reader``); then call :meth:`take_cycle_events`."""
+        asyncio's ``add_reader``); then call :meth:`take_cycle_events`. It changes when the
+        client reconnects (:meth:`reconnect`, and after a :class:`Timeout` or
+        :class:`DaemonRestarted`): register it again after those (``select`` and
+        :meth:`cycle` ask for it each time)."""
         return _native.lib.sea_cycle_fd(self._ptr())
 
     def take_cycle_events(self) -> bool:
@@ -414,18 +460,27 @@ class Client:
             finally:
                 loop.remove_reader(fd)
 
-    def telemetry(self) -> Optional[Telemetry]:
-        """The newest telemetry frame, if one came since the last call (as views of shared
-        memory, valid until the next call). A frame of a new daemon run raises
-        :class:`DaemonRestarted` (the client has reconnected; claim again)."""
+    def telemetry(self, view: bool = False) -> Optional[Telemetry]:
+        """The newest telemetry frame, if one came since the last call (else None). A frame
+        of a new daemon run raises :class:`DaemonRestarted` (the client has reconnected;
+        claim again).
+
+        By default the frame is copied out of shared memory once (a memcpy of 10 KiB) and
+        stays valid. ``view=True`` copies nothing: the frame views the daemon's shared
+        memory and is valid only until the next call (see :class:`Telemetry`)."""
         handle = self._handle
         if handle is None:
             raise InvalidArgument("the client is closed")
+        self._check_thread()
         self._generation += 1
         pointer = ctypes.c_void_p()
         check(_native.lib.sea_telemetry(handle.pointer, ctypes.byref(pointer)))
         if not pointer.value:
             return None
+        if not view:
+            frame = np.empty((), dtype=FRAME_DTYPE)
+            ctypes.memmove(frame.ctypes.data, pointer.value, FRAME_DTYPE.itemsize)
+            return Telemetry(frame, None, self._generation)
         memory = (ctypes.c_char * FRAME_DTYPE.itemsize).from_address(pointer.value)
         # The view keeps the native client (and so the mapping) alive.
         memory._sea_handle = handle

@@ -1,6 +1,6 @@
 """libseaclient through ctypes: where the library is, and the prototype of every function of
-client-c/include/sea_client.h this package calls (python/tests/test_native.py checks them
-against the header)."""
+client-c/include/sea_client.h this package calls (python/tests/test_client.py checks them
+against the header's declarations, type by type)."""
 
 from __future__ import annotations
 
@@ -91,6 +91,7 @@ PROTOTYPES: dict[str, tuple[object, list[object]]] = {
     "sea_cycle_fd": (ctypes.c_int, [_client]),
     "sea_telemetry": (_status, [_client, ctypes.POINTER(ctypes.c_void_p)]),
     "sea_check_publishing": (_status, [_client, _u64]),
+    "sea_daemon_gone": (ctypes.c_bool, [_client]),
     "sea_actuator_count": (_u32, [_client]),
     "sea_period_ns": (_u64, [_client]),
     "sea_daemon_epoch": (_u64, [_client]),

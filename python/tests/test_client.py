@@ -4,6 +4,7 @@ the Rust client's messages, the cycle's file descriptor for select and asyncio, 
 detection, and the package's agreement with the C header it binds."""
 
 import asyncio
+import ctypes
 import math
 import os
 import re
@@ -72,13 +73,10 @@ def _mapping_of(address):
 
 def test_telemetry_is_a_read_only_view_of_the_daemons_shared_memory(sim):
     with sim.connect() as c:
-        t = wait_for(c, lambda t: True, "a frame")  # a copy: lives in Python's heap
-        assert _mapping_of(t.frame.ctypes.data) is not None
-        c.wait_cycle(0.1)
         view = None
         while view is None:
             c.wait_cycle(0.1)
-            view = c.telemetry()
+            view = c.telemetry(view=True)
         address = view.frame.ctypes.data
         line = _mapping_of(address)
         # The frame's bytes are in a file mapping under the IPC root (iceoryx2's shared
@@ -99,8 +97,65 @@ def test_telemetry_is_a_read_only_view_of_the_daemons_shared_memory(sim):
             c.wait_cycle(0.1)
             newer = c.telemetry()
         assert not view.valid, "a newer telemetry() call supersedes the views"
+        with pytest.raises(sea_client.InvalidArgument, match="superseded"):
+            view.sequence
         assert kept.valid and kept.sequence == sequence, "the copy keeps its frame"
         assert newer.sequence > sequence
+
+
+def test_a_default_frame_is_a_copy_that_outlives_the_next_call_and_a_reconnect(sim):
+    with sim.connect() as c:
+        t = wait_for(c, lambda t: True, "a frame")
+        line = _mapping_of(t.frame.ctypes.data)
+        assert line is None or sim.env["SEA_IPC_ROOT"] not in line, "not in shared memory"
+        fresh = None
+        while fresh is None:
+            c.wait_cycle(0.1)
+            fresh = c.telemetry()
+        assert fresh.valid and fresh.frame.flags.writeable, "a copy of its own"
+        sequence = fresh.sequence
+        c.reconnect()
+        while c.telemetry() is None:
+            c.wait_cycle(0.1)
+        # Still readable after the ports it came from are gone.
+        assert fresh.sequence == sequence
+        assert fresh.actuators["state"].tolist() == [2, 2]
+
+
+def test_a_client_refuses_other_threads(sim):
+    import threading
+
+    with sim.connect() as c:
+        errors_seen = []
+
+        def other():
+            for call in (lambda: c.claim("em"), c.telemetry, lambda: c.wait_cycle(0.01)):
+                try:
+                    call()
+                except sea_client.InvalidArgument as e:
+                    errors_seen.append(str(e))
+
+        thread = threading.Thread(target=other)
+        thread.start()
+        thread.join()
+        assert len(errors_seen) == 3, errors_seen
+        assert all("another thread" in e for e in errors_seen)
+        assert c.claimed == frozenset(), "nothing was claimed from the other thread"
+        c.claim("em")  # the connecting thread still can
+
+
+def test_close_does_not_wait_for_a_daemon_that_is_gone(sim):
+    import time
+
+    c = sim.connect()  # 5 s control timeout
+    c.claim("em")
+    sim.kill_hard()
+    start = time.monotonic()
+    c.close()
+    # A release asked of a dead daemon would wait out the 5 s timeout (twice, with its
+    # reconnection); the Rust client's drop does not ask, and neither does close().
+    assert time.monotonic() - start < 2.5
+    sim.start()  # for the fixture's teardown
 
 
 def test_the_dtype_is_the_librarys_layout_of_the_contract():
@@ -222,21 +277,52 @@ def test_every_status_of_the_library_has_its_exception_class():
         assert cls.__doc__, f"{cls.__name__} has a docstring"
 
 
-def _header_functions():
+# What each C type of the header is in ctypes.
+C_TYPES = {
+    "SeaStatus": ctypes.c_int,
+    "SeaClient *": ctypes.c_void_p,
+    "const SeaClient *": ctypes.c_void_p,
+    "SeaClient **": ctypes.POINTER(ctypes.c_void_p),
+    "const char *": ctypes.c_char_p,
+    "uint64_t": ctypes.c_uint64,
+    "uint32_t": ctypes.c_uint32,
+    "uint8_t": ctypes.c_uint8,
+    "int": ctypes.c_int,
+    "double": ctypes.c_double,
+    "bool": ctypes.c_bool,
+    "bool *": ctypes.POINTER(ctypes.c_bool),
+    "void": None,
+    "SeaRefusal *": ctypes.POINTER(_native.SeaRefusal),
+    "const SeaSetpointBounds *": ctypes.POINTER(_native.SeaSetpointBounds),
+    "const SeaTelemetryFrame **": ctypes.POINTER(ctypes.c_void_p),
+}
+
+
+def _ctype(declaration, named):
+    """The ctypes type of a C return type, or of a parameter (``named``: drop its name)."""
+    # The header spells its types `enum SeaStatus`, `struct SeaClient`.
+    tokens = [t for t in re.findall(r"\w+|\*", declaration) if t not in ("enum", "struct")]
+    if named:
+        tokens = tokens[:-1]
+    key = " ".join(tokens).replace("* *", "**")
+    assert key in C_TYPES, f"unmapped C type {key!r} in {declaration!r}"
+    return C_TYPES[key]
+
+
+def test_the_bindings_declare_every_header_function_with_its_types():
     header = (REPO / "client-c" / "include" / "sea_client.h").read_text()
-    found = {}
-    for match in re.finditer(r"^[A-Za-z_][\w \*]*?\b(sea_\w+)\((.*?)\);", header, re.M | re.S):
-        params = match.group(2).strip()
-        found[match.group(1)] = 0 if params == "void" else params.count(",") + 1
-    return found
-
-
-def test_the_bindings_declare_every_header_function_with_its_arity():
-    header = _header_functions()
-    assert len(header) >= 30
-    assert set(_native.PROTOTYPES) == set(header), "bound and declared functions differ"
-    for name, (_, argtypes) in _native.PROTOTYPES.items():
-        assert len(argtypes) == header[name], name
+    declared = {}
+    for match in re.finditer(r"^([A-Za-z_][\w \*]*?)\b(sea_\w+)\((.*?)\);", header, re.M | re.S):
+        params = match.group(3).strip()
+        params = [] if params == "void" else [p.strip() for p in params.split(",")]
+        declared[match.group(2)] = (
+            _ctype(match.group(1), named=False),
+            [_ctype(p, named=True) for p in params],
+        )
+    assert len(declared) >= 30
+    assert set(_native.PROTOTYPES) == set(declared), "bound and declared functions differ"
+    for name, (restype, argtypes) in _native.PROTOTYPES.items():
+        assert (restype, argtypes) == declared[name], name
     assert sea_client.CONTRACT_VERSION == _native.lib.sea_contract_version()
 
 
