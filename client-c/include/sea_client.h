@@ -635,6 +635,11 @@ const char *sea_status_name(uint32_t status);
 // messages spell it); `"unknown"` for a code that is none. Static storage.
 const char *sea_control_result_name(uint32_t result);
 
+// The name of fault bit `bit` (0–31) of telemetry's `faults` and `active_faults`
+// (`"client_lost"` for bit 11, as `sea status` prints it), or null for a bit that names no
+// fault. Static storage.
+const char *sea_fault_name(uint32_t bit);
+
 #ifdef __cplusplus
 }  // extern "C"
 #endif  // __cplusplus

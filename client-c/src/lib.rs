@@ -22,7 +22,7 @@ pub use client::*;
 pub use layout::sea_telemetry_layout;
 pub use layout::{Field, NumpyFormat, actuator_fields, frame_fields, layout_json, timing_fields};
 pub use status::{
-    SeaRefusal, SeaStatus, client_status, connect_status, sea_control_result_name,
+    SeaRefusal, SeaStatus, client_status, connect_status, sea_control_result_name, sea_fault_name,
     sea_last_error_message, sea_last_refusal, sea_status_name,
 };
 

@@ -3,9 +3,11 @@
 
 use std::cell::RefCell;
 use std::ffi::{CString, c_char};
+use std::sync::OnceLock;
 
 use sea_client::{ClientError, ConnectError};
 use sea_protocol::shm::control::{ControlResult, NO_ACTUATOR};
+use sea_protocol::shm::telemetry::FaultFlags;
 
 /// What a call returned: `SEA_OK`, or the kind of error (the same kinds as the Rust client's
 /// `ConnectError` and `ClientError`). [`sea_last_error_message`] says what happened and what
@@ -288,4 +290,23 @@ pub extern "C" fn sea_control_result_name(result: u32) -> *const c_char {
         None => "unknown\0",
     };
     name.as_ptr().cast()
+}
+
+/// The name of fault bit `bit` (0–31) of telemetry's `faults` and `active_faults`
+/// (`"client_lost"` for bit 11, as `sea status` prints it), or null for a bit that names no
+/// fault. Static storage.
+#[unsafe(no_mangle)]
+pub extern "C" fn sea_fault_name(bit: u32) -> *const c_char {
+    static NAMES: OnceLock<Vec<(u32, CString)>> = OnceLock::new();
+    let names = NAMES.get_or_init(|| {
+        FaultFlags::NAMES
+            .iter()
+            .filter_map(|&(flag, name)| Some((flag, CString::new(name).ok()?)))
+            .collect()
+    });
+    let flag = 1u32.checked_shl(bit).unwrap_or(0);
+    names
+        .iter()
+        .find(|(f, _)| *f == flag && flag != 0)
+        .map_or(std::ptr::null(), |(_, name)| name.as_ptr())
 }

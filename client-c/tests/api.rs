@@ -78,6 +78,17 @@ fn status_and_result_names_are_stable_and_the_rust_client_s() {
 }
 
 #[test]
+fn fault_bits_have_the_cli_s_names() {
+    use sea_protocol::shm::telemetry::FaultFlags;
+    for (flag, name) in FaultFlags::NAMES {
+        assert_eq!(text(sea_fault_name(flag.trailing_zeros())), name);
+    }
+    assert_eq!(text(sea_fault_name(11)), "client_lost");
+    assert!(sea_fault_name(31).is_null(), "bit 31 names no fault");
+    assert!(sea_fault_name(99).is_null(), "no bit 99");
+}
+
+#[test]
 fn null_pointers_and_bad_indices_are_refused_with_a_message() {
     // SAFETY: null handles and pointers are what is being tested.
     unsafe {

@@ -66,6 +66,7 @@ __all__ = [
     "FRAME_DTYPE",
     "MAX_ACTUATORS",
     "CONTRACT_VERSION",
+    "FAULT_NAMES",
     "SeaError",
     "InvalidArgument",
     "InvalidInstance",
@@ -92,6 +93,10 @@ ACTUATOR_DTYPE: np.dtype = _native.ACTUATOR_DTYPE
 MAX_ACTUATORS: int = _native.MAX_ACTUATORS
 #: The contract version the library speaks.
 CONTRACT_VERSION: int = _native.lib.sea_contract_version()
+
+#: Fault bits of telemetry's ``faults`` and ``active_faults`` fields, by value, with the
+#: names ``sea status`` prints ("client_lost").
+FAULT_NAMES: dict = _native.fault_names()
 
 #: Actuator states in telemetry's ``state`` field.
 STATE_NAMES = {0: "off", 1: "bringing_up", 2: "ready", 3: "enabled", 4: "fault"}
@@ -184,6 +189,16 @@ class Telemetry:
         """Actuator ``actuator``'s state: off, bringing_up, ready, enabled or fault."""
         states = self._field("actuators")["state"]
         return STATE_NAMES.get(int(states[actuator]), "unknown")
+
+    def faults(self, actuator: int) -> list[str]:
+        """The names of actuator ``actuator``'s latched faults (``sea clear`` clears them)."""
+        bits = int(self._field("actuators")["faults"][actuator])
+        return [name for bit, name in FAULT_NAMES.items() if bits & bit]
+
+    def active_faults(self, actuator: int) -> list[str]:
+        """The names of the faults whose cause persists (a clear waits for them)."""
+        bits = int(self._field("actuators")["active_faults"][actuator])
+        return [name for bit, name in FAULT_NAMES.items() if bits & bit]
 
     def copy(self) -> "Telemetry":
         """A frame of its own, valid for as long as it is kept."""

@@ -70,6 +70,7 @@ PROTOTYPES: dict[str, tuple[object, list[object]]] = {
     "sea_last_refusal": (ctypes.c_bool, [ctypes.POINTER(SeaRefusal)]),
     "sea_status_name": (ctypes.c_char_p, [_u32]),
     "sea_control_result_name": (ctypes.c_char_p, [_u32]),
+    "sea_fault_name": (ctypes.c_char_p, [_u32]),
     "sea_telemetry_layout": (ctypes.c_char_p, []),
     "sea_connect": (_status, [ctypes.c_char_p, _u64, ctypes.POINTER(_client)]),
     "sea_client_free": (None, [_client]),
@@ -127,6 +128,16 @@ def status_names() -> dict[int, str]:
             return names
         names[code] = name
         code += 1
+
+
+def fault_names() -> dict[int, str]:
+    """Every fault bit (the value, ``1 << i``) with its name ("client_lost")."""
+    names = {}
+    for bit in range(32):
+        name = lib.sea_fault_name(bit)
+        if name is not None:
+            names[1 << bit] = name.decode()
+    return names
 
 
 def _record(fields: list, itemsize: int) -> np.dtype:

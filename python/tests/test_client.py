@@ -368,3 +368,47 @@ def test_gains_are_set_or_refused_naming_the_gain(sim):
         assert "AboveMax(Kp)" in e.value.message
         with pytest.raises(sea_client.Refused, match="NotOwner"):
             c.set_gains("hydro", kp=1.0)
+
+
+def test_a_killed_client_s_actuator_goes_safe(sim):
+    import signal
+    import subprocess
+    import sys
+
+    holder = subprocess.Popen(
+        [sys.executable, "-c", """
+import sea_client
+with sea_client.Client("sim", timeout=5.0) as c:
+    c.claim("em")
+    c.enable("em")
+    while True:
+        c.wait_cycle(0.1)
+        c.telemetry()
+        c.set_force("em", 5.0)
+        c.publish()
+"""],
+        env=sim.env,
+    )
+    try:
+        with sim.connect() as watcher:
+            held = wait_for(
+                watcher,
+                lambda t: t.state(EM) == "enabled" and t.actuators["desired_force"][EM] == 5.0,
+                "em held at 5 N by the other process",
+            )
+            owner = int(held.actuators["owner_client_id"][EM])
+            assert owner >> 32 == holder.pid
+            holder.send_signal(signal.SIGKILL)  # no release, no disable
+            holder.wait()
+            t = wait_for(
+                watcher,
+                lambda t: t.actuators["owner_client_id"][EM] == 0 and t.state(EM) != "enabled",
+                "em safe after its owner died",
+            )
+            assert t.actuators["desired_force"][EM] == 0.0
+            assert "client_lost" in t.faults(EM), t.faults(EM)
+            assert sea_client.FAULT_NAMES[1 << 11] == "client_lost"
+    finally:
+        if holder.poll() is None:
+            holder.kill()
+            holder.wait()
