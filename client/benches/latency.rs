@@ -11,7 +11,8 @@
 //! - **Rust and Python side by side** (issue 16): the Python example
 //!   `python/examples/impedance_loop.py` (a 1 kHz impedance loop on the `sea_client`
 //!   package) and its twin here on the Rust client run against the same daemon, one after
-//!   the other: loop rate, wake-up jitter, telemetry receive latency and missed frames;
+//!   the other: loop rate, wake-up jitter, telemetry receive latency and missed frames
+//!   (Python twice: telemetry copied, its default, and read in place with `view=True`);
 //!   then the setpoint → applied measurement above from Python. Printed with the
 //!   Python/Rust ratio of each number. The Python package comes from `python/dev-env` (or
 //!   `SEA_BENCH_PYTHON`) and loads the libseaclient of this build's profile
@@ -280,7 +281,13 @@ fn main() {
     println!("  setpoints replaced by a newer one before a cycle took them: {superseded}");
 
     // Rust and Python side by side: the same loop, the same daemon, one after the other.
-    let rust_loop = impedance_loop(&mut client, mask, LOOP_SECONDS);
+    let rust_loop = match impedance_loop(&mut client, mask, LOOP_SECONDS) {
+        Ok(l) => l,
+        Err(why) => {
+            println!("Rust impedance loop not measured: {why}");
+            return;
+        }
+    };
     drop(client);
     println!();
     let python = match python() {
@@ -315,81 +322,108 @@ fn main() {
         serde_json::from_slice(&out.stdout).map_err(|e| format!("its output: {e}"))
     };
     let seconds = LOOP_SECONDS.as_secs_f64().to_string();
-    let (py_loop, py_latency) = match (
+    let (py_loop, py_view, py_latency) = match (
         run(&["--seconds", &seconds]),
+        run(&["--seconds", &seconds, "--view"]),
         run(&["--latency", &cycles.to_string()]),
     ) {
-        (Ok(l), Ok(s)) => (l, s),
-        (Err(e), _) | (_, Err(e)) => {
+        (Ok(l), Ok(v), Ok(s)) => (l, v, s),
+        (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => {
             println!("Python side not measured: {e}");
             return;
         }
     };
-    let q = |v: &serde_json::Value, key: &str, p: &str| v[key][p].as_f64().unwrap_or(f64::NAN);
     println!(
-        "Rust and Python clients, the same 1 kHz impedance loop ({seconds} s each) and setpoint probe, library {}",
+        "Rust and Python clients, the same 1 kHz impedance loop ({seconds} s each; Python with \
+         telemetry copied (the default) and read in place (view=True)) and setpoint probe, \
+         library {}",
         python.1.display()
     );
+    // A number of the Python example's summary: `key`, or `key`'s quantile `p`.
+    let get = |v: &serde_json::Value, key: &str, p: Option<&str>| {
+        let field = &v[key];
+        p.map_or(field, |p| &field[p]).as_f64().unwrap_or(f64::NAN)
+    };
     println!(
-        "{:<44} {:>10} {:>10} {:>8}",
-        "", "Rust", "Python", "Py/Rust"
+        "{:<44} {:>10} {:>10} {:>8} {:>10} {:>8}",
+        "", "Rust", "Py copy", "/Rust", "Py view", "/Rust"
     );
-    let f = |v: &serde_json::Value, key: &str| v[key].as_f64().unwrap_or(f64::NAN);
-    let rows = [
-        ("loop rate, Hz", rust_loop.rate_hz, f(&py_loop, "rate_hz")),
+    let loop_rows = [
+        ("loop rate, Hz", rust_loop.rate_hz, "rate_hz", None),
         (
             "wake-up interval p50, µs",
             rust_loop.interval.0,
-            q(&py_loop, "interval_us", "p50"),
+            "interval_us",
+            Some("p50"),
         ),
         (
             "wake-up interval p99, µs",
             rust_loop.interval.1,
-            q(&py_loop, "interval_us", "p99"),
+            "interval_us",
+            Some("p99"),
         ),
         (
             "wake-up interval std (jitter), µs",
             rust_loop.interval_std_us,
-            f(&py_loop, "interval_std_us"),
+            "interval_std_us",
+            None,
         ),
         (
             "telemetry publish → receive p50, µs",
             rust_loop.receive.0,
-            q(&py_loop, "receive_us", "p50"),
+            "receive_us",
+            Some("p50"),
         ),
         (
             "telemetry publish → receive p99, µs",
             rust_loop.receive.1,
-            q(&py_loop, "receive_us", "p99"),
+            "receive_us",
+            Some("p99"),
         ),
         (
             "frames never seen (of the loop's)",
             rust_loop.missed as f64,
-            f(&py_loop, "missed_frames"),
+            "missed_frames",
+            None,
         ),
+    ];
+    for (name, rust, key, p) in loop_rows {
+        let (copy, view) = (get(&py_loop, key, p), get(&py_view, key, p));
+        println!(
+            "{name:<44} {rust:>10.1} {copy:>10.1} {:>8.2} {view:>10.1} {:>8.2}",
+            copy / rust,
+            view / rust
+        );
+    }
+    let setpoint_rows = [
         (
             "setpoint publish → applied p50, µs",
             rust_applied.0,
-            q(&py_latency, "to_applied_us", "p50"),
+            "to_applied_us",
+            "p50",
         ),
         (
             "setpoint publish → applied p99, µs",
             rust_applied.1,
-            q(&py_latency, "to_applied_us", "p99"),
+            "to_applied_us",
+            "p99",
         ),
         (
             "setpoint publish → seen applied p50, µs",
             rust_seen.0,
-            q(&py_latency, "to_seen_us", "p50"),
+            "to_seen_us",
+            "p50",
         ),
         (
             "setpoint publish → seen applied p99, µs",
             rust_seen.1,
-            q(&py_latency, "to_seen_us", "p99"),
+            "to_seen_us",
+            "p99",
         ),
     ];
-    for (name, rust, py) in rows {
-        println!("{name:<44} {rust:>10.1} {py:>10.1} {:>8.2}", py / rust);
+    for (name, rust, key, p) in setpoint_rows {
+        let copy = get(&py_latency, key, Some(p));
+        println!("{name:<44} {rust:>10.1} {copy:>10.1} {:>8.2}", copy / rust);
     }
 }
 
@@ -409,17 +443,27 @@ struct LoopStats {
 
 /// The Rust twin of python/examples/impedance_loop.py: every cycle, wait, take the frame,
 /// command a spring (2000 N/m, 20 N·s/m) towards a 10 mm, 1 Hz sinusoid.
-fn impedance_loop(client: &mut Client, mask: ActuatorMask, length: Duration) -> LoopStats {
-    client.claim(mask).expect("claim");
-    client.enable(mask).expect("enable");
+fn impedance_loop(
+    client: &mut Client,
+    mask: ActuatorMask,
+    length: Duration,
+) -> Result<LoopStats, String> {
+    client.claim(mask).map_err(|e| format!("claim: {e}"))?;
+    // A fault latched during the probe before (a late cycle on a loaded machine) is cleared
+    // first; one whose cause persists is reported, not hidden.
+    let _ = client.clear_faults(mask);
+    client.enable(mask).map_err(|e| format!("enable: {e}"))?;
     let (mut intervals, mut receive) = (Vec::new(), Vec::new());
     let (mut last_wake, mut last_seq, mut missed, mut cycles) = (None, None, 0u64, 0u64);
     let start = Instant::now();
     while start.elapsed() < length {
-        if !client.wait_cycle(Duration::from_millis(100)).expect("wait") {
+        if !client
+            .wait_cycle(Duration::from_millis(100))
+            .map_err(|e| format!("wait: {e}"))?
+        {
             continue;
         }
-        let Some(t) = client.telemetry().expect("telemetry") else {
+        let Some(t) = client.telemetry().map_err(|e| format!("telemetry: {e}"))? else {
             continue;
         };
         let woke = monotonic_ns();
@@ -443,7 +487,7 @@ fn impedance_loop(client: &mut Client, mask: ActuatorMask, length: Duration) -> 
                     ActuatorSetpoint::impedance(0.0, 2000.0, 20.0, target, 0.0),
                 );
             })
-            .expect("publish");
+            .map_err(|e| format!("publish: {e}"))?;
         cycles += 1;
     }
     let rate_hz = cycles as f64 / start.elapsed().as_secs_f64();
@@ -455,13 +499,13 @@ fn impedance_loop(client: &mut Client, mask: ActuatorMask, length: Duration) -> 
     println!("Rust impedance loop ({:.0} s):", length.as_secs_f64());
     let interval = report("  wake-up interval", &mut intervals, 1e-3, "µs");
     let receive = report("  telemetry publish → receive", &mut receive, 1e-3, "µs");
-    LoopStats {
+    Ok(LoopStats {
         rate_hz,
         interval,
         interval_std_us: var.sqrt() * 1e-3,
         receive,
         missed,
-    }
+    })
 }
 
 fn repo() -> PathBuf {

@@ -37,8 +37,8 @@ def quantiles(values, scale=1.0):
     return {"n": len(v), "p50": pick(0.5), "p90": pick(0.9), "p99": pick(0.99), "max": pick(1.0)}
 
 
-def impedance_loop(sea, actuator, seconds, stiffness, damping, amplitude, frequency):
-    """Runs the loop; returns its statistics."""
+def impedance_loop(sea, actuator, seconds, stiffness, damping, amplitude, frequency, view):
+    """Runs the loop (reading telemetry in place when ``view``); returns its statistics."""
     intervals, receive = [], []
     missed = 0
     last_wake = None
@@ -51,7 +51,7 @@ def impedance_loop(sea, actuator, seconds, stiffness, damping, amplitude, freque
             break
         if not sea.wait_cycle(0.1):
             continue
-        t = sea.telemetry()
+        t = sea.telemetry(view=view)
         if t is None:
             continue
         woke = time.monotonic_ns()
@@ -128,6 +128,8 @@ def main():
     parser.add_argument("--frequency", type=float, default=1.0, help="target swing, Hz")
     parser.add_argument("--latency", type=int, default=0, metavar="N",
                         help="measure setpoint → applied over N setpoints instead")
+    parser.add_argument("--view", action="store_true",
+                        help="read telemetry in place (no copy; valid until the next read)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     args = parser.parse_args()
     with sea_client.Client(args.instance, timeout=5.0) as sea:
@@ -139,7 +141,8 @@ def main():
                 summary = latency(sea, actuator, args.latency)
             else:
                 summary = impedance_loop(sea, actuator, args.seconds, args.stiffness,
-                                         args.damping, args.amplitude, args.frequency)
+                                         args.damping, args.amplitude, args.frequency,
+                                         args.view)
         finally:
             sea.set_off(actuator)
             sea.publish()
