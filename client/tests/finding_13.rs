@@ -120,6 +120,10 @@ fn finding_13_a_full_ipc_filesystem_is_an_error_not_a_signal() {
         nix_is_root(),
         "this test mounts a tmpfs in a private mount namespace: run it as root (CI does)"
     );
+    // The child mounts its tmpfs over a fresh temp directory of its own (TMPDIR), not over
+    // the system's: a checkout under /tmp would vanish under it (examples/, the binaries).
+    let tmp = std::env::temp_dir().join(format!("sea-f13-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).expect("create the child's temp directory");
     let out = Command::new("unshare")
         .args(["--mount", "--propagation", "private"])
         .arg(std::env::current_exe().expect("this test binary"))
@@ -131,12 +135,14 @@ fn finding_13_a_full_ipc_filesystem_is_an_error_not_a_signal() {
             "--test-threads=1",
         ])
         .env(CHILD_ENV, "1")
+        .env("TMPDIR", &tmp)
         // Not under SEA_TEST_WRAPPER: valgrind writes its own files to the temp directory,
         // which the child fills (the other test runs every sea under it).
         .env_remove("SEA_TEST_WRAPPER")
         .stdin(Stdio::null())
         .output()
         .expect("run unshare (util-linux)");
+    let _ = std::fs::remove_dir(&tmp);
     assert!(
         out.status.success(),
         "the child in its own mount namespace failed:\n{}",
@@ -201,8 +207,9 @@ fn zz_child_full_ipc_filesystem() {
         std::env::var_os(CHILD_ENV).is_some(),
         "run only by finding_13_a_full_ipc_filesystem_is_an_error_not_a_signal"
     );
-    // The test fixtures put the IPC root (and sead's log) under the temp directory: a small
-    // tmpfs there, seen by this process and its children only.
+    // The test fixtures put the IPC root (and sead's log) under the temp directory (the
+    // parent's fresh TMPDIR): a small tmpfs there, seen by this process and its children
+    // only.
     let tmp = std::env::temp_dir();
     let mount = Command::new("mount")
         .args(["-t", "tmpfs", "-o", "size=64m", "tmpfs"])
