@@ -86,6 +86,19 @@ fn compile(compiler: &str, source: &str, out: &str, extra: &[&str]) -> PathBuf {
     exe
 }
 
+/// The C driver, compiled once per test binary against the installed library.
+fn c_driver() -> &'static Path {
+    static DRIVER: OnceLock<PathBuf> = OnceLock::new();
+    DRIVER.get_or_init(|| {
+        compile(
+            "cc",
+            "client-c/examples/driver.c",
+            "driver-c",
+            &["-std=c11"],
+        )
+    })
+}
+
 /// The Python of python/dev-env's venv (the package installed from this checkout).
 fn python() -> &'static Path {
     static PYTHON: OnceLock<PathBuf> = OnceLock::new();
@@ -127,12 +140,7 @@ impl Driver {
                 Command::new(exe)
             }
             Language::C => {
-                let exe = compile(
-                    "cc",
-                    "client-c/examples/driver.c",
-                    "driver-c",
-                    &["-std=c11"],
-                );
+                let exe = c_driver();
                 // Under SEA_TEST_WRAPPER (tests/run: valgrind memcheck) when it is set: C
                 // calling the library's unsafe entry points is what memcheck should see.
                 let wrapper = std::env::var("SEA_TEST_WRAPPER").unwrap_or_default();
