@@ -205,8 +205,9 @@ typedef struct SeaLoopTiming {
   uint64_t overruns;
   // [`DegradedFlags`] bits.
   uint32_t degraded;
-  // Zero.
-  uint32_t reserved;
+  // Events of the RT thread (faults, state changes, overruns, refused setpoints) that
+  // its full event ring could not keep, since start (saturating): the log misses them.
+  uint32_t events_lost;
 } SeaLoopTiming;
 
 // One actuator's telemetry (160 bytes).

@@ -72,7 +72,7 @@ pub fn frame_fields() -> [Field; 5] {
 /// `LoopTiming`'s fields.
 pub fn timing_fields() -> [Field; 10] {
     fields!(LoopTiming: cycle, period_ns, last_period_ns, wake_latency_ns, wake_latency_max_ns,
-        compute_ns, compute_max_ns, overruns, degraded, reserved)
+        compute_ns, compute_max_ns, overruns, degraded, events_lost)
 }
 
 /// `ActuatorTelemetry`'s fields.

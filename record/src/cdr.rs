@@ -33,6 +33,8 @@ uint64 compute_ns
 uint64 compute_max_ns
 uint64 overruns
 uint32 degraded
+# RT events the daemon's full event ring could not keep (the /sea/log channel misses them).
+uint32 events_lost
 ================================================================================
 MSG: sea_msgs/ActuatorTelemetry
 float64 measured_force
@@ -70,17 +72,19 @@ const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 /// Bytes of one encoded actuator record without trailing padding.
 const ACTUATOR_LEN: usize = 17 * 8 + 3 * 4 + 2 + 2 + 5;
 /// Bytes from the start of the message (encapsulation header included) to the first actuator
-/// record, which is 8-aligned in the payload.
-const HEAD_LEN: usize = 4 + 4 + 4 + 3 * 8 + 8 * 8 + 4 + 4;
+/// record, which is 8-aligned in the payload: the header, version, count, three u64, the
+/// eight u64 of the timing, its two u32, the array's length and 4 bytes of padding.
+const HEAD_LEN: usize = 4 + 4 + 4 + 3 * 8 + 8 * 8 + 4 + 4 + 4 + 4;
 
-/// The longest encoded message (64 actuators), header included: 10 345 bytes.
+/// The longest encoded message (64 actuators), header included: 10 353 bytes.
 pub const MAX_MESSAGE_LEN: usize =
     HEAD_LEN + (MAX_ACTUATORS - 1) * ACTUATOR_LEN.next_multiple_of(8) + ACTUATOR_LEN;
 
 /// The encoded length, header included, of a frame with `actuators` actuators (at most 64).
 pub const fn message_len(actuators: usize) -> usize {
     if actuators == 0 {
-        HEAD_LEN
+        // No record, so no padding before one.
+        HEAD_LEN - 4
     } else {
         HEAD_LEN + (actuators - 1) * ACTUATOR_LEN.next_multiple_of(8) + ACTUATOR_LEN
     }
@@ -145,6 +149,7 @@ pub fn encode_telemetry(frame: &TelemetryFrame, buf: &mut Vec<u8>) {
         w.u64(v);
     }
     w.u32(t.degraded);
+    w.u32(t.events_lost);
     let active = frame.active();
     // At most 64 entries, so the length fits.
     w.u32(active.len() as u32);
@@ -285,7 +290,7 @@ pub fn decode_telemetry(bytes: &[u8], frame: &mut TelemetryFrame) -> Result<(), 
         compute_max_ns: r.u64()?,
         overruns: r.u64()?,
         degraded: r.u32()?,
-        reserved: 0,
+        events_lost: r.u32()?,
     };
     let len = r.u32()?;
     if len as usize > MAX_ACTUATORS {
@@ -344,6 +349,7 @@ mod tests {
         f.daemon_epoch = 7;
         f.timing.cycle = f.sequence;
         f.timing.degraded = 3;
+        f.timing.events_lost = 7;
         for (i, a) in f.actuators.iter_mut().take(count as usize).enumerate() {
             a.measured_force = i as f64 + 0.5;
             a.faults = 1 << (i % 12);
@@ -374,7 +380,7 @@ mod tests {
             assert_eq!(back, f, "{count} actuators");
         }
         assert_eq!(
-            MAX_MESSAGE_LEN, 10345,
+            MAX_MESSAGE_LEN, 10353,
             "the length stated in the doc comment"
         );
         // The buffer never grew past its preallocation.
@@ -389,12 +395,15 @@ mod tests {
         // Header, then version at payload offset 0 and the sequence (u64) at offset 8.
         assert_eq!(&buf[..4], &[0, 1, 0, 0]);
         assert_eq!(&buf[4 + 8..4 + 16], &f.sequence.to_le_bytes());
-        // degraded (u32) at 96, array length at 100, first record at 104 (8-aligned).
+        // degraded (u32) at 96, events_lost at 100, array length at 104, 4 bytes of padding,
+        // first record at 112 (8-aligned).
         assert_eq!(&buf[4 + 96..4 + 100], &3u32.to_le_bytes());
-        assert_eq!(&buf[4 + 100..4 + 104], &2u32.to_le_bytes());
-        assert_eq!(&buf[4 + 104..4 + 112], &0.5f64.to_le_bytes());
+        assert_eq!(&buf[4 + 100..4 + 104], &7u32.to_le_bytes());
+        assert_eq!(&buf[4 + 104..4 + 108], &2u32.to_le_bytes());
+        assert_eq!(&buf[4 + 108..4 + 112], &[0; 4]);
+        assert_eq!(&buf[4 + 112..4 + 120], &0.5f64.to_le_bytes());
         // The second record starts 160 bytes later (157 bytes, padded to 8).
-        assert_eq!(&buf[4 + 264..4 + 272], &1.5f64.to_le_bytes());
+        assert_eq!(&buf[4 + 272..4 + 280], &1.5f64.to_le_bytes());
         // Its trailing u8s: state, drive_state, mode, bring_up_phase, bus_health, with no
         // trailing padding.
         assert_eq!(&buf[buf.len() - 5..], &[3, 5, 1, 4, 2]);
@@ -425,7 +434,7 @@ mod tests {
             Err(DecodeError::NotCdrLittleEndian)
         );
         let mut many = buf;
-        many[4 + 100..4 + 104].copy_from_slice(&65u32.to_le_bytes());
+        many[4 + 104..4 + 108].copy_from_slice(&65u32.to_le_bytes());
         assert_eq!(
             decode_telemetry(&many, &mut back),
             Err(DecodeError::TooManyActuators { len: 65 })

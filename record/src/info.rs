@@ -70,7 +70,7 @@ fn name_json(out: &mut String, name: &FixedName) {
 }
 
 /// `text` as a JSON string literal into `out`.
-fn string_json(out: &mut String, text: &str) {
+pub(crate) fn string_json(out: &mut String, text: &str) {
     out.push('"');
     for c in text.chars() {
         match c {

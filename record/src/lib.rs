@@ -8,7 +8,8 @@
 //!
 //! Channels (see README.md): `/sea/telemetry`, ros2msg `sea_msgs/msg/Telemetry` in CDR, one
 //! message per cycle with the configured actuators only ([`cdr`]); `/sea/info`, JSON with a
-//! JSON Schema, the static description at the start of every file and on change ([`info`]).
+//! JSON Schema, the static description at the start of every file and on change ([`info`]);
+//! `/sea/log`, `foxglove.Log` in JSON, the daemon's log lines ([`log`]).
 //! zstd chunks, finished at least every [`RecorderConfig::flush_interval_ns`] or
 //! [`RecorderConfig::flush_frames`] so a crash loses at most one chunk; rotation into
 //! numbered files by size or time ([`Rotation`]).
@@ -24,14 +25,16 @@
 
 pub mod cdr;
 pub mod info;
+pub mod log;
 mod read;
 mod spool;
 mod thread;
 mod writer;
 
+pub use log::{LOG_TOPIC, LogLevel, LogRecord};
 pub use read::{ReadError, ReadSummary, Recorded, read_back, read_file};
 pub use spool::FileLeft;
-pub use thread::RecorderThread;
+pub use thread::{LogSender, RecorderThread};
 pub use writer::{
     INFO_TOPIC, RecordError, Recorder, RecorderConfig, RecordingSummary, Rotation, TELEMETRY_TOPIC,
     numbered_path,

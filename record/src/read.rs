@@ -1,5 +1,6 @@
 //! Reading a recording back: every message of [`TELEMETRY_TOPIC`] decoded into a
-//! [`TelemetryFrame`], every [`INFO_TOPIC`] message as its JSON text, in file order. A file cut
+//! [`TelemetryFrame`], every [`INFO_TOPIC`] and [`LOG_TOPIC`] message as its JSON text, in
+//! file order. A file cut
 //! short (the recorder was killed) reads up to its last complete chunk; the damage is
 //! reported in [`ReadSummary::tail_error`], not as an error.
 
@@ -8,6 +9,7 @@ use std::path::Path;
 use sea_protocol::shm::telemetry::TelemetryFrame;
 
 use crate::cdr::{DecodeError, TELEMETRY_SCHEMA, TELEMETRY_SCHEMA_NAME, decode_telemetry};
+use crate::log::LOG_TOPIC;
 use crate::writer::{INFO_TOPIC, TELEMETRY_TOPIC};
 
 /// One recorded message.
@@ -27,6 +29,13 @@ pub enum Recorded<'a> {
         /// The JSON text.
         json: &'a str,
     },
+    /// A log line (`foxglove.Log`).
+    Log {
+        /// The MCAP log time, ns.
+        log_time: u64,
+        /// The JSON text.
+        json: &'a str,
+    },
 }
 
 /// What a read found.
@@ -36,6 +45,8 @@ pub struct ReadSummary {
     pub telemetry_messages: u64,
     /// Info messages read.
     pub info_messages: u64,
+    /// Log messages read.
+    pub log_messages: u64,
     /// Messages on other topics (skipped).
     pub other_messages: u64,
     /// Why reading stopped before a proper end of file (a truncated tail), if it did.
@@ -71,6 +82,11 @@ pub enum ReadError {
         /// Its MCAP sequence number.
         sequence: u32,
     },
+    /// A log message that is not UTF-8.
+    LogNotUtf8 {
+        /// Its MCAP sequence number.
+        sequence: u32,
+    },
 }
 
 impl core::fmt::Display for ReadError {
@@ -93,6 +109,7 @@ impl core::fmt::Display for ReadError {
                 write!(f, "telemetry message {sequence} does not decode: {error}")
             }
             Self::InfoNotUtf8 { sequence } => write!(f, "info message {sequence} is not UTF-8"),
+            Self::LogNotUtf8 { sequence } => write!(f, "log message {sequence} is not UTF-8"),
         }
     }
 }
@@ -151,6 +168,17 @@ pub fn read_back(bytes: &[u8], mut on: impl FnMut(Recorded<'_>)) -> Result<ReadS
                     })?;
                 summary.info_messages += 1;
                 on(Recorded::Info {
+                    log_time: message.log_time,
+                    json,
+                });
+            }
+            LOG_TOPIC => {
+                let json =
+                    core::str::from_utf8(&message.data).map_err(|_| ReadError::LogNotUtf8 {
+                        sequence: message.sequence,
+                    })?;
+                summary.log_messages += 1;
+                on(Recorded::Log {
                     log_time: message.log_time,
                     json,
                 });

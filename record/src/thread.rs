@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 use sea_protocol::shm::control::DaemonInfo;
 use sea_protocol::shm::telemetry::TelemetryFrame;
 
+use crate::log::LogRecord;
 use crate::writer::{RecordError, Recorder, RecordingSummary};
 
 /// How often the recorder thread looks for queued frames.
@@ -19,6 +20,25 @@ const POLL: Duration = Duration::from_millis(2);
 enum Job {
     Frame(Box<TelemetryFrame>),
     Info(Box<DaemonInfo>, u64),
+    Log(Box<LogRecord>),
+}
+
+/// Log lines beyond the frame buffers the queue holds (a log line never takes a frame's
+/// place, nor a frame a log line's).
+const LOG_QUEUE: usize = 256;
+
+/// Queues log lines for a [`RecorderThread`]'s `/sea/log` channel from any (non-RT) thread.
+#[derive(Clone)]
+pub struct LogSender {
+    jobs: SyncSender<Job>,
+}
+
+impl LogSender {
+    /// Queues `record`; false if the queue is full or the recorder has ended (the line is
+    /// then not recorded). Allocates: not for the RT thread.
+    pub fn send(&self, record: LogRecord) -> bool {
+        self.jobs.try_send(Job::Log(Box::new(record))).is_ok()
+    }
 }
 
 /// A [`Recorder`] running on a thread of its own. [`push`](Self::push) copies the frame into
@@ -56,7 +76,7 @@ impl RecorderThread {
         report: impl FnOnce(&RecordError) + Send + 'static,
     ) -> std::io::Result<Self> {
         let capacity = capacity.max(1);
-        let (jobs_tx, jobs_rx) = sync_channel::<Job>(capacity);
+        let (jobs_tx, jobs_rx) = sync_channel::<Job>(capacity + LOG_QUEUE);
         let (free_tx, free_rx) = sync_channel::<Box<TelemetryFrame>>(capacity);
         for _ in 0..capacity {
             // The channel holds `capacity`: this never fails.
@@ -113,6 +133,13 @@ impl RecorderThread {
             .is_some_and(|j| j.try_send(Job::Info(Box::new(*info), now_ns)).is_ok())
     }
 
+    /// A sender of log lines into this recording (see [`LogSender`]).
+    pub fn log_sender(&self) -> Option<LogSender> {
+        self.jobs
+            .as_ref()
+            .map(|jobs| LogSender { jobs: jobs.clone() })
+    }
+
     /// Frames dropped by [`push`](Self::push) so far for want of a free buffer.
     pub fn dropped(&self) -> u64 {
         self.dropped
@@ -162,6 +189,7 @@ fn run(
                 let _ = free.try_send(frame);
             }
             Ok(Job::Info(info, now_ns)) => recorder.set_info(&info, now_ns)?,
+            Ok(Job::Log(record)) => recorder.write_log(&record)?,
             Err(TryRecvError::Empty) => {
                 if let Some((t, at)) = last {
                     let now = t.saturating_add(at.elapsed().as_nanos() as u64);
@@ -183,7 +211,7 @@ fn drain(jobs: &Receiver<Job>, free: &SyncSender<Box<TelemetryFrame>>) {
             Ok(Job::Frame(frame)) => {
                 let _ = free.try_send(frame);
             }
-            Ok(Job::Info(..)) => {}
+            Ok(Job::Info(..) | Job::Log(..)) => {}
             Err(TryRecvError::Empty) => std::thread::sleep(POLL),
             Err(TryRecvError::Disconnected) => return,
         }

@@ -13,6 +13,7 @@ use sea_protocol::shm::telemetry::TelemetryFrame;
 
 use crate::cdr::{MAX_MESSAGE_LEN, TELEMETRY_SCHEMA, TELEMETRY_SCHEMA_NAME, encode_telemetry};
 use crate::info::{INFO_SCHEMA, INFO_SCHEMA_NAME, info_json};
+use crate::log::{LOG_SCHEMA, LOG_SCHEMA_NAME, LOG_TOPIC, LogRecord, log_json};
 use crate::spool::{FileLeft, Shared, Sink, Spool};
 
 /// The topic of the per-cycle channel.
@@ -164,6 +165,8 @@ pub struct RecordingSummary {
     /// Info messages written (one at the start of each file, plus one per change), counted
     /// as frames are.
     pub info_messages: u64,
+    /// Log messages written ([`LOG_TOPIC`]), counted as frames are.
+    pub log_messages: u64,
     /// Chunks finished.
     pub chunks: u64,
 }
@@ -179,13 +182,15 @@ struct OpenFile {
     shared: Arc<Shared>,
     telemetry_channel: u16,
     info_channel: u16,
+    log_channel: u16,
     /// Publish time of its first frame.
     first_frame_ns: Option<u64>,
 }
 
 /// Writes telemetry frames to MCAP: channel [`TELEMETRY_TOPIC`] (ros2msg
 /// `sea_msgs/msg/Telemetry`, CDR) one message per frame, and [`INFO_TOPIC`] (JSON) with the
-/// daemon's description at the start of every file and whenever it changes. Chunks are zstd
+/// daemon's description at the start of every file and whenever it changes, and
+/// [`LOG_TOPIC`] (`foxglove.Log`, JSON) with the daemon's log lines. Chunks are zstd
 /// compressed and finished per [`RecorderConfig::flush_interval_ns`] /
 /// [`RecorderConfig::flush_frames`]; each finished chunk is written to the OS at once in one
 /// write, followed by a DataEnd record and a footer without summary section, so the file is a
@@ -211,6 +216,7 @@ pub struct Recorder {
     buf: Vec<u8>,
     info: DaemonInfo,
     info_text: String,
+    log_text: String,
     summary: RecordingSummary,
     /// Whether a chunk holds messages not yet finished.
     chunk_open: bool,
@@ -218,6 +224,8 @@ pub struct Recorder {
     chunk_frames: u32,
     /// Info messages in the open chunk.
     chunk_infos: u64,
+    /// Log messages in the open chunk.
+    chunk_logs: u64,
     /// Publish time of the open chunk's first message.
     chunk_start_ns: u64,
 }
@@ -250,10 +258,12 @@ impl Recorder {
             buf: Vec::with_capacity(MAX_MESSAGE_LEN),
             info: *info,
             info_text: String::with_capacity(4096),
+            log_text: String::with_capacity(512),
             summary: RecordingSummary::default(),
             chunk_open: false,
             chunk_frames: 0,
             chunk_infos: 0,
+            chunk_logs: 0,
             chunk_start_ns: 0,
         };
         info_json(info, &mut r.info_text);
@@ -281,6 +291,7 @@ impl Recorder {
         self.chunk_open = false;
         self.chunk_frames = 0;
         self.chunk_infos = 0;
+        self.chunk_logs = 0;
         let Some(f) = self.file.take() else {
             return self.stopped();
         };
@@ -340,12 +351,19 @@ impl Recorder {
         let info_channel = writer
             .add_channel(info_schema, INFO_TOPIC, "json", &BTreeMap::new())
             .map_err(mcap)?;
+        let log_schema = writer
+            .add_schema(LOG_SCHEMA_NAME, "jsonschema", LOG_SCHEMA.as_bytes())
+            .map_err(mcap)?;
+        let log_channel = writer
+            .add_channel(log_schema, LOG_TOPIC, "json", &BTreeMap::new())
+            .map_err(mcap)?;
         self.file = Some(OpenFile {
             path: path.clone(),
             writer,
             shared,
             telemetry_channel,
             info_channel,
+            log_channel,
             first_frame_ns: None,
         });
         self.summary.files.push(path);
@@ -388,6 +406,34 @@ impl Recorder {
         self.info = *info;
         info_json(info, &mut self.info_text);
         self.write_info(now_ns)
+    }
+
+    /// Records one log line at its own time (`record.timestamp_ns`, CLOCK_MONOTONIC like the
+    /// frames'). It goes into the open chunk: a file rotates only at a frame.
+    pub fn write_log(&mut self, record: &LogRecord) -> Result<(), RecordError> {
+        log_json(record, &mut self.log_text);
+        let Some(f) = self.file.as_mut() else {
+            return Err(self.stopped());
+        };
+        let t = record.timestamp_ns;
+        let header = MessageHeader {
+            channel_id: f.log_channel,
+            sequence: (self.summary.log_messages + self.chunk_logs) as u32,
+            log_time: t,
+            publish_time: t,
+        };
+        let res = f
+            .writer
+            .write_to_known_channel(&header, self.log_text.as_bytes());
+        if let Err(e) = res {
+            return Err(self.fail(e));
+        }
+        self.chunk_logs += 1;
+        if !self.chunk_open {
+            self.chunk_open = true;
+            self.chunk_start_ns = t;
+        }
+        Ok(())
     }
 
     /// Records one frame (its configured actuators). May finish the open chunk, or the file
@@ -465,9 +511,11 @@ impl Recorder {
         }
         self.summary.frames += u64::from(self.chunk_frames);
         self.summary.info_messages += self.chunk_infos;
+        self.summary.log_messages += self.chunk_logs;
         self.chunk_open = false;
         self.chunk_frames = 0;
         self.chunk_infos = 0;
+        self.chunk_logs = 0;
         Ok(())
     }
 

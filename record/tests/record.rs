@@ -13,8 +13,8 @@ use common::{PERIOD_NS, T0_NS, fill, info};
 use sea_protocol::motion::Motion;
 use sea_protocol::shm::telemetry::TelemetryFrame;
 use sea_record::{
-    INFO_TOPIC, ReadError, ReadSummary, Recorded, Recorder, RecorderConfig, Rotation,
-    TELEMETRY_TOPIC, read_back, read_file,
+    INFO_TOPIC, LOG_TOPIC, LogLevel, LogRecord, ReadError, ReadSummary, Recorded, Recorder,
+    RecorderConfig, Rotation, TELEMETRY_TOPIC, read_back, read_file,
 };
 
 // The recorder can be moved to its own thread (the daemon's recorder thread).
@@ -59,6 +59,7 @@ fn check(bytes: &[u8], count: u32, first: u64) -> (ReadSummary, u64, Vec<String>
             next += 1;
         }
         Recorded::Info { json, .. } => infos.push(json.to_owned()),
+        Recorded::Log { .. } => {}
     })
     .unwrap();
     assert_eq!(summary.telemetry_messages, next - first);
@@ -475,4 +476,82 @@ fn a_recorder_thread_flushes_while_no_frame_comes() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     assert_eq!(t.finish().unwrap().frames, 10);
+}
+
+#[test]
+fn log_lines_are_recorded_as_foxglove_log_and_read_back_by_both_readers() {
+    let dir = test_dir("log");
+    let path = dir.join("log.mcap");
+    let count = 2;
+    let r = Recorder::create(RecorderConfig::new(&path), &info(count), T0_NS).unwrap();
+    let mut t = sea_record::RecorderThread::spawn(r, 2_048).unwrap();
+    let logs = t.log_sender().expect("a running recorder takes log lines");
+    // Log lines from another thread, as the daemon's log drain sends them, while frames come.
+    let writer = std::thread::spawn(move || {
+        (0..20u64)
+            .map(|i| {
+                let record = LogRecord {
+                    timestamp_ns: T0_NS + i * 50 * PERIOD_NS + 7,
+                    level: if i % 2 == 0 {
+                        LogLevel::Warning
+                    } else {
+                        LogLevel::Info
+                    },
+                    name: "sead".into(),
+                    message: format!("event {i}: \"quoted\" and \\ and \u{1}"),
+                    file: "daemon/src/log.rs".into(),
+                    line: 40 + i as u32,
+                    fields: vec![
+                        ("actuator".into(), format!("a{i}")),
+                        ("node".into(), i.to_string()),
+                    ],
+                };
+                assert!(logs.send(record.clone()), "log line {i} queued");
+                record
+            })
+            .collect::<Vec<_>>()
+    });
+    let mut f = TelemetryFrame::new(count);
+    for seq in 0..1_000 {
+        fill(&mut f, count, seq);
+        assert!(t.push(&f));
+    }
+    let sent = writer.join().unwrap();
+    let written = t.finish().unwrap();
+    assert_eq!((written.frames, written.log_messages), (1_000, 20));
+
+    // Ours: every line once, as sent.
+    let mut ours = Vec::new();
+    let summary = read_file(&path, |m| {
+        if let Recorded::Log { log_time, json } = m {
+            ours.push((log_time, json.to_owned()));
+        }
+    })
+    .unwrap();
+    assert_eq!(summary.log_messages, 20);
+    // The independent reader: the channel is foxglove.Log in JSON, each message complete.
+    let theirs = oracle::logs(&path);
+    assert_eq!(theirs.len(), 20, "{theirs:?}");
+    for ((record, (log_time, json)), python) in sent.iter().zip(&ours).zip(&theirs) {
+        assert_eq!(*log_time, record.timestamp_ns);
+        for text in [json.as_str(), python.as_str()] {
+            let v: serde_json::Value = serde_json::from_str(text).unwrap();
+            assert_eq!(v["message"], record.message.as_str(), "{text}");
+            assert_eq!(v["level"], record.level as u8, "{text}");
+            assert_eq!(v["line"], record.line, "{text}");
+            assert_eq!(v["name"], "sead");
+            assert_eq!(
+                v["timestamp"]["sec"].as_u64().unwrap() * 1_000_000_000
+                    + v["timestamp"]["nsec"].as_u64().unwrap(),
+                record.timestamp_ns
+            );
+            assert_eq!(v["fields"]["actuator"], record.fields[0].1.as_str());
+            // A number stays a number.
+            assert_eq!(
+                v["fields"]["node"],
+                record.fields[1].1.parse::<u64>().unwrap()
+            );
+        }
+    }
+    assert_eq!(LOG_TOPIC, "/sea/log");
 }

@@ -15,6 +15,9 @@ recording, which misses cycles), from N with `--first N`. With `--sequences` pri
 file's sequence numbers on one line: `sequences: 1 2 3 ...`. With `--units` prints, for each
 actuator of the file's last /sea/info message, its motion and the units of its telemetry:
 `units: 1 knee rotary effort=N·m displacement=rad velocity=rad/s stiffness=N·m/rad`.
+With `--log` checks every /sea/log message (schema `foxglove.Log`, JSON: `timestamp` {sec,
+nsec} equal to the MCAP log time, `level` 1..5, `message`, `name`, `file` strings, `line`
+integer, `fields` an object) and prints each as one JSON line: `log: {"level": ..., ...}`.
 
 Exit status 0 when every file passes; prints per file the count and the first and last
 frame's actuator 0.
@@ -25,6 +28,34 @@ import sys
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+
+
+def check_log(path: str) -> bool:
+    """Checks and prints the /sea/log messages of `path` (see the module docs)."""
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f, validate_crcs=True).iter_messages(
+                topics=["/sea/log"]):
+            where = f"{path}: log message {message.sequence}"
+            if schema is None or schema.name != "foxglove.Log" or schema.encoding != "jsonschema" \
+                    or channel.message_encoding != "json":
+                print(f"{where}: schema {schema and schema.name!r}, encoding "
+                      f"{channel.message_encoding!r}: foxglove.Log in json expected")
+                return False
+            log = json.loads(message.data)
+            ts = log.get("timestamp", {})
+            if ts.get("sec", -1) * 1_000_000_000 + ts.get("nsec", -1) != message.log_time \
+                    or not 0 <= ts.get("nsec", -1) < 1_000_000_000:
+                print(f"{where}: timestamp {ts} against log time {message.log_time}")
+                return False
+            kinds = {"level": int, "message": str, "name": str, "file": str, "line": int,
+                     "fields": dict}
+            wrong = [k for k, t in kinds.items() if not isinstance(log.get(k), t)]
+            if wrong or not 1 <= log["level"] <= 5:
+                print(f"{where}: fields {wrong} missing or of the wrong type, or level "
+                      f"{log.get('level')}: {log}")
+                return False
+            print("log: " + json.dumps({"log_time": message.log_time, **log}, sort_keys=True))
+    return True
 
 
 def check(path: str, allow_gaps: bool, first_expected, sequences: bool, units: bool) -> bool:
@@ -83,9 +114,11 @@ def main() -> int:
     p.add_argument("--first", type=int)
     p.add_argument("--sequences", action="store_true")
     p.add_argument("--units", action="store_true")
+    p.add_argument("--log", action="store_true")
     p.add_argument("files", nargs="+")
     a = p.parse_args()
-    ok = all([check(f, a.allow_gaps, a.first, a.sequences, a.units) for f in a.files])
+    ok = all([check(f, a.allow_gaps, a.first, a.sequences, a.units)
+              and (not a.log or check_log(f)) for f in a.files])
     return 0 if ok else 1
 
 

@@ -151,8 +151,9 @@ pub struct LoopTiming {
     pub overruns: u64,
     /// [`DegradedFlags`] bits.
     pub degraded: u32,
-    /// Zero.
-    pub reserved: u32,
+    /// Events of the RT thread (faults, state changes, overruns, refused setpoints) that
+    /// its full event ring could not keep, since start (saturating): the log misses them.
+    pub events_lost: u32,
 }
 
 /// One actuator's telemetry (160 bytes).
@@ -393,7 +394,7 @@ impl TelemetryFrame {
                 compute_max_ns: 0,
                 overruns: 0,
                 degraded: 0,
-                reserved: 0,
+                events_lost: 0,
             },
             actuators: [ActuatorTelemetry::EMPTY; MAX_ACTUATORS],
         }

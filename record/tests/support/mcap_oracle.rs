@@ -98,6 +98,18 @@ pub fn units(path: &Path) -> Vec<String> {
         .collect()
 }
 
+/// The `/sea/log` messages the Python reader found in `path`, each as the JSON object it
+/// printed (its fields and `log_time`), after checking them against `foxglove.Log` (the file
+/// checked as [`read`] does, with gaps allowed).
+pub fn logs(path: &Path) -> Vec<String> {
+    read_with(path, true, &["--log"])
+        .output
+        .lines()
+        .filter_map(|l| l.strip_prefix("log: "))
+        .map(str::to_string)
+        .collect()
+}
+
 fn read_with(path: &Path, allow_gaps: bool, extra: &[&str]) -> PythonRead {
     let script = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
