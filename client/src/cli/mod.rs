@@ -15,6 +15,7 @@ pub mod clear;
 pub mod common;
 pub mod design;
 pub mod disable;
+pub mod doctor;
 pub mod enable;
 pub mod record;
 pub mod set;
@@ -87,6 +88,9 @@ pub enum Command {
     /// Measure an actuator's closed-loop force response through the daemon (stepped sines
     /// or a chirp): CSV and a Bode plot with the model's prediction overlaid.
     Sweep(sweep::Args),
+    /// Check whether this host can run the robot file's hard-real-time loop: PREEMPT_RT,
+    /// the RT CPU, RT limits, CPU governor, CAN interfaces, the IPC root; what to do for each.
+    Doctor(doctor::Args),
 }
 
 impl Command {
@@ -102,7 +106,7 @@ impl Command {
             Self::Step(a) => Some(&mut a.instance),
             Self::Record(a) => Some(&mut a.instance),
             Self::Sweep(a) => Some(&mut a.instance),
-            Self::Design(_) | Self::Sim(_) => None,
+            Self::Design(_) | Self::Sim(_) | Self::Doctor(_) => None,
         }
     }
 }
@@ -125,6 +129,7 @@ pub fn run(cli: &Cli) -> ExitCode {
         Command::Record(args) => record::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Doctor(args) => doctor::run(args),
     }
 }
 
