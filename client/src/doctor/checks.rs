@@ -99,19 +99,19 @@ pub fn rt_cpu(host: &Host, wants: &Wants) -> Finding {
         "add `isolcpus={cpu} nohz_full={cpu} rcu_nocbs={cpu}` to the kernel command line (Debian: GRUB_CMDLINE_LINUX in /etc/default/grub, `update-grub`, reboot)"
     );
     let list = |abs: &str| host.read_trimmed(abs).and_then(|t| parse_cpu_list(&t));
-    if let Some(online) = list("/sys/devices/system/cpu/online") {
-        if !online.contains(&cpu) {
-            return Finding::new(
-                check,
-                subject,
-                Verdict::Fail,
-                format!(
-                    "rt.cpu = {cpu}, but this host's online CPUs are {}",
-                    cpus_text(&online)
-                ),
-                "set rt.cpu to one of them (an isolated one)",
-            );
-        }
+    if let Some(online) = list("/sys/devices/system/cpu/online")
+        && !online.contains(&cpu)
+    {
+        return Finding::new(
+            check,
+            subject,
+            Verdict::Fail,
+            format!(
+                "rt.cpu = {cpu}, but this host's online CPUs are {}",
+                cpus_text(&online)
+            ),
+            "set rt.cpu to one of them (an isolated one)",
+        );
     }
     let isolated = list("/sys/devices/system/cpu/isolated").unwrap_or_default();
     if !isolated.contains(&cpu) {
@@ -192,7 +192,7 @@ pub fn governor(host: &Host, wants: &Wants) -> Finding {
         .join(", ");
     if governors
         .iter()
-        .all(|(_, g)| g.as_deref().is_none_or(|g| g == "performance"))
+        .all(|(_, g)| g.as_deref() == Some("performance"))
     {
         return Finding::new(check, subject, Verdict::Ok, format!("governor {text}"), "");
     }
