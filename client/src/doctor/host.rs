@@ -248,6 +248,13 @@ pub struct Unit {
     settings: Vec<(String, String)>,
 }
 
+/// The template of an instance unit name (`sead@left.service` → `sead@.service`).
+fn template_of(name: &str) -> Option<String> {
+    let (prefix, rest) = name.split_once('@')?;
+    let (instance, suffix) = rest.rsplit_once('.')?;
+    (!instance.is_empty()).then(|| format!("{prefix}@.{suffix}"))
+}
+
 /// Where systemd looks for system units, most important first.
 pub const UNIT_DIRS: [&str; 3] = [
     "/etc/systemd/system",
@@ -256,20 +263,28 @@ pub const UNIT_DIRS: [&str; 3] = [
 ];
 
 impl Unit {
-    /// Unit `name` (e.g. `sead.service`) on `host`: the first of [`UNIT_DIRS`] that has it,
-    /// then every `*.conf` of `<dir>/<name>.d/` in those directories, by file name (one in
-    /// `/etc` hiding one of the same name below it). `None` when no directory has it.
+    /// Unit `name` (e.g. `sead.service`, or an instance `sead@left.service` of template
+    /// `sead@.service`) on `host`: the first of [`UNIT_DIRS`] that has it (else its
+    /// template), then every `*.conf` of `<dir>/<name>.d/` (and of the template's `.d/`) in
+    /// those directories, by file name (one in `/etc` hiding one of the same name below
+    /// it). `None` when no directory has it.
     pub fn load(host: &Host, name: &str) -> Option<Self> {
-        let main = UNIT_DIRS
-            .iter()
-            .map(|d| format!("{d}/{name}"))
-            .find(|p| host.path(p).is_file())?;
+        let template = template_of(name);
+        let names: Vec<&str> = std::iter::once(name).chain(template.as_deref()).collect();
+        let main = names.iter().find_map(|n| {
+            UNIT_DIRS
+                .iter()
+                .map(|d| format!("{d}/{n}"))
+                .find(|p| host.path(p).is_file())
+        })?;
         let mut dropins: Vec<(String, String)> = Vec::new();
-        for dir in UNIT_DIRS.iter().rev() {
-            let d = format!("{dir}/{name}.d");
-            for file in host.list(&d).into_iter().filter(|f| f.ends_with(".conf")) {
-                dropins.retain(|(f, _)| *f != file);
-                dropins.push((file.clone(), format!("{d}/{file}")));
+        for n in names.iter().rev() {
+            for dir in UNIT_DIRS.iter().rev() {
+                let d = format!("{dir}/{n}.d");
+                for file in host.list(&d).into_iter().filter(|f| f.ends_with(".conf")) {
+                    dropins.retain(|(f, _)| *f != file);
+                    dropins.push((file.clone(), format!("{d}/{file}")));
+                }
             }
         }
         dropins.sort();
@@ -387,6 +402,45 @@ mod tests {
             status_euid("Name:\tsea\nUid:\t1000\t998\t998\t998\n"),
             Some(998)
         );
+    }
+
+    #[test]
+    fn an_instance_unit_falls_back_to_its_template_and_its_drop_ins() {
+        assert_eq!(
+            template_of("sead@left.service").as_deref(),
+            Some("sead@.service")
+        );
+        assert_eq!(template_of("sead.service"), None);
+        assert_eq!(template_of("sead@.service"), None);
+        let root = std::env::temp_dir().join(format!("sea-doctor-unit-{}", std::process::id()));
+        let host = Host::new(&root);
+        let write = |abs: &str, text: &str| {
+            let p = host.path(abs);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(p, text).unwrap();
+        };
+        write(
+            "/usr/lib/systemd/system/sead@.service",
+            "[Service]\nLimitRTPRIO=95\nUser=sead\n",
+        );
+        write(
+            "/etc/systemd/system/sead@left.service.d/rt.conf",
+            "[Service]\nLimitRTPRIO=60\n",
+        );
+        write(
+            "/etc/systemd/system/sead@.service.d/a.conf",
+            "[Service]\nUser=robot\n",
+        );
+        let left = Unit::load(&host, "sead@left.service").unwrap();
+        assert_eq!(
+            (left.get("LimitRTPRIO"), left.get("User")),
+            (Some("60"), Some("robot"))
+        );
+        assert_eq!(left.files.len(), 3, "{:?}", left.files);
+        let right = Unit::load(&host, "sead@right.service").unwrap();
+        assert_eq!(right.get("LimitRTPRIO"), Some("95"));
+        assert!(Unit::load(&host, "sead.service").is_none());
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]
