@@ -812,6 +812,27 @@ fn a_bad_robot_file_exits_2_with_the_config_error() {
         "{err}"
     );
     assert!(out.stdout.is_empty(), "{}", text(&out));
+    // With --json the error is also the one JSON object on stdout.
+    let out = sea_doctor(&t, &p, &["--json"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let doc: Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(
+        (
+            doc["error"]["kind"].as_str(),
+            doc["error"]["exit_code"].as_u64()
+        ),
+        (Some("invalid_config"), Some(2))
+    );
+    assert!(
+        doc["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("rate_hz"),
+        "{doc}"
+    );
+    // Bad arguments are clap's usage error, 2 as well.
+    let out = sea_doctor(&t, &p, &["--no-such-option"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     let _ = fs::remove_file(p);
 }
 

@@ -100,6 +100,14 @@ pub fn run(args: &Args) -> ExitCode {
         Ok(c) => c,
         Err(e) => {
             eprintln!("sea doctor: the robot file does not validate:\n{e}");
+            if args.json {
+                let error = json!({ "error": {
+                    "kind": "invalid_config",
+                    "message": e.to_string(),
+                    "exit_code": EXIT_USAGE,
+                }});
+                let _ = print_json(&error);
+            }
             return ExitCode::from(EXIT_USAGE);
         }
     };

@@ -1,6 +1,6 @@
 //! What `ip -details -json link show dev IF` (iproute2) says about a CAN interface: its kind
 //! (a real controller `can`, or virtual `vcan`/`vxcan`), controller state, bit rates,
-//! restart-ms, control modes and transmit queue length.
+//! restart-ms and control modes.
 //!
 //! The bit timing and restart-ms of a CAN controller are only in rtnetlink
 //! (`IFLA_CAN_BITTIMING`, `IFLA_CAN_DATA_BITTIMING`, `IFLA_CAN_RESTART_MS`), not in sysfs;
@@ -8,7 +8,7 @@
 //! The keys are those iproute2's `ip/iplink_can.c` prints: `linkinfo.info_kind`,
 //! `linkinfo.info_data.{state, restart_ms, ctrlmode, bittiming.bitrate,
 //! data_bittiming.bitrate}`, and for a controller with fixed bit rates
-//! `info_data.{bittiming_bitrate, data_bittiming_bitrate}`; `txqlen` at the top.
+//! `info_data.{bittiming_bitrate, data_bittiming_bitrate}`.
 
 use serde_json::Value;
 
@@ -28,8 +28,6 @@ pub struct LinkDetails {
     pub restart_ms: Option<u32>,
     /// The control modes switched on (`FD`, `LISTEN-ONLY`, …).
     pub ctrlmode: Vec<String>,
-    /// The transmit queue length.
-    pub txqlen: Option<u32>,
 }
 
 impl LinkDetails {
@@ -84,7 +82,6 @@ pub fn parse(json: &str, ifname: &str) -> Result<LinkDetails, String> {
         data_bitrate: rate("data_bittiming", "data_bittiming_bitrate"),
         restart_ms: number(field("restart_ms")),
         ctrlmode,
-        txqlen: number(entry.get("txqlen")),
     })
 }
 
@@ -179,7 +176,7 @@ mod tests {
             (d.bitrate, d.data_bitrate),
             (Some(1_000_000), Some(8_000_000))
         );
-        assert_eq!((d.restart_ms, d.txqlen), (Some(0), Some(10)));
+        assert_eq!(d.restart_ms, Some(0));
         assert!(d.fd() && !d.is_virtual());
     }
 
