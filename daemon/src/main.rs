@@ -19,8 +19,12 @@
 //! telemetry and status; `--require-rt` makes that fatal (exit 1). `--lockstep` overrides
 //! the file's pacing. Clients connect through the iceoryx2 services under `sea/<instance>/`
 //! (`SEA_IPC_ROOT`, `SEA_IPC_PREFIX`: see `sead::ipc`). On SIGTERM/SIGINT the RT thread runs the shutdown sequence (zero force,
-//! disable, NMT stop) and the process exits 0. A status line goes to stderr every second
-//! from the main thread (never from the RT thread).
+//! disable, NMT stop) and the process exits 0. Once the robot file is valid, every line is
+//! a `tracing` event ([`sead::log`]): to the journal under systemd, else to stderr, where a
+//! status line comes every second from the main thread (under systemd it is the unit's
+//! STATUS=); the RT thread's events (faults, state changes, overruns, refused setpoints)
+//! come through its event ring and the `sead-log` thread. Usage and robot-file errors go to
+//! stderr as plain text before that.
 
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -119,28 +123,38 @@ fn main() -> ExitCode {
         let _ = std::io::Write::write_all(&mut std::io::stdout(), plan.summary().as_bytes());
         return ExitCode::SUCCESS;
     }
+    // From here on the daemon runs: its lines are log events (the journal under systemd).
+    let (output, journal_problem) = sead::log::init();
+    if let Some(p) = journal_problem {
+        tracing::warn!("{p}");
+    }
     let stop = match os::signals::install_stop_handlers() {
         Ok(s) => s,
         Err(e) => {
-            sead::say!("sead: cannot install SIGTERM/SIGINT handlers: {e}");
+            tracing::error!("cannot install SIGTERM/SIGINT handlers: {e}");
             return ExitCode::from(1);
         }
     };
     let locked = match os::rt::lock_memory(args.require_rt) {
         Ok(b) => b,
         Err(e) => {
-            sead::say!("sead: {e}");
+            tracing::error!("{e}");
             return ExitCode::from(1);
         }
     };
     for w in &locked.warnings {
-        sead::say!("sead: warning: {w}");
+        tracing::warn!("{w}");
     }
     let names: Vec<String> = plan.actuators.iter().map(|a| a.name.clone()).collect();
-    sead::say!(
-        "sead: {} ({}): {} actuators on {} buses at {:.0} Hz, {:?} pacing{}",
-        plan.instance.as_str().unwrap_or("?"),
-        path,
+    let instance = plan.instance.as_str().unwrap_or("?");
+    tracing::info!(
+        instance,
+        config = path.as_str(),
+        actuators = plan.actuators.len(),
+        buses = plan.buses.len(),
+        rate_hz = 1.0 / plan.period_s,
+        sim = args.sim,
+        "{instance} ({path}): {} actuators on {} buses at {:.0} Hz, {:?} pacing{}",
         plan.actuators.len(),
         plan.buses.len(),
         1.0 / plan.period_s,
@@ -149,9 +163,9 @@ fn main() -> ExitCode {
     );
     if args.sim {
         match sim_mode::start(&config, &plan) {
-            Ok(buses) => run(&plan, buses, &names, locked, &args, stop),
+            Ok(buses) => run(&plan, buses, &names, locked, &args, stop, output),
             Err(e) => {
-                sead::say!("sead: --sim: {e}");
+                tracing::error!("--sim: {e}");
                 ExitCode::from(2)
             }
         }
@@ -161,8 +175,10 @@ fn main() -> ExitCode {
             match SocketCanBus::open(&b.interface, b.mode) {
                 Ok(bus) => buses.push(bus),
                 Err(e) => {
-                    sead::say!(
-                        "sead: bus {:?}: cannot open CAN interface {:?}: {e} (is it up? try \
+                    tracing::error!(
+                        bus = b.name.as_str(),
+                        interface = b.interface.as_str(),
+                        "bus {:?}: cannot open CAN interface {:?}: {e} (is it up? try \
                          `sead --sim` to run without hardware)",
                         b.name,
                         b.interface
@@ -171,7 +187,23 @@ fn main() -> ExitCode {
                 }
             }
         }
-        run(&plan, buses, &names, locked, &args, stop)
+        run(&plan, buses, &names, locked, &args, stop, output)
+    }
+}
+
+/// What the log drain names actuators and buses by.
+fn log_names(plan: &RtPlan) -> sead::log::Names {
+    sead::log::Names {
+        actuators: plan
+            .actuators
+            .iter()
+            .map(|a| (a.name.clone(), a.node.get()))
+            .collect(),
+        buses: plan
+            .buses
+            .iter()
+            .map(|b| (b.name.clone(), b.interface.clone()))
+            .collect(),
     }
 }
 
@@ -183,6 +215,7 @@ fn run<B: CanBus + Send + 'static>(
     locked: os::rt::RtBringUp,
     args: &Args,
     stop: os::signals::StopFlag,
+    output: sead::log::Output,
 ) -> ExitCode {
     let require_rt = args.require_rt;
     // The IPC layer (iceoryx2 services under sea/<instance>/, the control thread); the RT
@@ -193,13 +226,13 @@ fn run<B: CanBus + Send + 'static>(
     let mut ipc = match sead::ipc::start(ipc_ports, &sead::ipc::IpcOptions::from_env(), epoch) {
         Ok(i) => i,
         Err(e) => {
-            sead::say!("sead: IPC: {e}");
+            tracing::error!("IPC: {e}");
             return ExitCode::from(1);
         }
     };
-    sead::say!("sead: IPC root {}", ipc.root());
+    tracing::info!(root = %ipc.root(), "IPC root {}", ipc.root());
     let Some(rt_ipc) = ipc.take_rt() else {
-        sead::say!("sead: IPC: the RT ports were already taken");
+        tracing::error!("IPC: the RT ports were already taken");
         return ExitCode::from(1);
     };
     let (status_sink, view) = sim_mode::status_telemetry();
@@ -211,11 +244,11 @@ fn run<B: CanBus + Send + 'static>(
                     .info(epoch, locked.degraded, &ports::Ownership::default());
             match RecordingSink::start(path, &info, sead::rt::clock::now_ns()) {
                 Ok(r) => {
-                    sead::say!("sead: recording telemetry to {}", path.display());
+                    tracing::info!("recording telemetry to {}", path.display());
                     r
                 }
                 Err(e) => {
-                    sead::say!("sead: --record: {e}");
+                    tracing::error!("--record: {e}");
                     ipc.shutdown();
                     return ExitCode::from(1);
                 }
@@ -223,10 +256,24 @@ fn run<B: CanBus + Send + 'static>(
         }
         None => RecordingSink::off(),
     };
+    // The log lines into the recording's /sea/log channel too, the RT thread's events
+    // among them.
+    if let Some(sender) = recording.log_sender() {
+        sead::log::record_into(sender);
+    }
+    let (event_tx, event_rx) = sead::rt::events::ring();
+    let drain = match sead::log::spawn_drain(event_rx, log_names(plan)) {
+        Ok(d) => d,
+        Err(e) => {
+            tracing::error!("cannot start the log thread: {e}");
+            ipc.shutdown();
+            return ExitCode::from(1);
+        }
+    };
     let notifier = match os::notify::Notifier::from_env() {
         Ok(n) => Some(Arc::new(n)),
         Err(e) => {
-            sead::say!("sead: warning: sd_notify unavailable: {e}");
+            tracing::warn!("sd_notify unavailable: {e}");
             None
         }
     };
@@ -266,14 +313,14 @@ fn run<B: CanBus + Send + 'static>(
                 Ok(b) => bring_up.merge(b),
                 Err(e) => {
                     let _ = ready_tx.send(Err(e.to_string()));
-                    return;
+                    return None;
                 }
             }
             let (setpoints, ipc_sink) = match rt_ipc.open() {
                 Ok(p) => p,
                 Err(e) => {
                     let _ = ready_tx.send(Err(format!("IPC: {e}")));
-                    return;
+                    return None;
                 }
             };
             let sink = sim_mode::BothSinks(sim_mode::BothSinks(ipc_sink, status_sink), recording);
@@ -291,42 +338,51 @@ fn run<B: CanBus + Send + 'static>(
                 Ok(c) => c,
                 Err(e) => {
                     let _ = ready_tx.send(Err(e.to_string()));
-                    return;
+                    return None;
                 }
             };
+            core.log_events_to(event_tx);
             let _ = ready_tx.send(Ok(bring_up.warnings));
             run_core(&mut core, stop);
-            if let Some(line) = core.telemetry_mut().1.finish() {
-                sead::say!("sead: {line}");
-            }
+            // The recording is finished by main, after the log drain took the last events.
+            Some(std::mem::replace(
+                &mut core.telemetry_mut().1,
+                RecordingSink::off(),
+            ))
         });
     let rt = match rt {
         Ok(h) => h,
         Err(e) => {
-            sead::say!("sead: cannot start the RT thread: {e}");
+            tracing::error!("cannot start the RT thread: {e}");
+            drain.stop();
             return ExitCode::from(1);
         }
     };
     match ready_rx.recv() {
         Ok(Ok(warnings)) => {
             for w in warnings {
-                sead::say!("sead: warning: {w}");
+                tracing::warn!("{w}");
             }
         }
         Ok(Err(e)) => {
-            sead::say!("sead: {e}");
+            tracing::error!("{e}");
             let _ = rt.join();
+            drain.stop();
             ipc.shutdown();
             return ExitCode::from(1);
         }
         Err(_) => {
-            sead::say!("sead: the RT thread ended during start-up");
+            tracing::error!("the RT thread ended during start-up");
+            drain.stop();
             return ExitCode::from(1);
         }
     }
     let degraded = status.degraded();
     if degraded != 0 {
-        sead::say!("sead: running DEGRADED (flags {degraded:#x}): not hard real time");
+        tracing::warn!(
+            degraded,
+            "running DEGRADED (flags {degraded:#x}): not hard real time"
+        );
     }
     let mut announced = false;
     let mut failures_seen = vec![0u64; names.len()];
@@ -344,24 +400,33 @@ fn run<B: CanBus + Send + 'static>(
             notify(&|n| n.ready("drives up"));
         }
         let line = view.line(names, &efforts);
-        sead::say!(
-            "sead: {line}{}",
-            if degraded != 0 { " [degraded]" } else { "" }
-        );
+        // On a terminal a status line a second; under systemd it is the unit's STATUS=
+        // (`systemctl status sead`), not 86 400 journal entries a day.
+        if output == sead::log::Output::Terminal {
+            tracing::info!("{line}{}", if degraded != 0 { " [degraded]" } else { "" });
+        }
         notify(&|n| n.status(&line));
     }
     notify(&|n| n.stopping("shutting down: zero force, disable, NMT stop"));
-    sead::say!("sead: stopping: zero force, disable, NMT stop");
-    if rt.join().is_err() {
-        sead::say!("sead: the RT thread panicked");
+    tracing::info!("stopping: zero force, disable, NMT stop");
+    let recording = rt.join();
+    // The RT thread's last events (the shutdown's state changes) into the log and the
+    // recording, then the recording's end.
+    drain.stop();
+    let Ok(recording) = recording else {
+        tracing::error!("the RT thread panicked");
         return ExitCode::from(1);
+    };
+    sead::log::stop_recording();
+    if let Some(line) = recording.and_then(|mut r| r.finish()) {
+        tracing::info!("{line}");
     }
     if let Some(Ok(Some(w))) = watchdog {
         let _ = w.join();
     }
     ipc.shutdown();
-    sead::say!("sead: {}", view.line(names, &efforts));
-    sead::say!("sead: stopped");
+    tracing::info!("{}", view.line(names, &efforts));
+    tracing::info!("stopped");
     ExitCode::SUCCESS
 }
 
@@ -375,7 +440,10 @@ fn report_bring_up_failures(status: &LoopStatus, names: &[String], seen: &mut [u
         }
         *seen = count;
         if let Some(e) = sead::rt::drive::BringUpError::from_words(words) {
-            sead::say!("sead: actuator {name}: bring-up failed: {e}");
+            tracing::error!(
+                actuator = name.as_str(),
+                "actuator {name}: bring-up failed: {e}"
+            );
         }
     }
 }

@@ -41,12 +41,17 @@ impl RecordingSink {
         let recorder = Recorder::create(RecorderConfig::new(path), info, now_ns)
             .map_err(|e| format!("cannot record to {}: {e}", path.display()))?;
         let thread = RecorderThread::spawn_with_report(recorder, RECORD_BUFFERS, |e| {
-            crate::say!("sead: recording: {e}; the control loop goes on");
+            tracing::error!("recording: {e}; the control loop goes on");
         })
         .map_err(|e| format!("cannot start the recorder thread: {e}"))?;
         Ok(Self {
             thread: Some(thread),
         })
+    }
+
+    /// A sender of log lines into the recording's `/sea/log` channel (None when off).
+    pub fn log_sender(&self) -> Option<sea_record::LogSender> {
+        self.thread.as_ref().and_then(RecorderThread::log_sender)
     }
 
     /// A sink that records nothing (no `--record`).

@@ -17,6 +17,7 @@ use sea_protocol::shm::telemetry::ActuatorTelemetry;
 use sea_protocol::signal::Signal;
 use sead::ports::RtCommand;
 use sead::rt::clock;
+use sead::rt::events::EventKind;
 
 #[global_allocator]
 static GLOBAL: sea_alloc_count::CountingAllocator = sea_alloc_count::CountingAllocator;
@@ -121,6 +122,7 @@ fn steady_state(mut h: Harness, force: f64) -> ActuatorTelemetry {
     // Counted apart: `sead --sim` steps the emulated drives on the RT thread
     // (sim_mode::SimBus), so they must not allocate either.
     let mut emulated = 0;
+    let mut events = Vec::new();
     for k in 0..cycles {
         h.send_setpoints(
             CLIENT,
@@ -129,6 +131,10 @@ fn steady_state(mut h: Harness, force: f64) -> ActuatorTelemetry {
                 (1, ActuatorSetpoint::impedance(20.0, 1000.0, 10.0, 0.0, 0.0)),
             ],
         );
+        if k % 100 == 50 {
+            // A setpoint the daemon refuses (beyond any force bound): a refusal event.
+            h.send_setpoints(CLIENT, &[(1, ActuatorSetpoint::force(1.0e12))]);
+        }
         if k % 100 == 0 {
             // A command through the SPSC queue, applied and answered inside the cycle.
             h.ipc
@@ -152,11 +158,30 @@ fn steady_state(mut h: Harness, force: f64) -> ActuatorTelemetry {
         })
         .1;
         while h.ipc.replies.recv().is_some() {}
+        while let Some(e) = h.events.recv() {
+            events.push(e.kind);
+        }
     }
     assert_eq!(
         core, 0,
         "{core} allocations in {cycles} steady-state cycles of the RT core"
     );
+    // The event ring was in use meanwhile: the first of the 20 refusals was reported at once,
+    // the later ones at most one report a second (of the frames' clock) with their count.
+    let counts: Vec<u64> = events
+        .iter()
+        .filter_map(|k| match k {
+            EventKind::SetpointRefused {
+                actuator: 1, count, ..
+            } => Some(*count),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        counts.first() == Some(&1) && counts.iter().sum::<u64>() <= 20,
+        "refusal reports {counts:?} of 20 refusals: {events:?}"
+    );
+    assert_eq!(h.events.lost(), 0);
     assert_eq!(
         emulated, 0,
         "{emulated} allocations in {cycles} cycles of the emulated drives (sead --sim steps \

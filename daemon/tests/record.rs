@@ -133,7 +133,7 @@ fn finding_7_sead_record_on_a_full_disk_reports_at_once_runs_on_and_leaves_a_rea
     }
     let filled = fs.fill();
     let full_at = Instant::now();
-    let report_line = |l: &str| l.starts_with("sead: recording: writing ");
+    let report_line = |l: &str| l.starts_with("sead: error: recording: writing ");
     let (at, report) = sead.wait_line("report of the full disk", report_line);
     let delay = at.saturating_duration_since(full_at);
     assert!(

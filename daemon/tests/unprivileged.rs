@@ -235,7 +235,7 @@ fn finding_8_sim_runs_unprivileged_under_the_default_memlock_limit() {
     // service's view, this line) include NO_MLOCK.
     let flags = text
         .lines()
-        .find_map(|l| l.strip_prefix("sead: running DEGRADED (flags 0x"))
+        .find_map(|l| l.strip_prefix("sead: warning: running DEGRADED (flags 0x"))
         .and_then(|rest| rest.split(')').next())
         .and_then(|hex| u32::from_str_radix(hex, 16).ok())
         .unwrap_or_else(|| panic!("no degraded flags in the log:\n{text}"));

@@ -176,6 +176,10 @@ pub struct SimDaemon {
     /// The robot file's text, and how many actuators it has.
     robot: String,
     actuators: usize,
+    /// What sead runs under (a program and its arguments, sead's command line after them),
+    /// and sead's arguments after `--config FILE` ([`SimDaemon::start_custom`]).
+    wrapper: Vec<std::ffi::OsString>,
+    extra: Vec<std::ffi::OsString>,
     /// Held (an exclusive lock on a file shared by every test process) while this daemon
     /// lives: one `sead --sim` at a time. Each runs three SCHED_FIFO threads (its RT loop and
     /// the two emulated drives); several at once on two cores starve each other's drives
@@ -228,6 +232,17 @@ impl SimDaemon {
     /// Starts `sead --sim` on the robot file `robot` (instance [`INSTANCE`], `actuators`
     /// actuators) in a fresh [`IpcEnv`] and waits until all are Ready.
     pub fn start_with(robot: String, actuators: usize) -> Self {
+        Self::start_custom(robot, actuators, &[], &[])
+    }
+
+    /// [`start_with`](Self::start_with), with sead run under `wrapper` (a program and its
+    /// arguments; empty: none) and given `extra` arguments after `--config FILE`.
+    pub fn start_custom(
+        robot: String,
+        actuators: usize,
+        wrapper: &[&std::ffi::OsStr],
+        extra: &[&std::ffi::OsStr],
+    ) -> Self {
         let mut d = Self {
             child: None,
             log: PathBuf::new(),
@@ -235,6 +250,8 @@ impl SimDaemon {
             env: IpcEnv::new(),
             robot,
             actuators,
+            wrapper: wrapper.iter().map(|&a| a.to_owned()).collect(),
+            extra: extra.iter().map(|&a| a.to_owned()).collect(),
             _serial: serial_slot(),
         };
         d.spawn();
@@ -271,10 +288,18 @@ impl SimDaemon {
         self.starts += 1;
         self.log = self.env.root.join(format!("sead-{}.log", self.starts));
         let log = File::create(&self.log).expect("create the sead log");
-        let mut c = Command::new(sead_binary());
+        let mut c = match self.wrapper.split_first() {
+            Some((program, args)) => {
+                let mut c = Command::new(program);
+                c.args(args).arg(sead_binary());
+                c
+            }
+            None => Command::new(sead_binary()),
+        };
         c.arg("--sim")
             .arg("--config")
             .arg(self.robot_file())
+            .args(&self.extra)
             .stdin(Stdio::null())
             .stdout(log.try_clone().expect("dup the log"))
             .stderr(log);

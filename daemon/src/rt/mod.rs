@@ -26,6 +26,7 @@
 
 pub mod clock;
 pub mod drive;
+pub mod events;
 
 use std::time::{Duration, Instant};
 
@@ -64,6 +65,7 @@ use crate::ports::{
 use crate::rtconfig::RtPlan;
 
 use drive::{BringUp, BringUpError, Event, Observed, Phase, ready_controlword};
+use events::{EventDetector, EventSender, Refusal};
 
 /// Consecutive cycles a bus must look bus-off (nothing received, and the controller reported
 /// bus-off or the SYNC could not be queued) before it counts as bus-off: one full transmit
@@ -379,6 +381,8 @@ pub struct RtCore<B, S, T> {
     started: bool,
     master_node: NodeId,
     heartbeat_period_s: f64,
+    /// The event ring's producer ([`RtCore::log_events_to`]); None: no events kept.
+    events: Option<EventDetector>,
 }
 
 /// The contract's fault bits of a set of supervisor faults.
@@ -725,10 +729,17 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             started: false,
             master_node: plan.master_node,
             heartbeat_period_s: plan.master_heartbeat_period_s,
+            events: None,
         })
     }
 
     // ----- accessors (tests, status) -------------------------------------------------------
+
+    /// From now on, pushes the loop's events into `ring` (see [`events`]); not RT (call it
+    /// before [`run`](Self::run)).
+    pub fn log_events_to(&mut self, ring: EventSender) {
+        self.events = Some(EventDetector::new(ring));
+    }
 
     /// The timing counters.
     pub fn timing(&self) -> Timing {
@@ -894,6 +905,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         let actuators = &mut self.actuators;
         let ownership = &self.ports.ownership;
         let auth = &mut self.ports.setpoint_auth;
+        let events = &mut self.events;
         let now = self.now_s;
         let count = actuators.len();
         self.setpoints.drain(&mut |frame: &SetpointFrame| {
@@ -909,24 +921,34 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     // Owned, but not from the claim holder (another id, no or a wrong MAC, a
                     // copy of an earlier frame): counted, never applied.
                     a.foreign_setpoints = a.foreign_setpoints.saturating_add(1);
+                    if let Some(e) = events.as_mut() {
+                        e.refused(i, Refusal::Foreign);
+                    }
                     continue;
                 }
-                let accepted = header.is_ok()
-                    && owner != 0
-                    && frame.actuators.get(i).is_some_and(|s: &ActuatorSetpoint| {
-                        match s.validate(&a.bounds) {
-                            Ok(sp) => {
-                                a.setpoint = sp;
-                                a.setpoint_client = frame.client_id;
-                                a.setpoint_at = Some(now);
-                                a.setpoint_sequence = frame.sequence;
-                                true
-                            }
-                            Err(_) => false,
+                let verdict = match (header, owner) {
+                    (Err(e), _) => Err(Refusal::Frame(e)),
+                    (Ok(()), 0) => Err(Refusal::NotClaimed),
+                    (Ok(()), _) => frame
+                        .actuators
+                        .get(i)
+                        .map_or(Err(Refusal::NotClaimed), |s: &ActuatorSetpoint| {
+                            s.validate(&a.bounds).map_err(Refusal::Invalid)
+                        }),
+                };
+                match verdict {
+                    Ok(sp) => {
+                        a.setpoint = sp;
+                        a.setpoint_client = frame.client_id;
+                        a.setpoint_at = Some(now);
+                        a.setpoint_sequence = frame.sequence;
+                    }
+                    Err(reason) => {
+                        a.rejected_setpoints = a.rejected_setpoints.saturating_add(1);
+                        if let Some(e) = events.as_mut() {
+                            e.refused(i, reason);
                         }
-                    });
-                if !accepted {
-                    a.rejected_setpoints = a.rejected_setpoints.saturating_add(1);
+                    }
                 }
             }
         });
@@ -1348,6 +1370,14 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                 mode: a.mode.raw() as u8,
                 reserved: [0; 3],
             };
+        }
+        if let Some(events) = &mut self.events {
+            events.detect(
+                f,
+                self.actuators.len(),
+                self.buses.iter().map(|b| b.health.raw()),
+            );
+            f.timing.events_lost = u32::try_from(events.lost()).unwrap_or(u32::MAX);
         }
         self.telemetry.publish(f);
         self.telemetry.notify_cycle();

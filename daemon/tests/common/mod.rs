@@ -60,6 +60,8 @@ pub struct Harness<B: CanBus = LoopbackPort> {
     pub sniffers: Vec<Tracked<B>>,
     pub writer: MemorySetpointWriter,
     pub ipc: IpcPorts,
+    /// The RT core's events (the daemon's log drain takes them from this ring).
+    pub events: sead::rt::events::EventReceiver,
     pub wire: Vec<Seen>,
     pub cycles: u64,
     /// Where each bus is, for messages (`loopback bus 0`, `vcan3`).
@@ -182,7 +184,7 @@ impl<B: CanBus> Harness<B> {
         }
         let (ipc, rt_ports) = ports::ports(plan.description());
         let (writer, source) = ports::memory_setpoints();
-        let core = RtCore::new(
+        let mut core = RtCore::new(
             &plan,
             buses,
             source,
@@ -194,6 +196,9 @@ impl<B: CanBus> Harness<B> {
             },
         )
         .unwrap_or_else(|e| panic!("{e}"));
+        // As the daemon runs it: the loop's events into a ring (the tests take them).
+        let (event_tx, events) = sead::rt::events::ring();
+        core.log_events_to(event_tx);
         Self {
             config,
             plan,
@@ -202,6 +207,7 @@ impl<B: CanBus> Harness<B> {
             sniffers,
             writer,
             ipc,
+            events,
             wire: Vec::new(),
             cycles: 0,
             bus_names,
