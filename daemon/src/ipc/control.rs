@@ -104,7 +104,14 @@ struct Control {
     pending: HashMap<u64, Pending>,
     deferred: std::collections::VecDeque<RtCommand>,
     next_id: u64,
+    /// Refused credentials not logged yet, and when the last were (see [`Control::refuse_credential`]).
+    refusals_unlogged: u64,
+    refusals_logged_at: Option<Instant>,
 }
+
+/// The shortest time between two log lines about refused credentials: a process flooding
+/// forged requests is one line a second (every refusal is counted in the IPC counters).
+const REFUSAL_LOG_INTERVAL: Duration = Duration::from_secs(1);
 
 pub(super) fn run(
     ports: IpcPorts,
@@ -172,6 +179,8 @@ pub(super) fn run(
         pending: HashMap::new(),
         deferred: Default::default(),
         next_id: 1,
+        refusals_unlogged: 0,
+        refusals_logged_at: None,
     };
     let mut last_liveness = Instant::now();
     let mut last_cleanup = Instant::now();
@@ -257,7 +266,7 @@ impl Control {
     }
 
     fn refuse_credential(
-        &self,
+        &mut self,
         request: &Request,
         copy: &ControlRequest,
         why: CredentialRejection,
@@ -265,6 +274,25 @@ impl Control {
         self.counters
             .credentials_refused
             .fetch_add(1, Ordering::Relaxed);
+        self.refusals_unlogged += 1;
+        let due = self
+            .refusals_logged_at
+            .is_none_or(|t| t.elapsed() >= REFUSAL_LOG_INTERVAL);
+        if due {
+            tracing::warn!(
+                client = format!("{:#x}", copy.client_id).as_str(),
+                pid = copy.client_pid,
+                reason = ?why,
+                count = self.refusals_unlogged,
+                "{} control request(s) refused for a bad credential, the last naming client \
+                 {:#x} (pid {}): {why:?}",
+                self.refusals_unlogged,
+                copy.client_id,
+                copy.client_pid
+            );
+            self.refusals_unlogged = 0;
+            self.refusals_logged_at = Some(Instant::now());
+        }
         self.respond(
             request,
             copy,
@@ -497,10 +525,37 @@ impl Control {
                 },
             );
         }
+        if !taken.is_empty() {
+            let names = self.names(taken);
+            tracing::info!(
+                client = format!("{:#x}", copy.client_id).as_str(),
+                pid = copy.client_pid,
+                actuators = names.as_str(),
+                "client {:#x} (pid {}) claimed {names}",
+                copy.client_id,
+                copy.client_pid
+            );
+        }
         let mut response = ControlResponse::new(copy, ControlResult::Ok, self.info());
         response.public_key = public_key;
         response.sign(&key);
         self.send(request, response);
+    }
+
+    /// The names of `mask`'s actuators, comma-separated.
+    fn names(&self, mask: ActuatorMask) -> String {
+        let names: Vec<String> = mask
+            .iter()
+            .map(|i| {
+                self.ports
+                    .description
+                    .actuators
+                    .get(i)
+                    .and_then(|a| a.name.as_str().ok().map(str::to_owned))
+                    .unwrap_or_else(|| format!("#{i}"))
+            })
+            .collect();
+        names.join(",")
     }
 
     /// A first claim's key agreement: the claim key and the daemon's public key.
@@ -516,6 +571,24 @@ impl Control {
     /// Safe state first, then ownership: the RT thread never sees an owned actuator whose
     /// owner is gone without also getting the command to make it safe.
     fn release(&mut self, client: u64, mask: ActuatorMask, reason: ReleaseReason) {
+        let names = self.names(mask);
+        let pid = self.clients.get(&client).map_or(0, |h| h.process.pid);
+        let id = format!("{client:#x}");
+        match reason {
+            ReleaseReason::ClientLost => tracing::warn!(
+                client = id.as_str(),
+                pid,
+                actuators = names.as_str(),
+                "client {id} (pid {pid}) is gone while holding {names}: they go to their safe \
+                 state (client_lost latched until cleared)"
+            ),
+            _ => tracing::info!(
+                client = id.as_str(),
+                pid,
+                actuators = names.as_str(),
+                "client {id} (pid {pid}) released {names}"
+            ),
+        }
         let command = RtCommand::ReleaseToSafe {
             request_id: 0,
             actuators: mask,
