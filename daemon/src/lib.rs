@@ -5,7 +5,8 @@
 //! recorder, systemd notification).
 //!
 //! **Allowed dependencies:** `sea-protocol`, `sea-control`, `sea-bus`, `sea-config`,
-//! `sea-sim` (for `--sim`), `sea-ipc`, `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`.
+//! `sea-sim` (for `--sim`), `sea-ipc`, `iceoryx2`, `mcap`, `thread-priority`, `nix`, `tracing`,
+//! `clap` (the command line, `cli`).
 
 /// Writes one status line to stderr, best effort: a closed stderr (the reader of a pipe gone,
 /// as in `sead --sim 2>&1 | head`, or a log collector restarted) must not stop a daemon that
@@ -20,6 +21,7 @@ macro_rules! say {
 }
 
 pub mod budget;
+pub mod cli;
 pub mod ipc;
 pub mod os;
 pub mod ports;

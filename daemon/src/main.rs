@@ -35,63 +35,24 @@ use sead::rt::{CoreOptions, RtCore};
 use sead::rtconfig::RtPlan;
 use sead::sim_mode;
 
-const USAGE: &str = "usage: sead --config ROBOT.toml [--require-rt] [--lockstep] [--record FILE.mcap]\n       \
-                     sead --sim [--config ROBOT.toml] [--require-rt] [--lockstep] [--record FILE.mcap]\n       \
-                     sead --check --config ROBOT.toml";
-
 /// The robot `--sim` runs without `--config`.
 const SIM_ROBOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/sim-robot.toml");
 
-struct Args {
-    config: Option<String>,
-    sim: bool,
-    check: bool,
-    require_rt: bool,
-    lockstep: bool,
-    record: Option<std::path::PathBuf>,
-}
+/// sead's arguments: the clap definition its man page is made from (`sead::cli`).
+type Args = sead::cli::Cli;
 
-fn parse_args() -> Result<Args, String> {
-    let mut args = Args {
-        config: None,
-        sim: false,
-        check: false,
-        require_rt: false,
-        lockstep: false,
-        record: None,
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--config" => {
-                args.config = Some(it.next().ok_or("--config needs a file")?);
-            }
-            "--sim" => args.sim = true,
-            "--check" => args.check = true,
-            "--record" => {
-                args.record = Some(it.next().ok_or("--record needs a file")?.into());
-            }
-            "--require-rt" => args.require_rt = true,
-            "--lockstep" => args.lockstep = true,
-            "-h" | "--help" => return Err(String::new()),
-            other => return Err(format!("unknown argument {other:?}")),
-        }
-    }
-    if args.config.is_none() && !args.sim {
-        return Err("give --config ROBOT.toml, or --sim".into());
-    }
-    Ok(args)
+/// The arguments, or clap's error: a usage error (exit 2) or --help/--version (exit 0).
+fn parse_args() -> Result<Args, clap::Error> {
+    <Args as clap::Parser>::try_parse()
 }
 
 fn main() -> ExitCode {
     let args = match parse_args() {
         Ok(a) => a,
         Err(e) => {
-            if !e.is_empty() {
-                sead::say!("sead: {e}");
-            }
-            sead::say!("{USAGE}");
-            return ExitCode::from(2);
+            // Best effort, as say! (stderr for errors, stdout for --help).
+            let _ = e.print();
+            return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
         }
     };
     // Absolute, so that clients shown the robot file (DaemonInfo) need not know sead's cwd.

@@ -4,8 +4,9 @@
 //! speak the wire protocol, backed by `sea-model` plants, with fault injection; in-process on
 //! the loopback bus or as the `sea-sim` process on a CAN interface.
 //!
-//! **Allowed dependencies:** `sea-protocol`, `sea-bus`, `sea-model`, `sea-config`. Never
-//! `sea-control`: the controller is never checked against its own copy of the plant.
+//! **Allowed dependencies:** `sea-protocol`, `sea-bus`, `sea-model`, `sea-config`, `clap` (the
+//! `sea-sim` command line, `process::Args`). Never `sea-control`: the controller is never
+//! checked against its own copy of the plant.
 //!
 //! ## Using it
 //!

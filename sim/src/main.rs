@@ -15,7 +15,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicI32, Ordering};
 
 use nix::sys::signal::{SigSet, Signal};
-use sea_sim::process::{self, Args, USAGE};
+use sea_sim::process::{self, Args};
 
 fn run(args: &Args) -> Result<(), String> {
     // SIGTERM and SIGINT are blocked in every thread and taken by one waiting thread
@@ -45,21 +45,19 @@ fn run(args: &Args) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    match process::parse(std::env::args().skip(1)) {
-        Ok(None) => {
-            println!("{USAGE}");
-            ExitCode::SUCCESS
+    let args = match process::parse(std::env::args_os().skip(1)) {
+        Ok(args) => args,
+        Err(e) => {
+            // A usage error (stderr, exit 2) or --help/--version (stdout, exit 0).
+            let _ = e.print();
+            return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
         }
+    };
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
         Err(message) => {
-            eprintln!("sea-sim: {message}\n\n{USAGE}");
-            ExitCode::from(2)
+            eprintln!("sea-sim: {message}");
+            ExitCode::FAILURE
         }
-        Ok(Some(args)) => match run(&args) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(message) => {
-                eprintln!("sea-sim: {message}");
-                ExitCode::FAILURE
-            }
-        },
     }
 }

@@ -10,106 +10,69 @@ use sea_config::RobotConfig;
 
 use crate::{Counters, DriveClock, Emulator, FaultSpec, Options, Pacing};
 
-/// The usage text of `sea-sim` (and `sea sim`).
-pub const USAGE: &str = "\
-usage: sea-sim --bus <ifname> --config <robot.toml> [options]
+/// What `sea-sim --help` and its man page say after the options.
+const AFTER_HELP: &str = "\
+Exit status: 0 after SIGTERM or SIGINT (it prints its frame counters), 1 for a robot file
+that is refused or an interface that cannot be opened, 2 for bad arguments.";
 
-Emulates the drives of one bus of a robot file on a SocketCAN interface (CiA 402 SEA nodes
-backed by sea-model's physics), until SIGTERM or SIGINT.
-
-options:
-  --bus <ifname>        SocketCAN interface to attach to (e.g. vcan0)
-  --config <file>       the robot file (the daemon's)
-  --bus-name <name>     which bus of the file to emulate (default: the bus whose interface
-                        is <ifname>, else the file's only bus)
-  --pacing <mode>       lockstep (one period of physics per SYNC) or realtime (the wall
-                        clock between SYNCs); default: the file's rt.pacing
-  --fault <spec>        inject a fault, e.g. node=1,at=2s,kind=drop-tpdo,for=100ms
-                        (kinds: drop-tpdo, delay-tpdo, freeze-sensor, sensor-out-of-range,
-                        drive-fault, heartbeat-stop, reboot, stall, garbage, flood);
-                        repeatable
-  --couple <a,b,...>    these actuators push one shared load (the first one's); repeatable
-  --seed <n>            seed of the garbage-frame generator (default 1)
-  --fd                  open the interface in CAN FD mode (implied by a CAN FD bus)
-  -h, --help            this text";
-
-/// The command line, parsed.
-#[derive(Debug, Clone)]
+/// sea-sim — emulates the drives of one bus of a robot file on a SocketCAN interface
+/// (CiA 402 SEA nodes backed by sea-model's physics), until SIGTERM or SIGINT.
+///
+/// It answers sead's bring-up (NMT, SDOs, PDO maps, as the drive's profile describes
+/// them), its SYNCs and its RPDOs the way the drives would. `sea sim` takes the same
+/// arguments.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = "sea-sim", version, about, long_about, after_help = AFTER_HELP)]
+#[command(override_usage = "sea-sim --bus <ifname> --config <robot.toml> [options]")]
 pub struct Args {
-    /// SocketCAN interface to attach to.
+    /// SocketCAN interface to attach to (e.g. vcan0).
+    #[arg(long = "bus", value_name = "ifname")]
     pub interface: String,
-    /// The robot file.
+    /// The robot file (the daemon's).
+    #[arg(long, value_name = "robot.toml")]
     pub config: PathBuf,
-    /// Which bus of the file (default: the one on `interface`, else the only one).
+    /// Which bus of the file to emulate (default: the bus whose interface is <ifname>, else
+    /// the file's only bus).
+    #[arg(long, value_name = "name")]
     pub bus_name: Option<String>,
-    /// Pacing (default: the file's `rt.pacing`).
+    /// lockstep (one period of physics per SYNC) or realtime (the wall clock between
+    /// SYNCs); default: the file's rt.pacing.
+    #[arg(long, value_name = "mode", value_parser = parse_pacing)]
     pub pacing: Option<Pacing>,
-    /// Faults to inject.
+    /// Inject a fault, e.g. node=1,at=2s,kind=drop-tpdo,for=100ms (kinds: drop-tpdo,
+    /// delay-tpdo, freeze-sensor, sensor-out-of-range, drive-fault, heartbeat-stop, reboot,
+    /// stall, garbage, flood); repeatable.
+    #[arg(long = "fault", value_name = "spec", value_parser = parse_fault)]
     pub faults: Vec<FaultSpec>,
-    /// Groups of actuators pushing one shared load.
+    /// These actuators push one shared load (the first one's); comma-separated,
+    /// repeatable.
+    #[arg(long = "couple", value_name = "a,b,...", value_parser = parse_group)]
     pub coupled: Vec<Vec<String>>,
-    /// Seed of the garbage-frame generator.
+    /// Seed of the garbage-frame generator (default 1).
+    #[arg(long, value_name = "n")]
     pub seed: Option<u64>,
     /// Open the interface in CAN FD mode (implied by a CAN FD bus).
+    #[arg(long)]
     pub fd: bool,
 }
 
-/// Parses `sea-sim`'s arguments (without the program name); `Ok(None)` for `--help`.
-pub fn parse(args: impl IntoIterator<Item = String>) -> Result<Option<Args>, String> {
-    let mut it = args.into_iter();
-    let mut interface = None;
-    let mut config = None;
-    let mut bus_name = None;
-    let mut pacing = None;
-    let mut faults = Vec::new();
-    let mut coupled = Vec::new();
-    let mut seed = None;
-    let mut fd = false;
-    while let Some(arg) = it.next() {
-        // `--key=value` and `--key value` both work.
-        let (key, inline) = match arg.split_once('=') {
-            Some((k, v)) if k.starts_with("--") => (k.to_owned(), Some(v.to_owned())),
-            _ => (arg.clone(), None),
-        };
-        let mut value = || {
-            inline
-                .clone()
-                .or_else(|| it.next())
-                .ok_or_else(|| format!("{key} needs a value"))
-        };
-        match key.as_str() {
-            "-h" | "--help" => return Ok(None),
-            "--bus" => interface = Some(value()?),
-            "--config" => config = Some(PathBuf::from(value()?)),
-            "--bus-name" => bus_name = Some(value()?),
-            "--pacing" => {
-                pacing = Some(parse_pacing(&value()?).map_err(|e| format!("--pacing {e}"))?)
-            }
-            "--fault" => faults.push(FaultSpec::parse(&value()?).map_err(|e| e.to_string())?),
-            "--couple" => {
-                coupled.push(parse_group(&value()?).map_err(|e| format!("--couple {e}"))?)
-            }
-            "--seed" => {
-                let v = value()?;
-                seed = Some(
-                    v.parse()
-                        .map_err(|_| format!("--seed {v:?}: expected a non-negative integer"))?,
-                );
-            }
-            "--fd" if inline.is_none() => fd = true,
-            other => return Err(format!("unknown argument {other:?}")),
-        }
-    }
-    Ok(Some(Args {
-        interface: interface.ok_or("--bus <ifname> is required")?,
-        config: config.ok_or("--config <robot.toml> is required")?,
-        bus_name,
-        pacing,
-        faults,
-        coupled,
-        seed,
-        fd,
-    }))
+/// Parses `sea-sim`'s arguments (without the program name). The error is clap's: a usage
+/// error saying what is wrong (exit status 2), or `--help`/`--version` (exit status 0), as
+/// [`clap::Error::exit_code`] says.
+pub fn parse<I, T>(args: I) -> Result<Args, clap::Error>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    <Args as clap::Parser>::try_parse_from(
+        std::iter::once(std::ffi::OsString::from("sea-sim"))
+            .chain(args.into_iter().map(Into::into)),
+    )
+}
+
+/// `--fault`'s value: a [`FaultSpec`].
+fn parse_fault(s: &str) -> Result<FaultSpec, String> {
+    FaultSpec::parse(s).map_err(|e| e.to_string())
 }
 
 /// The bus of the file to emulate: named, else the one on `interface`, else the only one.
@@ -241,10 +204,17 @@ pub fn run(args: &Args, stop: &dyn Fn() -> bool, program: &str) -> Result<Counte
 
 #[cfg(test)]
 mod tests {
+    use clap::error::ErrorKind;
+
     use super::*;
 
-    fn args(list: &[&str]) -> Result<Option<Args>, String> {
-        parse(list.iter().map(|s| s.to_string()))
+    fn args(list: &[&str]) -> Result<Args, clap::Error> {
+        parse(list.iter().copied())
+    }
+
+    #[test]
+    fn the_definition_is_consistent() {
+        <Args as clap::CommandFactory>::command().debug_assert();
     }
 
     #[test]
@@ -270,7 +240,6 @@ mod tests {
             "7",
             "--fd",
         ])
-        .unwrap()
         .unwrap();
         assert_eq!(a.interface, "vcan0");
         assert_eq!(a.config, PathBuf::from("robot.toml"));
@@ -282,28 +251,47 @@ mod tests {
         assert_eq!(a.coupled, vec![vec!["a".to_owned(), "b".to_owned()]]);
         assert_eq!(a.seed, Some(7));
         assert!(a.fd);
-        assert!(args(&["--help"]).unwrap().is_none());
+        let help = args(&["--help"]).unwrap_err();
+        assert_eq!(help.kind(), ErrorKind::DisplayHelp);
+        assert_eq!(help.exit_code(), 0);
     }
 
     #[test]
     fn bad_arguments_say_what_is_wrong() {
-        let err = |l: &[&str]| args(l).unwrap_err();
-        assert_eq!(err(&["--config", "r.toml"]), "--bus <ifname> is required");
-        assert_eq!(
-            err(&["--bus", "vcan0"]),
-            "--config <robot.toml> is required"
+        // Each error: its kind, exit status 2, and the words that say what is wrong.
+        let err = |l: &[&str], kind: ErrorKind, says: &str| {
+            let e = args(l).unwrap_err();
+            let text = e.to_string();
+            assert_eq!((e.kind(), e.exit_code()), (kind, 2), "{text}");
+            assert!(text.contains(says), "{l:?}: {text:?} does not say {says:?}");
+        };
+        let missing = ErrorKind::MissingRequiredArgument;
+        err(&["--config", "r.toml"], missing, "--bus <ifname>");
+        err(&["--bus", "vcan0"], missing, "--config <robot.toml>");
+        err(&["--bus"], ErrorKind::InvalidValue, "'--bus <ifname>'");
+        let invalid = ErrorKind::ValueValidation;
+        err(
+            &["--pacing", "fast"],
+            invalid,
+            "\"fast\": expected lockstep or realtime",
         );
-        assert_eq!(err(&["--bus"]), "--bus needs a value");
-        assert_eq!(
-            err(&["--pacing", "fast"]),
-            "--pacing \"fast\": expected lockstep or realtime"
+        err(
+            &["--frobnicate"],
+            ErrorKind::UnknownArgument,
+            "'--frobnicate'",
         );
-        assert_eq!(err(&["--frobnicate"]), "unknown argument \"--frobnicate\"");
-        assert!(err(&["--fault", "node=1"]).starts_with("bad fault \"node=1\": missing kind"));
-        assert_eq!(
-            err(&["--couple", "a"]),
-            "--couple \"a\": name at least two actuators, comma-separated"
+        err(
+            &["--fault", "node=1"],
+            invalid,
+            "bad fault \"node=1\": missing kind",
         );
+        err(
+            &["--couple", "a"],
+            invalid,
+            "\"a\": name at least two actuators, comma-separated",
+        );
+        err(&["--seed", "-1"], ErrorKind::UnknownArgument, "'-1'");
+        err(&["--seed", "x"], invalid, "'--seed <n>'");
     }
 
     #[test]
@@ -313,7 +301,7 @@ mod tests {
         let a = |list: &[&str]| {
             let mut v = vec!["--config", path];
             v.extend_from_slice(list);
-            args(&v).unwrap().unwrap()
+            args(&v).unwrap()
         };
         assert_eq!(
             choose_bus(&config, &a(&["--bus", "vcan1"])).unwrap(),

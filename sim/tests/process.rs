@@ -29,11 +29,13 @@ fn bad_arguments_exit_2_with_the_reason_and_the_usage() {
     let (code, err) = run(&["--bus", "vcan0"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(
-        err.starts_with("sea-sim: --config <robot.toml> is required\n"),
+        err.starts_with(
+            "error: the following required arguments were not provided:\n  --config <robot.toml>\n"
+        ),
         "{err}"
     );
     assert!(
-        err.contains("usage: sea-sim --bus <ifname> --config <robot.toml>"),
+        err.contains("Usage: sea-sim --bus <ifname> --config <robot.toml>"),
         "{err}"
     );
     let (code, err) = run(&[
