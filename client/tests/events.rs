@@ -232,7 +232,15 @@ fn a_fault_a_refused_setpoint_and_an_overrun_are_one_journal_entry_and_one_log_r
         ours.len(),
         "both readers see every record: {theirs:#?}"
     );
-    for ((log_time, record), python) in ours.iter().zip(&theirs) {
+    // The Python reader yields them in log-time order, ours in file order (a line from a
+    // non-RT thread can be written after an RT event of a slightly later cycle): compare
+    // both sorted by time and text.
+    let key = |t: u64, v: &Value| (t, v["message"].as_str().unwrap_or_default().to_owned());
+    let mut sorted = ours.clone();
+    sorted.sort_by_key(|(t, v)| key(*t, v));
+    let mut theirs = theirs;
+    theirs.sort_by_key(|v| key(v["log_time"].as_u64().unwrap_or_default(), v));
+    for ((log_time, record), python) in sorted.iter().zip(&theirs) {
         assert_eq!(python["log_time"], *log_time);
         for key in ["message", "level", "fields"] {
             assert_eq!(python[key], record[key], "{python}");

@@ -79,7 +79,7 @@ fn setpoint_offsets_have_no_padding() {
 fn telemetry_offsets_have_no_padding() {
     assert_eq!(offset_of!(LoopTiming, overruns), 56);
     assert_eq!(offset_of!(LoopTiming, degraded), 64);
-    assert_eq!(offset_of!(LoopTiming, reserved), 68);
+    assert_eq!(offset_of!(LoopTiming, events_lost), 68);
     assert_eq!(offset_of!(ActuatorTelemetry, measured_force), 0);
     assert_eq!(offset_of!(ActuatorTelemetry, load_velocity), 64);
     assert_eq!(offset_of!(ActuatorTelemetry, setpoint_age_ns), 72);
