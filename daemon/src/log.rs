@@ -319,6 +319,17 @@ fn refusal_words(reason: &Refusal) -> String {
     }
 }
 
+/// A tracing event at `level`, WARN or INFO (tracing's macros take a constant level).
+macro_rules! event_at {
+    ($level:expr, $($rest:tt)+) => {
+        if $level == Level::WARN {
+            tracing::warn!($($rest)+)
+        } else {
+            tracing::info!($($rest)+)
+        }
+    };
+}
+
 /// Logs one RT event as one tracing event.
 pub fn log_event(e: &RtEvent, names: &Names) {
     let t = e.timestamp_ns;
@@ -406,27 +417,22 @@ pub fn log_event(e: &RtEvent, names: &Names) {
                 .cloned()
                 .unwrap_or_else(|| (format!("#{bus}"), String::new()));
             let (from_name, to_name) = (health_name(from), health_name(to));
-            if to == BusHealth::Ok.raw() {
-                tracing::info!(
-                    bus = name.as_str(),
-                    interface = interface.as_str(),
-                    from = from_name.as_str(),
-                    health = to_name.as_str(),
-                    cycle,
-                    cycle_time_ns = t,
-                    "bus {name} ({interface}): {from_name} -> {to_name}"
-                );
+            // Trouble is a warning, the way back an information.
+            let level = if to == BusHealth::Ok.raw() {
+                Level::INFO
             } else {
-                tracing::warn!(
-                    bus = name.as_str(),
-                    interface = interface.as_str(),
-                    from = from_name.as_str(),
-                    health = to_name.as_str(),
-                    cycle,
-                    cycle_time_ns = t,
-                    "bus {name} ({interface}): {from_name} -> {to_name}"
-                );
-            }
+                Level::WARN
+            };
+            event_at!(
+                level,
+                bus = name.as_str(),
+                interface = interface.as_str(),
+                from = from_name.as_str(),
+                health = to_name.as_str(),
+                cycle,
+                cycle_time_ns = t,
+                "bus {name} ({interface}): {from_name} -> {to_name}"
+            );
         }
         EventKind::Overrun {
             count,
@@ -471,5 +477,110 @@ pub fn log_event(e: &RtEvent, names: &Names) {
                 "actuator {name}: {count} setpoint(s) refused: {why}"
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sea_protocol::shm::setpoint::SetpointRejection;
+
+    /// One event: its level, message and fields.
+    type Logged = (Level, String, Vec<(String, String)>);
+
+    /// Every event, collected by a layer of the test's own.
+    #[derive(Clone, Default)]
+    struct Collect(Arc<Mutex<Vec<Logged>>>);
+
+    impl<S: Subscriber> Layer<S> for Collect {
+        fn on_event(&self, event: &Event<'_>, _ctx: Context<'_, S>) {
+            let f = fields_of(event);
+            if let Ok(mut v) = self.0.lock() {
+                v.push((*event.metadata().level(), f.message, f.fields));
+            }
+        }
+    }
+
+    fn logged(kind: EventKind) -> Vec<Logged> {
+        let names = Names {
+            actuators: vec![("knee".into(), 3)],
+            buses: vec![("leg".into(), "can0".into())],
+        };
+        let collect = Collect::default();
+        let subscriber = tracing_subscriber::registry().with(collect.clone());
+        tracing::subscriber::with_default(subscriber, || {
+            log_event(
+                &RtEvent {
+                    cycle: 7,
+                    timestamp_ns: 1234,
+                    kind,
+                },
+                &names,
+            );
+        });
+        collect.0.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+
+    fn value<'a>(fields: &'a [(String, String)], name: &str) -> Option<&'a str> {
+        fields
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_str())
+    }
+
+    #[test]
+    fn each_event_is_one_tracing_event_with_the_names_and_fields() {
+        let fault = logged(EventKind::FaultLatched {
+            actuator: 0,
+            faults: FaultFlags::EMCY | FaultFlags::SETPOINT_STALE,
+            emcy_code: 0x2310,
+        });
+        assert_eq!(fault.len(), 1);
+        let (level, message, fields) = &fault[0];
+        assert_eq!(*level, Level::WARN);
+        assert_eq!(message, "actuator knee: fault latched: setpoint_stale,emcy");
+        for (name, v) in [
+            ("actuator", "knee"),
+            ("node", "3"),
+            ("fault", "setpoint_stale,emcy"),
+            ("emcy_code", "0x2310"),
+            ("cycle", "7"),
+            (TIME_FIELD, "1234"),
+        ] {
+            assert_eq!(value(fields, name), Some(v), "{name} in {fields:?}");
+        }
+        let refused = logged(EventKind::SetpointRefused {
+            actuator: 0,
+            count: 12,
+            reason: Refusal::Invalid(SetpointRejection::ReservedNotZero),
+        });
+        let (level, message, fields) = &refused[0];
+        assert_eq!(*level, Level::WARN);
+        assert!(
+            message.starts_with("actuator knee: 12 setpoint(s) refused"),
+            "{message}"
+        );
+        assert_eq!(value(fields, "count"), Some("12"));
+        let bus_down = logged(EventKind::BusChanged {
+            bus: 0,
+            from: BusHealth::Ok.raw(),
+            to: BusHealth::BusOff.raw(),
+        });
+        let bus_back = logged(EventKind::BusChanged {
+            bus: 0,
+            from: BusHealth::BusOff.raw(),
+            to: BusHealth::Ok.raw(),
+        });
+        assert_eq!(bus_down[0].0, Level::WARN);
+        assert_eq!(bus_back[0].0, Level::INFO);
+        assert_eq!(bus_down[0].1, "bus leg (can0): ok -> bus_off");
+        assert_eq!(value(&bus_back[0].2, "health"), Some("ok"));
+        // An index the names do not know is said as such, not a panic.
+        let unknown = logged(EventKind::StateChanged {
+            actuator: 9,
+            from: 0,
+            to: 200,
+        });
+        assert_eq!(unknown[0].1, "actuator #9: off -> state 200");
     }
 }
