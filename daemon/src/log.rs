@@ -28,7 +28,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use sea_protocol::shm::telemetry::{ActuatorState, BringUpPhase, BusHealth, FaultFlags};
-use sea_record::{LogLevel, LogRecord, LogSender};
+use sea_record::{LogLevel, LogRecord, LogSender, LogValue};
 use tracing::field::{Field, Visit};
 use tracing::{Event, Level, Subscriber};
 use tracing_subscriber::filter::LevelFilter;
@@ -44,6 +44,9 @@ pub const DRAIN_INTERVAL: Duration = Duration::from_millis(10);
 /// The environment variable of the log level.
 pub const LEVEL_ENV: &str = "SEAD_LOG";
 
+/// The tracing target of the RT thread's events (the MCAP record's `name`).
+pub const RT_TARGET: &str = "sead::rt";
+
 /// The field of an RT event's own time (CLOCK_MONOTONIC ns), which the MCAP copy uses as the
 /// record's timestamp.
 const TIME_FIELD: &str = "cycle_time_ns";
@@ -53,8 +56,19 @@ const TIME_FIELD: &str = "cycle_time_ns";
 pub enum Output {
     /// journald's native socket.
     Journal,
-    /// stderr.
+    /// stderr, which is the service's journal stream (the native socket could not be
+    /// opened): the journal gets plain lines.
+    JournalStream,
+    /// stderr, a terminal or a file.
     Terminal,
+}
+
+impl Output {
+    /// Whether a status line every second belongs here: on a terminal, not in a journal
+    /// (the unit's STATUS= carries it there).
+    pub fn wants_status_lines(self) -> bool {
+        self == Self::Terminal
+    }
 }
 
 /// The recording's log sender while one runs (set by [`record_into`]).
@@ -81,7 +95,7 @@ pub fn init() -> (Output, Option<String>) {
             Err(e) => {
                 let _ = registry.with(TerminalLayer.with_filter(level)).try_init();
                 return (
-                    Output::Terminal,
+                    Output::JournalStream,
                     Some(format!("cannot open the journal ({e}): logging to stderr")),
                 );
             }
@@ -117,11 +131,17 @@ fn stderr_is_journal() -> bool {
     dev.parse() == Ok(meta.dev()) && ino.parse() == Ok(meta.ino())
 }
 
-/// An event's message and fields, as text.
+/// An event's message and fields, typed as logged.
 #[derive(Default)]
 struct Fields {
     message: String,
-    fields: Vec<(String, String)>,
+    fields: Vec<(String, LogValue)>,
+}
+
+impl Fields {
+    fn push(&mut self, field: &Field, value: LogValue) {
+        self.fields.push((field.name().into(), value));
+    }
 }
 
 impl Visit for Fields {
@@ -129,16 +149,31 @@ impl Visit for Fields {
         if field.name() == "message" {
             self.message.push_str(value);
         } else {
-            self.fields.push((field.name().into(), value.into()));
+            self.push(field, LogValue::Text(value.into()));
         }
+    }
+
+    fn record_u64(&mut self, field: &Field, value: u64) {
+        self.push(field, LogValue::Uint(value));
+    }
+
+    fn record_i64(&mut self, field: &Field, value: i64) {
+        self.push(field, LogValue::Int(value));
+    }
+
+    fn record_f64(&mut self, field: &Field, value: f64) {
+        self.push(field, LogValue::Float(value));
+    }
+
+    fn record_bool(&mut self, field: &Field, value: bool) {
+        self.push(field, LogValue::Bool(value));
     }
 
     fn record_debug(&mut self, field: &Field, value: &dyn std::fmt::Debug) {
         if field.name() == "message" {
             let _ = write!(self.message, "{value:?}");
         } else {
-            self.fields
-                .push((field.name().into(), format!("{value:?}")));
+            self.push(field, LogValue::Text(format!("{value:?}")));
         }
     }
 }
@@ -184,8 +219,10 @@ impl<S: Subscriber> Layer<S> for McapLayer {
         let timestamp_ns = f
             .fields
             .iter()
-            .find(|(n, _)| n == TIME_FIELD)
-            .and_then(|(_, v)| v.parse().ok())
+            .find_map(|(n, v)| match v {
+                LogValue::Uint(t) if n == TIME_FIELD => Some(*t),
+                _ => None,
+            })
             .unwrap_or_else(crate::rt::clock::now_ns);
         let level = match *meta.level() {
             Level::ERROR => LogLevel::Error,
@@ -248,6 +285,7 @@ pub fn spawn_drain(mut events: EventReceiver, names: Names) -> std::io::Result<D
                 let now_lost = events.lost();
                 if now_lost > lost {
                     tracing::warn!(
+                        target: RT_TARGET,
                         lost = now_lost - lost,
                         "{} RT events lost: the event ring was full (telemetry: events_lost)",
                         now_lost - lost
@@ -264,18 +302,19 @@ pub fn spawn_drain(mut events: EventReceiver, names: Names) -> std::io::Result<D
     Ok(Drain { stop, thread })
 }
 
-/// The stable names of `faults`' bits, comma-separated.
-fn fault_names(faults: u32) -> String {
-    let names: Vec<&str> = FaultFlags::NAMES
-        .iter()
-        .filter(|(bit, _)| faults & bit != 0)
-        .map(|(_, name)| *name)
-        .collect();
-    if names.is_empty() {
-        format!("{faults:#x}")
-    } else {
-        names.join(",")
-    }
+/// Each bit of `faults` with its stable name (a bit without one by its value).
+fn each_fault(faults: u32) -> Vec<(u32, String)> {
+    (0..32)
+        .map(|n| 1u32 << n)
+        .filter(|bit| faults & bit != 0)
+        .map(|bit| {
+            let name = FaultFlags::NAMES
+                .iter()
+                .find(|(b, _)| *b == bit)
+                .map_or_else(|| format!("{bit:#x}"), |(_, n)| (*n).to_owned());
+            (bit, name)
+        })
+        .collect()
 }
 
 fn state_name(raw: u8) -> String {
@@ -347,32 +386,39 @@ pub fn log_event(e: &RtEvent, names: &Names) {
             emcy_code,
         } => {
             let (name, node) = actuator(i);
-            let fault = fault_names(faults);
-            let emcy = (emcy_code != 0).then(|| format!("{emcy_code:#06x}"));
-            tracing::warn!(
-                actuator = name.as_str(),
-                node,
-                fault = fault.as_str(),
-                emcy_code = emcy.as_deref(),
-                cycle,
-                cycle_time_ns = t,
-                "actuator {name}: fault latched: {fault}"
-            );
+            // One event per fault, so that `journalctl FAULT=<name>` finds each of several
+            // latched in the same cycle.
+            for (bit, fault) in each_fault(faults) {
+                let emcy = (bit == FaultFlags::EMCY && emcy_code != 0)
+                    .then(|| format!("{emcy_code:#06x}"));
+                tracing::warn!(
+                    target: RT_TARGET,
+                    actuator = name.as_str(),
+                    node,
+                    fault = fault.as_str(),
+                    emcy_code = emcy.as_deref(),
+                    cycle,
+                    cycle_time_ns = t,
+                    "actuator {name}: fault latched: {fault}"
+                );
+            }
         }
         EventKind::FaultCleared {
             actuator: i,
             faults,
         } => {
             let (name, node) = actuator(i);
-            let fault = fault_names(faults);
-            tracing::info!(
-                actuator = name.as_str(),
-                node,
-                fault = fault.as_str(),
-                cycle,
-                cycle_time_ns = t,
-                "actuator {name}: fault cleared: {fault}"
-            );
+            for (_, fault) in each_fault(faults) {
+                tracing::info!(
+                    target: RT_TARGET,
+                    actuator = name.as_str(),
+                    node,
+                    fault = fault.as_str(),
+                    cycle,
+                    cycle_time_ns = t,
+                    "actuator {name}: fault cleared: {fault}"
+                );
+            }
         }
         EventKind::StateChanged {
             actuator: i,
@@ -382,6 +428,7 @@ pub fn log_event(e: &RtEvent, names: &Names) {
             let (name, node) = actuator(i);
             let (from, to) = (state_name(from), state_name(to));
             tracing::info!(
+                target: RT_TARGET,
                 actuator = name.as_str(),
                 node,
                 from = from.as_str(),
@@ -401,6 +448,7 @@ pub fn log_event(e: &RtEvent, names: &Names) {
             let _entered = span.enter();
             let (from, to) = (phase_name(from), phase_name(to));
             tracing::debug!(
+                target: RT_TARGET,
                 actuator = name.as_str(),
                 node,
                 from = from.as_str(),
@@ -425,6 +473,7 @@ pub fn log_event(e: &RtEvent, names: &Names) {
             };
             event_at!(
                 level,
+                target: RT_TARGET,
                 bus = name.as_str(),
                 interface = interface.as_str(),
                 from = from_name.as_str(),
@@ -443,6 +492,7 @@ pub fn log_event(e: &RtEvent, names: &Names) {
             overruns,
         } => {
             tracing::warn!(
+                target: RT_TARGET,
                 count,
                 late_ns,
                 compute_ns,
@@ -451,9 +501,9 @@ pub fn log_event(e: &RtEvent, names: &Names) {
                 overruns,
                 cycle,
                 cycle_time_ns = t,
-                "{count} cycle(s) overran the {:.0} µs period, the latest ending {:.1} µs \
-                 after its deadline ({overruns} since start; cycle {cycle}: wake-up latency \
-                 {:.1} µs, compute {:.1} µs)",
+                "{count} cycle(s) overran the {:.0} µs period ({overruns} since start); the \
+                 worst, cycle {cycle}, took {:.1} µs from its deadline to its end: wake-up \
+                 latency {:.1} µs + compute {:.1} µs",
                 period_ns as f64 / 1e3,
                 late_ns as f64 / 1e3,
                 wake_latency_ns as f64 / 1e3,
@@ -468,6 +518,7 @@ pub fn log_event(e: &RtEvent, names: &Names) {
             let (name, node) = actuator(i);
             let why = refusal_words(&reason);
             tracing::warn!(
+                target: RT_TARGET,
                 actuator = name.as_str(),
                 node,
                 count,
@@ -486,7 +537,7 @@ mod tests {
     use sea_protocol::shm::setpoint::SetpointRejection;
 
     /// One event: its level, message and fields.
-    type Logged = (Level, String, Vec<(String, String)>);
+    type Logged = (Level, String, Vec<(String, LogValue)>);
 
     /// Every event, collected by a layer of the test's own.
     #[derive(Clone, Default)]
@@ -521,11 +572,18 @@ mod tests {
         collect.0.lock().map(|v| v.clone()).unwrap_or_default()
     }
 
-    fn value<'a>(fields: &'a [(String, String)], name: &str) -> Option<&'a str> {
+    /// A field's value as text.
+    fn value(fields: &[(String, LogValue)], name: &str) -> Option<String> {
         fields
             .iter()
             .find(|(n, _)| n == name)
-            .map(|(_, v)| v.as_str())
+            .map(|(_, v)| match v {
+                LogValue::Text(t) => t.clone(),
+                LogValue::Uint(u) => u.to_string(),
+                LogValue::Int(i) => i.to_string(),
+                LogValue::Float(f) => f.to_string(),
+                LogValue::Bool(b) => b.to_string(),
+            })
     }
 
     #[test]
@@ -535,20 +593,34 @@ mod tests {
             faults: FaultFlags::EMCY | FaultFlags::SETPOINT_STALE,
             emcy_code: 0x2310,
         });
-        assert_eq!(fault.len(), 1);
+        // One event per fault, the EMCY code on the EMCY's.
+        assert_eq!(fault.len(), 2, "{fault:?}");
         let (level, message, fields) = &fault[0];
         assert_eq!(*level, Level::WARN);
-        assert_eq!(message, "actuator knee: fault latched: setpoint_stale,emcy");
+        assert_eq!(message, "actuator knee: fault latched: setpoint_stale");
+        assert_eq!(value(fields, "emcy_code"), None);
+        assert_eq!(fault[1].1, "actuator knee: fault latched: emcy");
         for (name, v) in [
             ("actuator", "knee"),
             ("node", "3"),
-            ("fault", "setpoint_stale,emcy"),
+            ("fault", "emcy"),
             ("emcy_code", "0x2310"),
             ("cycle", "7"),
             (TIME_FIELD, "1234"),
         ] {
-            assert_eq!(value(fields, name), Some(v), "{name} in {fields:?}");
+            assert_eq!(
+                value(&fault[1].2, name).as_deref(),
+                Some(v),
+                "{name} in {fields:?}"
+            );
         }
+        assert_eq!(
+            each_fault(FaultFlags::EMCY | 1 << 31),
+            [
+                (FaultFlags::EMCY, "emcy".into()),
+                (1 << 31, "0x80000000".into())
+            ]
+        );
         let refused = logged(EventKind::SetpointRefused {
             actuator: 0,
             count: 12,
@@ -560,7 +632,7 @@ mod tests {
             message.starts_with("actuator knee: 12 setpoint(s) refused"),
             "{message}"
         );
-        assert_eq!(value(fields, "count"), Some("12"));
+        assert_eq!(value(fields, "count").as_deref(), Some("12"));
         let bus_down = logged(EventKind::BusChanged {
             bus: 0,
             from: BusHealth::Ok.raw(),
@@ -574,7 +646,7 @@ mod tests {
         assert_eq!(bus_down[0].0, Level::WARN);
         assert_eq!(bus_back[0].0, Level::INFO);
         assert_eq!(bus_down[0].1, "bus leg (can0): ok -> bus_off");
-        assert_eq!(value(&bus_back[0].2, "health"), Some("ok"));
+        assert_eq!(value(&bus_back[0].2, "health").as_deref(), Some("ok"));
         // An index the names do not know is said as such, not a panic.
         let unknown = logged(EventKind::StateChanged {
             actuator: 9,

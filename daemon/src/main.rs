@@ -363,7 +363,7 @@ fn run<B: CanBus + Send + 'static>(
         let line = view.line(names, &efforts);
         // On a terminal a status line a second; under systemd it is the unit's STATUS=
         // (`systemctl status sead`), not 86 400 journal entries a day.
-        if output == sead::log::Output::Terminal {
+        if output.wants_status_lines() {
             tracing::info!("{line}{}", if degraded != 0 { " [degraded]" } else { "" });
         }
         notify(&|n| n.status(&line));

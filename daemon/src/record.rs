@@ -51,7 +51,7 @@ impl RecordingSink {
 
     /// A sender of log lines into the recording's `/sea/log` channel (None when off).
     pub fn log_sender(&self) -> Option<sea_record::LogSender> {
-        self.thread.as_ref().and_then(RecorderThread::log_sender)
+        self.thread.as_ref().map(RecorderThread::log_sender)
     }
 
     /// A sink that records nothing (no `--record`).

@@ -167,7 +167,12 @@ fn steady_state(mut h: Harness, force: f64) -> ActuatorTelemetry {
         "{core} allocations in {cycles} steady-state cycles of the RT core"
     );
     // The event ring was in use meanwhile: the first of the 20 refusals was reported at once,
-    // the later ones at most one report a second (of the frames' clock) with their count.
+    // the later ones at most one report a second (of the frames' clock) with their count;
+    // what the limit still holds is pushed when the loop ends.
+    h.core.flush_events();
+    while let Some(e) = h.events.recv() {
+        events.push(e.kind);
+    }
     let counts: Vec<u64> = events
         .iter()
         .filter_map(|k| match k {
@@ -178,7 +183,7 @@ fn steady_state(mut h: Harness, force: f64) -> ActuatorTelemetry {
         })
         .collect();
     assert!(
-        counts.first() == Some(&1) && counts.iter().sum::<u64>() <= 20,
+        counts.first() == Some(&1) && counts.iter().sum::<u64>() == 20,
         "refusal reports {counts:?} of 20 refusals: {events:?}"
     );
     assert_eq!(h.events.lost(), 0);

@@ -31,7 +31,7 @@ mod spool;
 mod thread;
 mod writer;
 
-pub use log::{LOG_TOPIC, LogLevel, LogRecord};
+pub use log::{LOG_TOPIC, LogLevel, LogRecord, LogValue};
 pub use read::{ReadError, ReadSummary, Recorded, read_back, read_file};
 pub use spool::FileLeft;
 pub use thread::{LogSender, RecorderThread};

@@ -72,6 +72,21 @@ pub enum LogLevel {
     Fatal = 5,
 }
 
+/// A structured field's value, typed as it was logged.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LogValue {
+    /// Text (also what was logged with `Debug` formatting).
+    Text(String),
+    /// A signed integer.
+    Int(i64),
+    /// An unsigned integer.
+    Uint(u64),
+    /// A float (NaN and ±∞ are written as the strings "NaN", "inf", "-inf").
+    Float(f64),
+    /// A boolean.
+    Bool(bool),
+}
+
 /// One log line.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LogRecord {
@@ -79,7 +94,8 @@ pub struct LogRecord {
     pub timestamp_ns: u64,
     /// Its level.
     pub level: LogLevel,
-    /// Who logged it (`sead`, or a part such as `sead::rt`).
+    /// Who logged it: the tracing target, the module (`sead`, `sead::ipc::control`; `sead::rt`
+    /// for the RT thread's events).
     pub name: String,
     /// The human-readable line.
     pub message: String,
@@ -87,9 +103,8 @@ pub struct LogRecord {
     pub file: String,
     /// Its line (0: none).
     pub line: u32,
-    /// The structured fields, in order: name and value as text (numbers stay numbers in the
-    /// JSON when they parse as such).
-    pub fields: Vec<(String, String)>,
+    /// The structured fields, in order.
+    pub fields: Vec<(String, LogValue)>,
 }
 
 /// `record` as one JSON `foxglove.Log` message into `out` (cleared first).
@@ -114,38 +129,23 @@ pub fn log_json(record: &LogRecord, out: &mut String) {
         }
         string_json(out, name);
         out.push(':');
-        if is_json_number(value) {
-            out.push_str(value);
-        } else {
-            string_json(out, value);
+        match value {
+            LogValue::Text(text) => string_json(out, text),
+            LogValue::Int(v) => {
+                let _ = write!(out, "{v}");
+            }
+            LogValue::Uint(v) => {
+                let _ = write!(out, "{v}");
+            }
+            // Display writes a finite f64 as a JSON number (`1000`, `0.0000001`, `-2.5`).
+            LogValue::Float(v) if v.is_finite() => {
+                let _ = write!(out, "{v}");
+            }
+            LogValue::Float(v) => string_json(out, &v.to_string()),
+            LogValue::Bool(v) => out.push_str(if *v { "true" } else { "false" }),
         }
     }
     out.push_str("}}");
-}
-
-/// Whether `text` is a JSON number as written (an optional minus, digits, an optional
-/// fraction and exponent): integers and finite floats as Rust prints them.
-fn is_json_number(text: &str) -> bool {
-    let digits = text.strip_prefix('-').unwrap_or(text);
-    let (int, rest) = digits.split_at(digits.find(['.', 'e', 'E']).unwrap_or(digits.len()));
-    let int_ok = int == "0" || (!int.is_empty() && !int.starts_with('0'));
-    if !int_ok || !int.bytes().all(|b| b.is_ascii_digit()) {
-        return false;
-    }
-    let (frac, exp) = match rest.find(['e', 'E']) {
-        Some(i) => rest.split_at(i),
-        None => (rest, ""),
-    };
-    let frac_ok = frac.is_empty()
-        || (frac.len() > 1
-            && frac.starts_with('.')
-            && frac.bytes().skip(1).all(|b| b.is_ascii_digit()));
-    let exp_digits = exp
-        .get(1..)
-        .map(|e| e.strip_prefix(['+', '-']).unwrap_or(e));
-    let exp_ok = exp.is_empty()
-        || exp_digits.is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()));
-    frac_ok && exp_ok
 }
 
 #[cfg(test)]
@@ -153,21 +153,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_record_is_foxglove_log_json_with_its_fields() {
+    fn a_record_is_foxglove_log_json_with_its_typed_fields() {
         let record = LogRecord {
             timestamp_ns: 12_000_000_345,
             level: LogLevel::Warning,
-            name: "sead".into(),
+            name: "sead::rt".into(),
             message: "actuator \"a0\": fault latched".into(),
             file: "daemon/src/log.rs".into(),
             line: 7,
             fields: vec![
-                ("actuator".into(), "a0".into()),
-                ("node".into(), "2".into()),
-                ("force".into(), "-1.5e3".into()),
-                ("fault".into(), "setpoint_stale".into()),
-                ("code".into(), "0x2310".into()),
-                ("lead".into(), "007".into()),
+                ("actuator".into(), LogValue::Text("12".into())),
+                ("node".into(), LogValue::Uint(2)),
+                ("offset".into(), LogValue::Int(-3)),
+                ("force".into(), LogValue::Float(-1500.0)),
+                ("small".into(), LogValue::Float(1e-7)),
+                ("bad".into(), LogValue::Float(f64::NAN)),
+                ("sim".into(), LogValue::Bool(true)),
             ],
         };
         let mut out = String::new();
@@ -175,22 +176,10 @@ mod tests {
         assert_eq!(
             out,
             "{\"timestamp\":{\"sec\":12,\"nsec\":345},\"level\":3,\
-             \"message\":\"actuator \\\"a0\\\": fault latched\",\"name\":\"sead\",\
-             \"file\":\"daemon/src/log.rs\",\"line\":7,\"fields\":{\"actuator\":\"a0\",\
-             \"node\":2,\"force\":-1.5e3,\"fault\":\"setpoint_stale\",\"code\":\"0x2310\",\
-             \"lead\":\"007\"}}"
+             \"message\":\"actuator \\\"a0\\\": fault latched\",\"name\":\"sead::rt\",\
+             \"file\":\"daemon/src/log.rs\",\"line\":7,\"fields\":{\"actuator\":\"12\",\
+             \"node\":2,\"offset\":-3,\"force\":-1500,\"small\":0.0000001,\"bad\":\"NaN\",\
+             \"sim\":true}}"
         );
-    }
-
-    #[test]
-    fn only_json_numbers_are_written_bare() {
-        for yes in ["0", "-0", "12", "1.5", "-1.5e3", "2E+10", "0.25"] {
-            assert!(is_json_number(yes), "{yes}");
-        }
-        for no in [
-            "", "-", "01", "1.", ".5", "1e", "1e+", "NaN", "inf", "0x10", "1_000", "+1", "1.5.2",
-        ] {
-            assert!(!is_json_number(no), "{no}");
-        }
     }
 }

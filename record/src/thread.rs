@@ -20,24 +20,25 @@ const POLL: Duration = Duration::from_millis(2);
 enum Job {
     Frame(Box<TelemetryFrame>),
     Info(Box<DaemonInfo>, u64),
-    Log(Box<LogRecord>),
 }
 
-/// Log lines beyond the frame buffers the queue holds (a log line never takes a frame's
-/// place, nor a frame a log line's).
+/// Log lines the log queue holds: a queue of its own, so log lines never take a frame's
+/// place (a burst of them while the disk stalls would otherwise fill the frames' queue).
 const LOG_QUEUE: usize = 256;
 
 /// Queues log lines for a [`RecorderThread`]'s `/sea/log` channel from any (non-RT) thread.
+/// A sender does not keep the recorder alive: the recording ends when its owner finishes
+/// or drops it, and later lines are refused.
 #[derive(Clone)]
 pub struct LogSender {
-    jobs: SyncSender<Job>,
+    logs: SyncSender<Box<LogRecord>>,
 }
 
 impl LogSender {
     /// Queues `record`; false if the queue is full or the recorder has ended (the line is
     /// then not recorded). Allocates: not for the RT thread.
     pub fn send(&self, record: LogRecord) -> bool {
-        self.jobs.try_send(Job::Log(Box::new(record))).is_ok()
+        self.logs.try_send(Box::new(record)).is_ok()
     }
 }
 
@@ -55,9 +56,16 @@ impl LogSender {
 /// until [`finish`](Self::finish), which returns the error.
 pub struct RecorderThread {
     jobs: Option<SyncSender<Job>>,
+    logs: SyncSender<Box<LogRecord>>,
     free: Receiver<Box<TelemetryFrame>>,
+    /// A buffer a full queue gave back, used before the next free one (it is never freed
+    /// here: the pushing thread may be the RT thread).
+    spare: Option<Box<TelemetryFrame>>,
     dropped: u64,
     stopped: Arc<AtomicBool>,
+    /// Raised by [`finish`](Self::finish) and drop: the thread writes what is queued and
+    /// ends (log senders still held elsewhere do not keep it running).
+    finishing: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<RecordingSummary, RecordError>>>,
 }
 
@@ -76,7 +84,8 @@ impl RecorderThread {
         report: impl FnOnce(&RecordError) + Send + 'static,
     ) -> std::io::Result<Self> {
         let capacity = capacity.max(1);
-        let (jobs_tx, jobs_rx) = sync_channel::<Job>(capacity + LOG_QUEUE);
+        let (jobs_tx, jobs_rx) = sync_channel::<Job>(capacity);
+        let (logs_tx, logs_rx) = sync_channel::<Box<LogRecord>>(LOG_QUEUE);
         let (free_tx, free_rx) = sync_channel::<Box<TelemetryFrame>>(capacity);
         for _ in 0..capacity {
             // The channel holds `capacity`: this never fails.
@@ -84,22 +93,33 @@ impl RecorderThread {
         }
         let stopped = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stopped);
+        let finishing = Arc::new(AtomicBool::new(false));
+        let done = Arc::clone(&finishing);
         let thread = std::thread::Builder::new()
             .name("sea-record".into())
             .spawn(move || {
-                let result = run(recorder, &jobs_rx, &free_tx);
+                let queues = Queues {
+                    jobs: jobs_rx,
+                    logs: logs_rx,
+                    free: free_tx,
+                    finishing: done,
+                };
+                let result = run(recorder, &queues);
                 if let Err(e) = &result {
                     flag.store(true, Ordering::Release);
                     report(e);
-                    drain(&jobs_rx, &free_tx);
+                    drain(&queues);
                 }
                 result
             })?;
         Ok(Self {
             jobs: Some(jobs_tx),
+            logs: logs_tx,
             free: free_rx,
+            spare: None,
             dropped: 0,
             stopped,
+            finishing,
             thread: Some(thread),
         })
     }
@@ -111,14 +131,20 @@ impl RecorderThread {
         if self.stopped() {
             return false;
         }
-        let (Some(jobs), Ok(mut buf)) = (self.jobs.as_ref(), self.free.try_recv()) else {
+        let buffer = self.spare.take().or_else(|| self.free.try_recv().ok());
+        let (Some(jobs), Some(mut buf)) = (self.jobs.as_ref(), buffer) else {
             self.dropped += 1;
             return false;
         };
         *buf = *frame;
         match jobs.try_send(Job::Frame(buf)) {
             Ok(()) => true,
-            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+            Err(TrySendError::Full(job) | TrySendError::Disconnected(job)) => {
+                // The buffer is kept for the next frame: dropping it here would free memory
+                // on the pushing (RT) thread and shrink the pool for good.
+                if let Job::Frame(buf) = job {
+                    self.spare = Some(buf);
+                }
                 self.dropped += 1;
                 false
             }
@@ -134,10 +160,10 @@ impl RecorderThread {
     }
 
     /// A sender of log lines into this recording (see [`LogSender`]).
-    pub fn log_sender(&self) -> Option<LogSender> {
-        self.jobs
-            .as_ref()
-            .map(|jobs| LogSender { jobs: jobs.clone() })
+    pub fn log_sender(&self) -> LogSender {
+        LogSender {
+            logs: self.logs.clone(),
+        }
     }
 
     /// Frames dropped by [`push`](Self::push) so far for want of a free buffer.
@@ -153,6 +179,7 @@ impl RecorderThread {
 
     /// Writes what is queued, finishes the file and joins the thread.
     pub fn finish(mut self) -> Result<RecordingSummary, RecordError> {
+        self.finishing.store(true, Ordering::Release);
         self.jobs = None;
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(result)) => result,
@@ -163,6 +190,7 @@ impl RecorderThread {
 
 impl Drop for RecorderThread {
     fn drop(&mut self) {
+        self.finishing.store(true, Ordering::Release);
         self.jobs = None;
         if let Some(t) = self.thread.take() {
             let _ = t.join();
@@ -170,34 +198,61 @@ impl Drop for RecorderThread {
     }
 }
 
-fn run(
-    mut recorder: Recorder,
-    jobs: &Receiver<Job>,
-    free: &SyncSender<Box<TelemetryFrame>>,
-) -> Result<RecordingSummary, RecordError> {
-    // Publish time of the last frame and when it arrived: the clock for idle flushes.
+/// The thread's ends of the queues.
+struct Queues {
+    jobs: Receiver<Job>,
+    logs: Receiver<Box<LogRecord>>,
+    free: SyncSender<Box<TelemetryFrame>>,
+    finishing: Arc<AtomicBool>,
+}
+
+impl Queues {
+    /// Whether the owner is finishing; read before a pass over the queues, so what the
+    /// owner queued before it raised the flag is taken by that pass.
+    fn finishing(&self) -> bool {
+        self.finishing.load(Ordering::Acquire)
+    }
+}
+
+fn run(mut recorder: Recorder, q: &Queues) -> Result<RecordingSummary, RecordError> {
+    // Publish time of the last message and when it arrived: the clock for idle flushes.
     let mut last: Option<(u64, Instant)> = None;
     loop {
+        let finishing = q.finishing();
         // Polling, not a blocking receive: a receiver blocked in the channel would make each
         // push wake it (a futex syscall on the pushing thread, which may be the daemon's RT
         // thread). A poll every POLL of the queue is 2 frames at 1 kHz, far below any
         // sensible capacity.
-        match jobs.try_recv() {
+        let mut idle = true;
+        while let Ok(record) = q.logs.try_recv() {
+            recorder.write_log(&record)?;
+            last = Some((record.timestamp_ns, Instant::now()));
+            idle = false;
+        }
+        match q.jobs.try_recv() {
             Ok(Job::Frame(frame)) => {
                 recorder.write(&frame)?;
                 last = Some((frame.timestamp_ns, Instant::now()));
-                let _ = free.try_send(frame);
+                let _ = q.free.try_send(frame);
+                continue;
             }
-            Ok(Job::Info(info, now_ns)) => recorder.set_info(&info, now_ns)?,
-            Ok(Job::Log(record)) => recorder.write_log(&record)?,
-            Err(TryRecvError::Empty) => {
-                if let Some((t, at)) = last {
-                    let now = t.saturating_add(at.elapsed().as_nanos() as u64);
-                    recorder.flush_if_due(now)?;
-                }
-                std::thread::sleep(POLL);
+            Ok(Job::Info(info, now_ns)) => {
+                recorder.set_info(&info, now_ns)?;
+                continue;
             }
-            Err(TryRecvError::Disconnected) => return recorder.finish(),
+            // The owner is gone: the last pass took what was left.
+            Err(TryRecvError::Disconnected) if idle => return recorder.finish(),
+            Err(TryRecvError::Disconnected | TryRecvError::Empty) => {}
+        }
+        if finishing && idle {
+            return recorder.finish();
+        }
+        if let Some((t, at)) = last {
+            let now = t.saturating_add(at.elapsed().as_nanos() as u64);
+            recorder.flush_if_due(now)?;
+        }
+        if idle {
+            std::thread::sleep(POLL);
         }
     }
 }
@@ -205,15 +260,17 @@ fn run(
 /// After the recorder stopped: hands the queued buffers back, writing nothing, until the
 /// owner finishes. The thread stays alive so that a push racing the stop never sees a closed
 /// queue (and never frees a buffer on the pushing thread).
-fn drain(jobs: &Receiver<Job>, free: &SyncSender<Box<TelemetryFrame>>) {
+fn drain(q: &Queues) {
     loop {
-        match jobs.try_recv() {
+        let finishing = q.finishing();
+        while q.logs.try_recv().is_ok() {}
+        match q.jobs.try_recv() {
             Ok(Job::Frame(frame)) => {
-                let _ = free.try_send(frame);
+                let _ = q.free.try_send(frame);
             }
-            Ok(Job::Info(..) | Job::Log(..)) => {}
-            Err(TryRecvError::Empty) => std::thread::sleep(POLL),
-            Err(TryRecvError::Disconnected) => return,
+            Ok(Job::Info(..)) => {}
+            Err(TryRecvError::Empty) if !finishing => std::thread::sleep(POLL),
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => return,
         }
     }
 }

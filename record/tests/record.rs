@@ -13,8 +13,8 @@ use common::{PERIOD_NS, T0_NS, fill, info};
 use sea_protocol::motion::Motion;
 use sea_protocol::shm::telemetry::TelemetryFrame;
 use sea_record::{
-    INFO_TOPIC, LOG_TOPIC, LogLevel, LogRecord, ReadError, ReadSummary, Recorded, Recorder,
-    RecorderConfig, Rotation, TELEMETRY_TOPIC, read_back, read_file,
+    INFO_TOPIC, LOG_TOPIC, LogLevel, LogRecord, LogValue, ReadError, ReadSummary, Recorded,
+    Recorder, RecorderConfig, Rotation, TELEMETRY_TOPIC, read_back, read_file,
 };
 
 // The recorder can be moved to its own thread (the daemon's recorder thread).
@@ -485,7 +485,7 @@ fn log_lines_are_recorded_as_foxglove_log_and_read_back_by_both_readers() {
     let count = 2;
     let r = Recorder::create(RecorderConfig::new(&path), &info(count), T0_NS).unwrap();
     let mut t = sea_record::RecorderThread::spawn(r, 2_048).unwrap();
-    let logs = t.log_sender().expect("a running recorder takes log lines");
+    let logs = t.log_sender();
     // Log lines from another thread, as the daemon's log drain sends them, while frames come.
     let writer = std::thread::spawn(move || {
         (0..20u64)
@@ -502,8 +502,8 @@ fn log_lines_are_recorded_as_foxglove_log_and_read_back_by_both_readers() {
                     file: "daemon/src/log.rs".into(),
                     line: 40 + i as u32,
                     fields: vec![
-                        ("actuator".into(), format!("a{i}")),
-                        ("node".into(), i.to_string()),
+                        ("actuator".into(), LogValue::Text(format!("a{i}"))),
+                        ("node".into(), LogValue::Uint(i)),
                     ],
                 };
                 assert!(logs.send(record.clone()), "log line {i} queued");
@@ -545,13 +545,76 @@ fn log_lines_are_recorded_as_foxglove_log_and_read_back_by_both_readers() {
                     + v["timestamp"]["nsec"].as_u64().unwrap(),
                 record.timestamp_ns
             );
-            assert_eq!(v["fields"]["actuator"], record.fields[0].1.as_str());
+            let i = u64::from(record.line - 40);
+            assert_eq!(v["fields"]["actuator"], format!("a{i}"));
             // A number stays a number.
-            assert_eq!(
-                v["fields"]["node"],
-                record.fields[1].1.parse::<u64>().unwrap()
-            );
+            assert_eq!(v["fields"]["node"], i);
         }
     }
     assert_eq!(LOG_TOPIC, "/sea/log");
+}
+
+#[test]
+fn a_log_sender_kept_elsewhere_does_not_keep_the_recorder_alive() {
+    let dir = test_dir("log_sender_alive");
+    let path = dir.join("alive.mcap");
+    let r = Recorder::create(RecorderConfig::new(&path), &info(1), T0_NS).unwrap();
+    let t = sea_record::RecorderThread::spawn(r, 8).unwrap();
+    // As sead's logging holds one while the recording runs.
+    let logs = t.log_sender();
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = done_tx.send(t.finish().map(|s| s.files.len()));
+    });
+    // A bound, not a pacing: finish() returns in milliseconds; before the fix it never did.
+    let finished = done_rx
+        .recv_timeout(std::time::Duration::from_secs(20))
+        .expect("finish() returned although a log sender is still held");
+    assert_eq!(finished.unwrap(), 1);
+    assert!(
+        !logs.send(LogRecord {
+            timestamp_ns: T0_NS,
+            level: LogLevel::Info,
+            name: "sead".into(),
+            message: "after the end".into(),
+            file: String::new(),
+            line: 0,
+            fields: Vec::new(),
+        }),
+        "a line after the recording ended is refused, not queued forever"
+    );
+}
+
+#[test]
+fn log_lines_never_take_the_frames_places() {
+    let dir = test_dir("log_flood");
+    let path = dir.join("flood.mcap");
+    let count = 1;
+    let r = Recorder::create(RecorderConfig::new(&path), &info(count), T0_NS).unwrap();
+    let mut t = sea_record::RecorderThread::spawn(r, 8).unwrap();
+    let logs = t.log_sender();
+    // A burst of log lines, more than their queue holds: some are refused...
+    let accepted = (0..2_000u64)
+        .filter(|i| {
+            logs.send(LogRecord {
+                timestamp_ns: T0_NS + i,
+                level: LogLevel::Warning,
+                name: "sead".into(),
+                message: format!("line {i}"),
+                file: String::new(),
+                line: 0,
+                fields: Vec::new(),
+            })
+        })
+        .count();
+    assert!(accepted < 2_000, "the log queue is bounded");
+    // ...and every frame buffer still takes a frame at once.
+    let mut f = TelemetryFrame::new(count);
+    for seq in 0..8 {
+        fill(&mut f, count, seq);
+        assert!(t.push(&f), "frame {seq} queued despite the log burst");
+    }
+    let written = t.finish().unwrap();
+    assert_eq!(written.frames, 8);
+    assert_eq!(written.log_messages, accepted as u64);
 }

@@ -33,7 +33,7 @@ SOCKET = "/run/systemd/journal/socket"
 
 
 def parse(data: bytes) -> dict:
-    """The fields of one native-protocol entry (a field given twice keeps its last value)."""
+    """The fields of one native-protocol entry (a field given twice is an error)."""
     fields, i = {}, 0
     while i < len(data):
         nl = data.index(b"\n", i)
@@ -49,7 +49,11 @@ def parse(data: bytes) -> dict:
             if data[start + size:start + size + 1] != b"\n":
                 raise ValueError(f"field {name!r}: no newline after its {size} bytes")
             i = start + size + 1
-        fields[name.decode()] = value.decode("utf-8", "replace")
+        key = name.decode()
+        if key in fields:
+            # tracing-journald sends each field once; a second one would be hidden here.
+            raise ValueError(f"field {key!r} twice in one entry")
+        fields[key] = value.decode("utf-8", "replace")
     return fields
 
 

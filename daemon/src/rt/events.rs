@@ -132,14 +132,15 @@ pub enum EventKind {
         /// The health now.
         to: u8,
     },
-    /// Cycles ended after the next cycle's deadline (this one the last).
+    /// Cycles ended after the next cycle's deadline. The event's cycle and time are the
+    /// worst one's (the longest from its deadline to its end).
     Overrun {
         /// Overruns since the last report.
         count: u64,
-        /// The latest end among them, after the cycle's deadline (wake-up latency plus
-        /// compute time), ns.
+        /// The worst one's time from its deadline to its end (wake-up latency plus compute
+        /// time), ns: more than a period, or it would not have overrun.
         late_ns: u64,
-        /// The cycle's compute time, ns.
+        /// Its compute time, ns.
         compute_ns: u64,
         /// Its wake-up latency, ns.
         wake_latency_ns: u64,
@@ -192,12 +193,21 @@ pub struct EventDetector {
     actuators: [Seen; MAX_ACTUATORS],
     buses: [u8; MAX_ACTUATORS],
     overruns: u64,
-    /// Overruns not reported yet, and when the last report went out.
+    /// Overruns not reported yet, the worst of them, and when the last report went out.
     overruns_pending: u64,
-    overrun_late_ns: u64,
+    worst: Option<Worst>,
     overrun_reported_ns: Option<u64>,
     lost: u64,
-    started: bool,
+}
+
+/// The worst overrun since the last report.
+#[derive(Clone, Copy, Debug)]
+struct Worst {
+    at: (u64, u64),
+    late_ns: u64,
+    compute_ns: u64,
+    wake_latency_ns: u64,
+    period_ns: u64,
 }
 
 /// Whether a report last sent at `last` (None: never) may go out at `now_ns`.
@@ -214,10 +224,9 @@ impl EventDetector {
             buses: [0; MAX_ACTUATORS],
             overruns: 0,
             overruns_pending: 0,
-            overrun_late_ns: 0,
+            worst: None,
             overrun_reported_ns: None,
             lost: 0,
-            started: false,
         }
     }
 
@@ -243,32 +252,25 @@ impl EventDetector {
         buses: impl IntoIterator<Item = u8>,
     ) {
         let at = (frame.timing.cycle, frame.timestamp_ns);
-        let first = !self.started;
-        self.started = true;
         let t = &frame.timing;
-        if !first && t.overruns > self.overruns {
+        if t.overruns > self.overruns {
             self.overruns_pending = self
                 .overruns_pending
                 .saturating_add(t.overruns - self.overruns);
-            let late = t.wake_latency_ns.saturating_add(t.compute_ns);
-            self.overrun_late_ns = self.overrun_late_ns.max(late);
-        }
-        self.overruns = t.overruns;
-        if self.overruns_pending > 0 && report_due(self.overrun_reported_ns, frame.timestamp_ns) {
-            self.push(
-                at,
-                EventKind::Overrun {
-                    count: self.overruns_pending,
-                    late_ns: self.overrun_late_ns,
+            let late_ns = t.wake_latency_ns.saturating_add(t.compute_ns);
+            if self.worst.is_none_or(|w| late_ns > w.late_ns) {
+                self.worst = Some(Worst {
+                    at,
+                    late_ns,
                     compute_ns: t.compute_ns,
                     wake_latency_ns: t.wake_latency_ns,
                     period_ns: t.period_ns,
-                    overruns: t.overruns,
-                },
-            );
-            self.overruns_pending = 0;
-            self.overrun_late_ns = 0;
-            self.overrun_reported_ns = Some(frame.timestamp_ns);
+                });
+            }
+        }
+        self.overruns = t.overruns;
+        if report_due(self.overrun_reported_ns, frame.timestamp_ns) {
+            self.report_overruns(frame.timestamp_ns);
         }
         for (i, health) in buses.into_iter().enumerate().take(MAX_ACTUATORS) {
             let Some(seen) = self.buses.get_mut(i) else {
@@ -367,6 +369,52 @@ impl EventDetector {
         }
     }
 
+    /// Pushes the overruns not reported yet, if any (`now_ns`: the time of the report).
+    fn report_overruns(&mut self, now_ns: u64) {
+        let Some(w) = self.worst.take() else {
+            return;
+        };
+        let count = core::mem::take(&mut self.overruns_pending);
+        self.push(
+            w.at,
+            EventKind::Overrun {
+                count,
+                late_ns: w.late_ns,
+                compute_ns: w.compute_ns,
+                wake_latency_ns: w.wake_latency_ns,
+                period_ns: w.period_ns,
+                overruns: self.overruns,
+            },
+        );
+        self.overrun_reported_ns = Some(now_ns);
+    }
+
+    /// Pushes what the once-a-second limit still holds back (overruns, refusals), as of
+    /// `frame`: call it once the loop has ended, so its last events are not lost.
+    pub fn flush(&mut self, frame: &TelemetryFrame) {
+        let at = (frame.timing.cycle, frame.timestamp_ns);
+        self.report_overruns(frame.timestamp_ns);
+        for i in 0..MAX_ACTUATORS {
+            let Some(seen) = self.actuators.get_mut(i) else {
+                break;
+            };
+            if seen.pending == 0 {
+                continue;
+            }
+            let count = core::mem::take(&mut seen.pending);
+            seen.reported_ns = Some(frame.timestamp_ns);
+            let reason = seen.reason.unwrap_or(Refusal::NotClaimed);
+            self.push(
+                at,
+                EventKind::SetpointRefused {
+                    actuator: i as u8,
+                    count,
+                    reason,
+                },
+            );
+        }
+    }
+
     fn push(&mut self, (cycle, timestamp_ns): (u64, u64), kind: EventKind) {
         let event = RtEvent {
             cycle,
@@ -447,27 +495,48 @@ mod tests {
     }
 
     #[test]
-    fn an_overrun_is_reported_but_not_the_count_found_at_start() {
+    fn overruns_are_reported_at_the_worst_cycle_once_a_second_and_flushed_at_the_end() {
         let (mut d, mut rx) = detector(16);
-        let mut f = frame(1);
-        f.timing.overruns = 3;
-        d.detect(&f, 2, []);
-        assert!(drain(&mut rx).is_empty());
-        f.timing.overruns = 4;
-        f.timing.compute_ns = 2_500_000;
-        f.timing.period_ns = 1_000_000;
-        d.detect(&f, 2, []);
+        let overrun = |d: &mut EventDetector, cycle: u64, overruns: u64, compute_ns: u64| {
+            let mut f = frame(cycle);
+            f.timing.overruns = overruns;
+            f.timing.compute_ns = compute_ns;
+            f.timing.wake_latency_ns = 100;
+            f.timing.period_ns = 1_000_000;
+            d.detect(&f, 2, []);
+            f
+        };
+        // The first at once, at its own cycle.
+        overrun(&mut d, 1, 1, 1_500_000);
+        let first: Vec<RtEvent> = std::iter::from_fn(|| rx.recv()).collect();
+        assert_eq!(first.len(), 1);
+        assert_eq!((first[0].cycle, first[0].timestamp_ns), (1, 1_000_000));
+        // Three more within the second, the worst at cycle 300: held back...
+        overrun(&mut d, 100, 2, 1_200_000);
+        overrun(&mut d, 300, 3, 4_000_000);
+        let last = overrun(&mut d, 600, 4, 1_100_000);
+        assert!(
+            drain(&mut rx).is_empty(),
+            "held back by the once-a-second limit"
+        );
+        // ...until the loop ends: then one report, at the worst one's cycle.
+        d.flush(&last);
+        let held: Vec<RtEvent> = std::iter::from_fn(|| rx.recv()).collect();
+        assert_eq!(held.len(), 1, "{held:?}");
+        assert_eq!(held[0].cycle, 300);
         assert_eq!(
-            drain(&mut rx),
-            [EventKind::Overrun {
-                count: 1,
-                late_ns: 2_500_000,
-                compute_ns: 2_500_000,
-                wake_latency_ns: 0,
+            held[0].kind,
+            EventKind::Overrun {
+                count: 3,
+                late_ns: 4_000_100,
+                compute_ns: 4_000_000,
+                wake_latency_ns: 100,
                 period_ns: 1_000_000,
                 overruns: 4
-            }]
+            }
         );
+        d.flush(&last);
+        assert!(drain(&mut rx).is_empty(), "a second flush has nothing left");
     }
 
     #[test]
@@ -496,6 +565,18 @@ mod tests {
             .collect();
         // The first at once, then one per second with the refusals in between.
         assert_eq!(counts, [1, 1000, 1000]);
+        // The last 499 are held back until the loop ends.
+        let mut last = frame(2500);
+        last.actuators[0].rejected_setpoints = 2500;
+        d.flush(&last);
+        assert!(matches!(
+            drain(&mut rx)[..],
+            [EventKind::SetpointRefused {
+                actuator: 0,
+                count: 499,
+                ..
+            }]
+        ));
     }
 
     #[test]

@@ -733,6 +733,14 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
         })
     }
 
+    /// Pushes the events the once-a-second limit still holds back (overruns, refused
+    /// setpoints; see [`events`]): [`run`](Self::run) calls it when the loop ends.
+    pub fn flush_events(&mut self) {
+        if let Some(events) = &mut self.events {
+            events.flush(&self.frame);
+        }
+    }
+
     // ----- accessors (tests, status) -------------------------------------------------------
 
     /// From now on, pushes the loop's events into `ring` (see [`events`]); not RT (call it
@@ -1642,6 +1650,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
                     .iter()
                     .all(|a| a.bring_up.phase() == Phase::Idle)
                 {
+                    self.flush_events();
                     return;
                 }
             }
