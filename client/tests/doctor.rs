@@ -482,7 +482,7 @@ fn the_units_limits_decide_and_etc_and_drop_ins_override_the_shipped_unit() {
     assert_verdict(
         &t.finding("rlimit-rtprio", "sead"),
         Verdict::Ok,
-        "DefaultLimitRTPRIO: 99",
+        "DefaultLimitRTPRIO (system.conf and its drop-ins): 99",
         "",
     );
 
@@ -922,4 +922,74 @@ fn on_this_machine_every_check_prints_a_missing_interface_fails_and_the_exit_cod
         .unwrap();
     assert_eq!(preemption["verdict"], if rt { "ok" } else { "fail" });
     let _ = fs::remove_file(p);
+}
+
+#[test]
+fn a_controller_that_cannot_send_fails_though_it_is_up() {
+    let t = Tree::fit("listen_only");
+    for mode in ["LISTEN-ONLY", "LOOPBACK"] {
+        let mut ip = ip_json("can0", "can", "ERROR-ACTIVE", 100, 1_000_000, None);
+        ip[0]["linkinfo"]["info_data"]["ctrlmode"] = json!([mode]);
+        t.interface("can0", 16, ip);
+        assert_verdict(
+            &t.finding("can-up", "can0"),
+            Verdict::Fail,
+            &format!("in {mode} mode"),
+            "listen-only off loopback off",
+        );
+    }
+}
+
+#[test]
+fn a_masked_unit_fails_and_runtime_and_reset_settings_count() {
+    let t = Tree::fit("masked");
+    // `systemctl mask sead`: a link to /dev/null in /etc hides the shipped unit.
+    std::fs::create_dir_all(t.path("/etc/systemd/system")).unwrap();
+    std::os::unix::fs::symlink("/dev/null", t.path("/etc/systemd/system/sead.service")).unwrap();
+    assert_verdict(
+        &t.finding("service-unit", "sead.service"),
+        Verdict::Fail,
+        "is masked",
+        "systemctl unmask sead.service",
+    );
+    t.remove("/etc/systemd/system/sead.service");
+    assert_verdict(
+        &t.finding("service-unit", "sead.service"),
+        Verdict::Ok,
+        "",
+        "",
+    );
+    // `systemctl edit --runtime`: a drop-in under /run counts.
+    t.write(
+        "/run/systemd/system/sead.service.d/override.conf",
+        "[Service]\nLimitRTPRIO=10\n",
+    );
+    assert_verdict(
+        &t.finding("rlimit-rtprio", "sead"),
+        Verdict::Fail,
+        "LimitRTPRIO=10",
+        "",
+    );
+    // An empty assignment resets to systemd's default (0 here: no DefaultLimitRTPRIO).
+    t.write(
+        "/run/systemd/system/sead.service.d/override.conf",
+        "[Service]\nLimitRTPRIO=\n",
+    );
+    assert_verdict(
+        &t.finding("rlimit-rtprio", "sead"),
+        Verdict::Fail,
+        "no LimitRTPRIO=, so systemd's default: 0",
+        "",
+    );
+    // A system.conf drop-in's default decides then.
+    t.write(
+        "/etc/systemd/system.conf.d/90-rt.conf",
+        "[Manager]\nDefaultLimitRTPRIO=99\n",
+    );
+    assert_verdict(
+        &t.finding("rlimit-rtprio", "sead"),
+        Verdict::Ok,
+        "DefaultLimitRTPRIO (system.conf and its drop-ins)",
+        "",
+    );
 }

@@ -263,12 +263,25 @@ pub fn service_unit(wants: &Wants, unit: Option<&Unit>) -> Finding {
             wants.unit.as_str(),
             Verdict::Warn,
             format!(
-                "{} is not installed (none in /etc/systemd/system, /usr/lib/systemd/system, /lib/systemd/system): its limits below cannot be read",
-                wants.unit
+                "{} is not installed (none in {}): its limits below cannot be read",
+                wants.unit,
+                crate::doctor::host::UNIT_DIRS.join(", ")
             ),
             "install systemd/sead.service in /usr/lib/systemd/system/ (README, \"On a robot\", step 3)",
         );
     };
+    if let Some(mask) = &unit.masked {
+        return Finding::new(
+            check,
+            wants.unit.as_str(),
+            Verdict::Fail,
+            format!(
+                "{} is masked ({mask} is /dev/null or empty): systemd will not start it",
+                wants.unit
+            ),
+            format!("`systemctl unmask {}`", wants.unit),
+        );
+    }
     let files = unit.files.join(" + ");
     match unit.get("User") {
         Some(u) if u != wants.user => Finding::new(
@@ -418,9 +431,28 @@ fn limit_finding(
         },
         None => {
             let default_key = format!("Default{}", spec.key);
+            // systemd-system.conf(5): system.conf, then the drop-ins of every
+            // system.conf.d, by file name, the later winning.
             let mut system = Unit::default();
             if let Ok(t) = host.read("/etc/systemd/system.conf") {
                 system.add(&t.replace("[Manager]", "[Service]"));
+            }
+            let mut dropins: Vec<(String, String)> = Vec::new();
+            for dir in [
+                "/usr/lib/systemd/system.conf.d",
+                "/run/systemd/system.conf.d",
+                "/etc/systemd/system.conf.d",
+            ] {
+                for file in host.list(dir).into_iter().filter(|f| f.ends_with(".conf")) {
+                    dropins.retain(|(f, _)| *f != file);
+                    dropins.push((file.clone(), format!("{dir}/{file}")));
+                }
+            }
+            dropins.sort();
+            for (_, path) in dropins {
+                if let Ok(t) = host.read(&path) {
+                    system.add(&t.replace("[Manager]", "[Service]"));
+                }
             }
             match system
                 .get(&default_key)
@@ -429,7 +461,7 @@ fn limit_finding(
                 Some(l) => (
                     l,
                     format!(
-                        "no {}=, so /etc/systemd/system.conf's {default_key}",
+                        "no {}=, so systemd's {default_key} (system.conf and its drop-ins)",
                         spec.key
                     ),
                 ),
@@ -643,6 +675,29 @@ fn can_up(
             format!("{i} is down (operstate {oper}{state_text})"),
             format!(
                 "`ip link set {i} up` (systemd-networkd brings it up with its .network file, systemd/network/)"
+            ),
+        );
+    }
+    let silent = details
+        .map(|d| {
+            d.ctrlmode
+                .iter()
+                .filter(|m| matches!(m.as_str(), "LISTEN-ONLY" | "LOOPBACK"))
+                .cloned()
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    if !silent.is_empty() {
+        return Finding::new(
+            check,
+            subject,
+            Verdict::Fail,
+            format!(
+                "{i} is up but in {} mode: sead's SYNC and commands would never reach the drives",
+                silent.join(" and ")
+            ),
+            format!(
+                "`ip link set {i} down; ip link set {i} type can listen-only off loopback off; ip link set {i} up` (and drop those from the .network file)"
             ),
         );
     }

@@ -245,6 +245,9 @@ pub fn parse_systemd_limit(value: &str, bytes: bool) -> Option<Limits> {
 pub struct Unit {
     /// The files read, in order (host paths).
     pub files: Vec<String>,
+    /// The unit is masked: its most important file is a link to /dev/null (or empty), so
+    /// systemd will not start it whatever the files below say.
+    pub masked: Option<String>,
     settings: Vec<(String, String)>,
 }
 
@@ -255,9 +258,14 @@ fn template_of(name: &str) -> Option<String> {
     (!instance.is_empty()).then(|| format!("{prefix}@.{suffix}"))
 }
 
-/// Where systemd looks for system units, most important first.
-pub const UNIT_DIRS: [&str; 3] = [
+/// Where systemd looks for system units, most important first (systemd.unit(5), "Unit File
+/// Load Path": the control directories of `systemctl set-property`, then the local
+/// configuration, the runtime one of `systemctl edit --runtime`, and the packages').
+pub const UNIT_DIRS: [&str; 6] = [
+    "/etc/systemd/system.control",
+    "/run/systemd/system.control",
     "/etc/systemd/system",
+    "/run/systemd/system",
     "/usr/lib/systemd/system",
     "/lib/systemd/system",
 ];
@@ -271,12 +279,24 @@ impl Unit {
     pub fn load(host: &Host, name: &str) -> Option<Self> {
         let template = template_of(name);
         let names: Vec<&str> = std::iter::once(name).chain(template.as_deref()).collect();
+        // The most important file that is there at all (a link to /dev/null is not a file,
+        // and it masks the ones below it).
         let main = names.iter().find_map(|n| {
             UNIT_DIRS
                 .iter()
                 .map(|d| format!("{d}/{n}"))
-                .find(|p| host.path(p).is_file())
+                .find(|p| host.path(p).symlink_metadata().is_ok())
         })?;
+        let resolved = std::fs::canonicalize(host.path(&main)).ok();
+        if resolved.as_deref() == Some(Path::new("/dev/null"))
+            || host.path(&main).metadata().is_ok_and(|m| m.len() == 0)
+        {
+            return Some(Self {
+                files: vec![main.clone()],
+                masked: Some(main),
+                settings: Vec::new(),
+            });
+        }
         let mut dropins: Vec<(String, String)> = Vec::new();
         for n in names.iter().rev() {
             for dir in UNIT_DIRS.iter().rev() {
@@ -314,13 +334,15 @@ impl Unit {
         }
     }
 
-    /// The value of setting `key` (the last assignment), if set.
+    /// The value of setting `key` (the last assignment), if set; an empty assignment
+    /// resets the setting to its default, so it counts as not set.
     pub fn get(&self, key: &str) -> Option<&str> {
         self.settings
             .iter()
             .rev()
             .find(|(k, _)| k == key)
             .map(|(_, v)| v.as_str())
+            .filter(|v| !v.is_empty())
     }
 
     /// The value of variable `var` in its `Environment=` settings, if set.
@@ -329,6 +351,8 @@ impl Unit {
             .iter()
             .rev()
             .filter(|(k, _)| k == "Environment")
+            // An empty `Environment=` resets the list: nothing before it counts.
+            .take_while(|(_, v)| !v.is_empty())
             .flat_map(|(_, v)| v.split_whitespace().rev())
             .find_map(|a| {
                 a.trim_matches('"')
