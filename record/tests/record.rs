@@ -583,6 +583,18 @@ fn a_log_sender_kept_elsewhere_does_not_keep_the_recorder_alive() {
         }),
         "a line after the recording ended is refused, not queued forever"
     );
+    // Dropped rather than finished (sead's start-up failing after the recording began).
+    let r = Recorder::create(RecorderConfig::new(&path), &info(1), T0_NS).unwrap();
+    let t = sea_record::RecorderThread::spawn(r, 8).unwrap();
+    let _held = t.log_sender();
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        drop(t);
+        let _ = done_tx.send(());
+    });
+    done_rx
+        .recv_timeout(std::time::Duration::from_secs(20))
+        .expect("dropping the recorder returned although a log sender is still held");
 }
 
 #[test]
