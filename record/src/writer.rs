@@ -171,6 +171,15 @@ pub struct RecordingSummary {
     pub chunks: u64,
 }
 
+/// The channels whose messages are JSON text.
+#[derive(Clone, Copy, Debug)]
+enum JsonChannel {
+    /// [`INFO_TOPIC`].
+    Info,
+    /// [`LOG_TOPIC`].
+    Log,
+}
+
 /// Opens the sink of a new file (`File::create` but in tests).
 pub(crate) type Opener = Box<dyn FnMut(&Path) -> std::io::Result<Box<dyn Sink>> + Send>;
 
@@ -374,25 +383,44 @@ impl Recorder {
     }
 
     fn write_info(&mut self, now_ns: u64) -> Result<(), RecordError> {
+        self.write_json(JsonChannel::Info, now_ns)
+    }
+
+    /// Writes the text of JSON channel `which` (`info_text` or `log_text`) as its next
+    /// message at `t` into the open chunk.
+    fn write_json(&mut self, which: JsonChannel, t: u64) -> Result<(), RecordError> {
         let Some(f) = self.file.as_mut() else {
             return Err(self.stopped());
         };
-        let header = MessageHeader {
-            channel_id: f.info_channel,
-            sequence: (self.summary.info_messages + self.chunk_infos) as u32,
-            log_time: now_ns,
-            publish_time: now_ns,
+        let (channel_id, sequence, text) = match which {
+            JsonChannel::Info => (
+                f.info_channel,
+                self.summary.info_messages + self.chunk_infos,
+                &self.info_text,
+            ),
+            JsonChannel::Log => (
+                f.log_channel,
+                self.summary.log_messages + self.chunk_logs,
+                &self.log_text,
+            ),
         };
-        let res = f
-            .writer
-            .write_to_known_channel(&header, self.info_text.as_bytes());
+        let header = MessageHeader {
+            channel_id,
+            sequence: sequence as u32,
+            log_time: t,
+            publish_time: t,
+        };
+        let res = f.writer.write_to_known_channel(&header, text.as_bytes());
         if let Err(e) = res {
             return Err(self.fail(e));
         }
-        self.chunk_infos += 1;
+        match which {
+            JsonChannel::Info => self.chunk_infos += 1,
+            JsonChannel::Log => self.chunk_logs += 1,
+        }
         if !self.chunk_open {
             self.chunk_open = true;
-            self.chunk_start_ns = now_ns;
+            self.chunk_start_ns = t;
         }
         Ok(())
     }
@@ -412,28 +440,7 @@ impl Recorder {
     /// frames'). It goes into the open chunk: a file rotates only at a frame.
     pub fn write_log(&mut self, record: &LogRecord) -> Result<(), RecordError> {
         log_json(record, &mut self.log_text);
-        let Some(f) = self.file.as_mut() else {
-            return Err(self.stopped());
-        };
-        let t = record.timestamp_ns;
-        let header = MessageHeader {
-            channel_id: f.log_channel,
-            sequence: (self.summary.log_messages + self.chunk_logs) as u32,
-            log_time: t,
-            publish_time: t,
-        };
-        let res = f
-            .writer
-            .write_to_known_channel(&header, self.log_text.as_bytes());
-        if let Err(e) = res {
-            return Err(self.fail(e));
-        }
-        self.chunk_logs += 1;
-        if !self.chunk_open {
-            self.chunk_open = true;
-            self.chunk_start_ns = t;
-        }
-        Ok(())
+        self.write_json(JsonChannel::Log, record.timestamp_ns)
     }
 
     /// Records one frame (its configured actuators). May finish the open chunk, or the file

@@ -554,6 +554,19 @@ fn log_lines_are_recorded_as_foxglove_log_and_read_back_by_both_readers() {
     assert_eq!(LOG_TOPIC, "/sea/log");
 }
 
+/// A log line with `message` at `timestamp_ns` and nothing else.
+fn plain_line(timestamp_ns: u64, message: &str) -> LogRecord {
+    LogRecord {
+        timestamp_ns,
+        level: LogLevel::Warning,
+        name: "sead".into(),
+        message: message.into(),
+        file: String::new(),
+        line: 0,
+        fields: Vec::new(),
+    }
+}
+
 #[test]
 fn a_log_sender_kept_elsewhere_does_not_keep_the_recorder_alive() {
     let dir = test_dir("log_sender_alive");
@@ -572,15 +585,7 @@ fn a_log_sender_kept_elsewhere_does_not_keep_the_recorder_alive() {
         .expect("finish() returned although a log sender is still held");
     assert_eq!(finished.unwrap(), 1);
     assert!(
-        !logs.send(LogRecord {
-            timestamp_ns: T0_NS,
-            level: LogLevel::Info,
-            name: "sead".into(),
-            message: "after the end".into(),
-            file: String::new(),
-            line: 0,
-            fields: Vec::new(),
-        }),
+        !logs.send(plain_line(T0_NS, "after the end")),
         "a line after the recording ended is refused, not queued forever"
     );
     // Dropped rather than finished (sead's start-up failing after the recording began).
@@ -607,17 +612,7 @@ fn log_lines_never_take_the_frames_places() {
     let logs = t.log_sender();
     // A burst of log lines, more than their queue holds: some are refused...
     let accepted = (0..2_000u64)
-        .filter(|i| {
-            logs.send(LogRecord {
-                timestamp_ns: T0_NS + i,
-                level: LogLevel::Warning,
-                name: "sead".into(),
-                message: format!("line {i}"),
-                file: String::new(),
-                line: 0,
-                fields: Vec::new(),
-            })
-        })
+        .filter(|i| logs.send(plain_line(T0_NS + i, &format!("line {i}"))))
         .count();
     assert!(accepted < 2_000, "the log queue is bounded");
     // ...and every frame buffer still takes a frame at once.
