@@ -243,14 +243,9 @@ impl EventDetector {
         }
     }
 
-    /// Pushes this cycle's changes: `frame` is the telemetry just built for `actuators`
-    /// actuators, `buses` each bus's health (raw `BusHealth`) in bus order.
-    pub fn detect(
-        &mut self,
-        frame: &TelemetryFrame,
-        actuators: usize,
-        buses: impl IntoIterator<Item = u8>,
-    ) {
+    /// Pushes this cycle's changes: `frame` is the telemetry just built (its
+    /// `actuator_count` actuators), `buses` each bus's health (raw `BusHealth`) in bus order.
+    pub fn detect(&mut self, frame: &TelemetryFrame, buses: impl IntoIterator<Item = u8>) {
         let at = (frame.timing.cycle, frame.timestamp_ns);
         let t = &frame.timing;
         if t.overruns > self.overruns {
@@ -290,6 +285,7 @@ impl EventDetector {
                 );
             }
         }
+        let actuators = frame.actuator_count as usize;
         for (i, a) in frame.actuators.iter().enumerate().take(actuators) {
             let Some(seen) = self.actuators.get(i).copied() else {
                 break;
@@ -454,7 +450,7 @@ mod tests {
     fn a_change_is_one_event_and_no_change_is_none() {
         let (mut d, mut rx) = detector(16);
         let mut f = frame(1);
-        d.detect(&f, 2, [0]);
+        d.detect(&f, [0]);
         assert!(
             drain(&mut rx).is_empty(),
             "nothing changed from the defaults"
@@ -462,7 +458,7 @@ mod tests {
         f.timing.cycle = 2;
         f.actuators[1].faults = FaultFlags::SETPOINT_STALE | FaultFlags::EMCY;
         f.actuators[1].last_emcy_code = 0x2310;
-        d.detect(&f, 2, [0]);
+        d.detect(&f, [0]);
         assert_eq!(
             drain(&mut rx),
             [EventKind::FaultLatched {
@@ -471,13 +467,13 @@ mod tests {
                 emcy_code: 0x2310
             }]
         );
-        d.detect(&f, 2, [0]);
+        d.detect(&f, [0]);
         assert!(
             drain(&mut rx).is_empty(),
             "a fault still latched is no new event"
         );
         f.actuators[1].faults = FaultFlags::EMCY;
-        d.detect(&f, 2, [2]);
+        d.detect(&f, [2]);
         assert_eq!(
             drain(&mut rx),
             [
@@ -503,7 +499,7 @@ mod tests {
             f.timing.compute_ns = compute_ns;
             f.timing.wake_latency_ns = 100;
             f.timing.period_ns = 1_000_000;
-            d.detect(&f, 2, []);
+            d.detect(&f, []);
             f
         };
         // The first at once, at its own cycle.
@@ -549,7 +545,7 @@ mod tests {
             let mut f = frame(cycle);
             f.actuators[0].rejected_setpoints = cycle;
             d.refused(0, reason);
-            d.detect(&f, 2, []);
+            d.detect(&f, []);
             reports.extend(drain(&mut rx));
         }
         let counts: Vec<u64> = reports
@@ -583,10 +579,10 @@ mod tests {
     fn a_full_ring_counts_the_loss_and_does_not_block() {
         let (mut d, mut rx) = detector(1);
         let mut f = frame(1);
-        d.detect(&f, 2, []);
+        d.detect(&f, []);
         f.actuators[0].state = 1;
         f.actuators[1].state = 1;
-        d.detect(&f, 2, []);
+        d.detect(&f, []);
         assert_eq!(drain(&mut rx).len(), 1);
         assert_eq!((d.lost(), rx.lost()), (1, 1));
     }

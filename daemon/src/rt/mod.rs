@@ -1380,11 +1380,7 @@ impl<B: CanBus, S: SetpointSource, T: TelemetrySink> RtCore<B, S, T> {
             };
         }
         if let Some(events) = &mut self.events {
-            events.detect(
-                f,
-                self.actuators.len(),
-                self.buses.iter().map(|b| b.health.raw()),
-            );
+            events.detect(f, self.buses.iter().map(|b| b.health.raw()));
             f.timing.events_lost = u32::try_from(events.lost()).unwrap_or(u32::MAX);
         }
         self.telemetry.publish(f);
