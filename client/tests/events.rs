@@ -5,9 +5,10 @@
 //! `/sea/log` channel, read back by sea-record and by the Python `mcap` package; each record
 //! carries the time of the cycle whose telemetry first shows what happened.
 //!
-//! The journal is a stand-in bound at journald's fixed socket path in a mount namespace of
-//! its own (support/fake_journal.py), so the test needs root (CI runs as root); it fails,
-//! never skips, without it. Build first: `cargo build -p sead`.
+//! The journal is a real systemd-journald of the test's own, in a mount namespace where it
+//! binds journald's fixed socket path, and the entries are read back with journalctl
+//! (support/journal_ns.py), so the test needs root (CI runs as root) and systemd's
+//! programs; it fails, never skips, without them. Build first: `cargo build -p sead`.
 
 mod common;
 #[path = "../../record/tests/support/mcap_oracle.rs"]
@@ -48,13 +49,13 @@ fn test_dir() -> PathBuf {
     dir
 }
 
-/// The pid of the daemon itself (the fake journal's child), from the fake journal's line.
+/// The pid of the daemon itself (journal_ns.py's child), from journal_ns.py's line.
 fn daemon_pid(sim: &SimDaemon) -> Pid {
     let log = sim.log();
     let pid = log
         .lines()
-        .find_map(|l| l.strip_prefix("fake-journal: pid "))
-        .unwrap_or_else(|| panic!("no pid line from the fake journal:\n{log}"));
+        .find_map(|l| l.strip_prefix("journal_ns: pid "))
+        .unwrap_or_else(|| panic!("no pid line from journal_ns.py:\n{log}"));
     Pid::from_raw(pid.trim().parse().expect("a pid"))
 }
 
@@ -62,7 +63,8 @@ fn journal(path: &Path) -> Vec<Entry> {
     std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("read {}: {e}", path.display()))
         .lines()
-        .map(|l| serde_json::from_str(l).expect("a journal entry as JSON"))
+        // journalctl writes a field given twice as an array: not a string, so it fails here.
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
         .collect()
 }
 
@@ -92,7 +94,7 @@ fn a_fault_a_refused_setpoint_and_an_overrun_are_one_journal_entry_and_one_log_r
     let dir = test_dir();
     let recording = dir.join("run.mcap");
     let entries = dir.join("journal.jsonl");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/support/fake_journal.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/support/journal_ns.py");
     let wrapper: [&OsStr; 7] = [
         "unshare".as_ref(),
         "--mount".as_ref(),
@@ -161,7 +163,7 @@ fn a_fault_a_refused_setpoint_and_an_overrun_are_one_journal_entry_and_one_log_r
         entries
             .iter()
             .all(|e| e.get("SYSLOG_IDENTIFIER").map(String::as_str) == Some("sead")),
-        "every entry is sead's: {entries:#?}"
+        "every entry of sead's pid says it is sead: {entries:#?}"
     );
     let fault = one(&entries, "the fault", |e| {
         e.get("FAULT").map(String::as_str) == Some("setpoint_stale")
@@ -171,6 +173,8 @@ fn a_fault_a_refused_setpoint_and_an_overrun_are_one_journal_entry_and_one_log_r
     assert_eq!(field(fault, "ACTUATOR"), "em");
     assert_eq!(field(fault, "NODE"), "1");
     assert_eq!(field(fault, "PRIORITY"), "4", "a warning");
+    // Sent over journald's native protocol (not a line of stderr), as journald itself says.
+    assert_eq!(field(fault, "_TRANSPORT"), "journal");
     assert_eq!(
         field(fault, "MESSAGE"),
         "actuator em: fault latched: setpoint_stale"
